@@ -1,0 +1,491 @@
+"""Batched primal-dual interior-point solver for LCPs of form (13).
+
+Algorithm 1 of the paper with a Mehrotra predictor-corrector (§III-C, §IV-C):
+
+1. affine (predictor) step Δ_aff for the residual (18) with κ = 0 (in relaxed
+   mode with the target κ, so the last steps are Newton steps on the
+   central-path equations);
+2. step to the boundary α_aff, μ = yᵀz/m, μ_aff at the affine point,
+   centring σ = (μ_aff/μ)³ clipped to [0, 1], target κ = max(σμ, κ_floor);
+3. corrector: the complementarity right-hand side gets the second-order term
+   Δy_aff ∘ Δz_aff, solved with the same factorisation;
+4. fraction to the boundary τ = max(τ_min, 1 − v_c) keeps y, z > 0
+   (v_c the complementarity violation);
+5. backtracking: up to ``max_backtracks`` halvings while neither the equality
+   violation nor the complementarity violation decreases.
+
+Every iteration is vectorised over the batch; each problem has its own step
+length and convergence flag, and problems that finish leave the working set.
+
+Two modes (§IV-G):
+
+* ``"converge"``: stop when ‖Ex+Fy+f, Gx+Hy+z+h‖∞ ≤ residual_tol and
+  max(y∘z) ≤ kappa_tol (the simulator's setting, κ → 0);
+* ``"relaxed"``: stop on the central path at a fixed κ = ``kappa``:
+  ‖equality residual‖∞ ≤ residual_tol and max|y∘z − κ| ≤ centrality_tol·κ.
+  The solution is then a smooth function of the data, differentiable by
+  :meth:`LcpResult.sensitivity` (eqs. 15-17).
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field, fields
+from typing import NamedTuple
+
+import numpy as np
+
+from .data import LcpMatrices, as_float_array, check_vector_batch
+from .kkt import DenseKkt, StructuredKkt, make_kkt
+
+__all__ = [
+    "LcpStatus",
+    "LcpSolverOptions",
+    "LcpResult",
+    "LcpDerivatives",
+    "FactoredLcp",
+    "solve",
+    "solve_batch",
+]
+
+
+class LcpStatus(enum.IntEnum):
+    """Termination status of one LCP solve."""
+
+    CONVERGED = 0
+    ITERATION_LIMIT = 1
+    LINE_SEARCH_FAILURE = 2  # the step length collapsed (no progress possible)
+    NUMERICAL_FAILURE = 3  # singular Newton matrix or non-finite step
+    DIVERGED = 4  # iterates grew without bound (typically an infeasible LCP)
+
+
+@dataclass(frozen=True)
+class LcpSolverOptions:
+    """Settings of the interior-point iteration (defaults: the simulator's).
+
+    Attributes:
+        mode: ``"converge"`` (drive κ to ``kappa_tol``) or ``"relaxed"``
+            (stop on the central path at ``kappa``).
+        kappa: relaxed-mode central-path value κ (CI-MPC uses 1e-4 to 2e-4).
+        kappa_tol: converge-mode tolerance on max(y ∘ z).
+        residual_tol: tolerance on the equality residual ‖·‖∞.
+        centrality_tol: relaxed mode: tolerance on max|y∘z − κ| relative to κ.
+        max_iterations: iteration limit.
+        undercut: converge mode: the centring target never goes below
+            ``kappa_tol / undercut``.
+        max_backtracks: line-search halvings per iteration.
+        step_fraction: smallest fraction-to-the-boundary factor τ_min.
+        initial_slack: cold start y = z = initial_slack, x = 0.
+        warm_start_floor: warm-started y and z are raised to at least this.
+        min_step: a step length below this ends the solve (line-search failure).
+        max_norm: an iterate larger than this (∞-norm) ends the solve (diverged).
+    """
+
+    mode: str = "converge"
+    kappa: float = 1e-4
+    kappa_tol: float = 1e-8
+    residual_tol: float = 1e-8
+    centrality_tol: float = 1e-2
+    max_iterations: int = 100
+    undercut: float = 10.0
+    max_backtracks: int = 3
+    step_fraction: float = 0.95
+    initial_slack: float = 1.0
+    warm_start_floor: float = 1e-8
+    min_step: float = 1e-12
+    max_norm: float = 1e12
+
+    def __post_init__(self):
+        if self.mode not in ("converge", "relaxed"):
+            raise ValueError(f"mode must be 'converge' or 'relaxed', got {self.mode!r}")
+        for f in fields(self):
+            if f.name == "mode":
+                continue
+            v = getattr(self, f.name)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+                raise TypeError(f"{f.name} must be a number, got {type(v).__name__}")
+            if not np.isfinite(v) or v <= 0:
+                if f.name == "max_backtracks" and v == 0:
+                    continue
+                raise ValueError(f"{f.name} must be finite and positive, got {v}")
+        if int(self.max_iterations) != self.max_iterations:
+            raise ValueError(f"max_iterations must be an integer, got {self.max_iterations}")
+        if int(self.max_backtracks) != self.max_backtracks:
+            raise ValueError(f"max_backtracks must be an integer, got {self.max_backtracks}")
+        if not self.step_fraction < 1:
+            raise ValueError(f"step_fraction must be in (0, 1), got {self.step_fraction}")
+
+    @classmethod
+    def relaxed(cls, kappa: float = 1e-4, **kwargs) -> "LcpSolverOptions":
+        """Options for CI-MPC planning: stop on the central path at ``kappa``."""
+        return cls(mode="relaxed", kappa=kappa, **kwargs)
+
+
+class LcpDerivatives(NamedTuple):
+    """∂(x, y, z)/∂(f, h) at a solution; batched shapes (B, rows, cols)."""
+
+    dx_df: np.ndarray
+    dx_dh: np.ndarray
+    dy_df: np.ndarray
+    dy_dh: np.ndarray
+    dz_df: np.ndarray
+    dz_dh: np.ndarray
+
+
+@dataclass(eq=False)
+class LcpResult:
+    """Solution of one LCP or a batch (leading axis B when ``batched``).
+
+    Attributes:
+        x, y, z: the last iterate (the solution when converged); never NaN.
+        status: :class:`LcpStatus` (one problem) or an int array of them.
+        iterations: Newton iterations taken.
+        residual: ‖(Ex+Fy+f, Gx+Hy+z+h)‖∞ at the returned point.
+        complementarity: max(y ∘ z) at the returned point.
+        centrality: max|y∘z − κ| (relaxed mode; equals complementarity in
+            converge mode).
+        kappa: the central-path value of the returned point, mean(y ∘ z).
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    z: np.ndarray
+    status: object
+    iterations: object
+    residual: object
+    complementarity: object
+    centrality: object
+    kappa: object
+    batched: bool
+    options: LcpSolverOptions
+    _lcp: "FactoredLcp" = field(repr=False)
+    _factor: object = field(default=None, repr=False)
+
+    @property
+    def converged(self):
+        """True where the solve converged (bool, or bool array when batched)."""
+        return np.asarray(self.status) == LcpStatus.CONVERGED if self.batched else (
+            self.status == LcpStatus.CONVERGED
+        )
+
+    # -- implicit differentiation (eqs. 15-17) ------------------------------
+    def _batched_yz(self):
+        y, z = (self.y, self.z) if self.batched else (self.y[None], self.z[None])
+        return y, z
+
+    def _get_factor(self):
+        if self._factor is None:
+            y, z = self._batched_yz()
+            self._factor = self._lcp._kkt.factor(y, z)
+        return self._factor
+
+    @property
+    def sensitivity_ok(self):
+        """False where the Newton matrix at the solution is singular (derivatives then zero)."""
+        ok = self._get_factor().ok
+        return ok if self.batched else bool(ok[0])
+
+    def sensitivity_general(self, dr_dtheta) -> np.ndarray:
+        """∂w*/∂θ = −(∂r/∂w)⁻¹ ∂r/∂θ (eq. 17) for a general ∂r/∂θ.
+
+        Args:
+            dr_dtheta: (n + 2m, k), or (B, n + 2m, k) when batched.
+        Returns:
+            ∂(x, y, z)/∂θ stacked, same shape as ``dr_dtheta``.
+        """
+        n, m = self._lcp.n, self._lcp.m
+        a = as_float_array("dr_dtheta", dr_dtheta)
+        if not self.batched:
+            a = a[None]
+        if a.ndim != 3 or a.shape[:2] != (self._lcp.batch_size, n + 2 * m):
+            raise ValueError(
+                f"dr_dtheta must have shape {'(B, ' if self.batched else '('}{n + 2 * m}, k), got "
+                f"{np.shape(dr_dtheta)}"
+            )
+        dx, dy, dz = self._get_factor().solve(-a[:, :n], -a[:, n : n + m], -a[:, n + m :])
+        out = np.concatenate([dx, dy, dz], axis=1)
+        out[~self._get_factor().ok] = 0.0
+        return out if self.batched else out[0]
+
+    def sensitivity(self, df_dtheta=None, dh_dtheta=None):
+        """∂(x, y, z)/∂θ when only f and h depend on θ (as in CI-MPC, eq. 20).
+
+        Args:
+            df_dtheta: ∂f/∂θ, (n, k) or (B, n, k); None means zero.
+            dh_dtheta: ∂h/∂θ, (m, k) or (B, m, k); None means zero.
+        Returns:
+            (dx, dy, dz) with shapes (.., n, k), (.., m, k), (.., m, k).
+        """
+        lcp = self._lcp
+        n, m, B = lcp.n, lcp.m, lcp.batch_size
+        if df_dtheta is None and dh_dtheta is None:
+            raise ValueError("df_dtheta and dh_dtheta: give at least one")
+        mats = {}
+        k = None
+        for name, val, rows in (("df_dtheta", df_dtheta, n), ("dh_dtheta", dh_dtheta, m)):
+            if val is None:
+                continue
+            a = as_float_array(name, val)
+            if not self.batched:
+                a = a[None]
+            if a.ndim != 3 or a.shape[:2] != (B, rows):
+                raise ValueError(f"{name} must have {rows} rows (and batch {B}), got shape {np.shape(val)}")
+            if k is not None and a.shape[2] != k:
+                raise ValueError(f"{name} has {a.shape[2]} columns, the other has {k}")
+            k = a.shape[2]
+            mats[name] = a
+        a1 = -mats["df_dtheta"] if "df_dtheta" in mats else np.zeros((B, n, k))
+        a2 = -mats["dh_dtheta"] if "dh_dtheta" in mats else np.zeros((B, m, k))
+        fac = self._get_factor()
+        dx, dy, dz = fac.solve(a1, a2, np.zeros((B, m, k)))
+        bad = ~fac.ok
+        if bad.any():
+            dx[bad] = dy[bad] = dz[bad] = 0.0
+        if self.batched:
+            return dx, dy, dz
+        return dx[0], dy[0], dz[0]
+
+    def derivatives(self) -> LcpDerivatives:
+        """∂(x, y, z)/∂f and ∂(x, y, z)/∂h, all blocks (eq. 17)."""
+        lcp = self._lcp
+        n, m, B = lcp.n, lcp.m, lcp.batch_size
+        k = n + m
+        I = np.broadcast_to(np.eye(k), (B, k, k))
+        dx, dy, dz = self.sensitivity(I[:, :n], I[:, n:])
+        sl = (slice(None), slice(None), slice(0, n)), (slice(None), slice(None), slice(n, k))
+        if not self.batched:
+            sl = (slice(None), slice(0, n)), (slice(None), slice(n, k))
+        return LcpDerivatives(dx[sl[0]], dx[sl[1]], dy[sl[0]], dy[sl[1]], dz[sl[0]], dz[sl[1]])
+
+
+class FactoredLcp:
+    """A batch of LCPs with fixed (E, F, G, H), pre-factorised once.
+
+    The "offline" part of §IV-B: for the structured solver E⁻¹, G E⁻¹, E⁻¹F and
+    H − G E⁻¹ F are computed here; :meth:`solve` then takes new (f, h) for
+    every call (in CI-MPC they carry the configurations and inputs).
+
+    Args:
+        E, F, G, H: blocks of eq. 13, shapes (n, n), (n, m), (m, n), (m, m),
+            or with a leading batch axis B when ``batched``.
+        batched: whether the blocks carry a leading batch axis.
+        linear_solver: ``"structured"`` (Schur complement, eqs. 23-30) or
+            ``"dense"`` (LU of the full Newton matrix, the reference path).
+    """
+
+    def __init__(self, E, F, G, H, *, batched: bool = False, linear_solver: str = "structured"):
+        self._mats = LcpMatrices.create(E, F, G, H, batched=batched)
+        self.batched = batched
+        self._kkt = make_kkt(self._mats, linear_solver)
+        self.linear_solver = linear_solver
+        mats = self._mats
+        B, n, m = mats.batch_size, mats.n, mats.m
+        A = np.zeros((B, n + m, n + 2 * m))
+        A[:, :n, :n], A[:, :n, n : n + m] = mats.E, mats.F
+        A[:, n:, :n], A[:, n:, n : n + m] = mats.G, mats.H
+        A[:, n:, n + m :] = np.eye(m)
+        self._A = A  # equality rows of r(w): [[E, F, 0], [G, H, I]]
+
+    @property
+    def n(self) -> int:
+        return self._mats.n
+
+    @property
+    def m(self) -> int:
+        return self._mats.m
+
+    @property
+    def batch_size(self) -> int:
+        return self._mats.batch_size
+
+    @property
+    def matrices(self) -> LcpMatrices:
+        return self._mats
+
+    def solve(self, f, h, *, options: LcpSolverOptions | None = None, warm_start=None) -> LcpResult:
+        """Solve with vectors f (n,) and h (m,) (or (B, n), (B, m) when batched).
+
+        Args:
+            f, h: the vectors of eq. 13.
+            options: :class:`LcpSolverOptions` (default: converge mode).
+            warm_start: optional (x, y, z) initial point (y, z are raised to
+                ``options.warm_start_floor``).
+        Returns:
+            :class:`LcpResult`. Never raises on a numerical failure; the
+            status says what happened and the arrays are finite.
+        """
+        if options is None:
+            options = LcpSolverOptions()
+        elif not isinstance(options, LcpSolverOptions):
+            raise TypeError(f"options must be LcpSolverOptions, got {type(options).__name__}")
+        B, n, m = self.batch_size, self.n, self.m
+        bt = self.batched
+        f = check_vector_batch("f", f, B, n, bt)
+        h = check_vector_batch("h", h, B, m, bt)
+        w0 = np.empty((B, n + 2 * m))
+        if warm_start is None:
+            w0[:, :n] = 0.0
+            w0[:, n:] = options.initial_slack
+        else:
+            if len(warm_start) != 3:
+                raise ValueError("warm_start must be a tuple (x, y, z)")
+            xs, ys, zs = warm_start
+            w0[:, :n] = check_vector_batch("warm_start x", xs, B, n, bt)
+            w0[:, n : n + m] = np.maximum(check_vector_batch("warm_start y", ys, B, m, bt), options.warm_start_floor)
+            w0[:, n + m :] = np.maximum(check_vector_batch("warm_start z", zs, B, m, bt), options.warm_start_floor)
+        return self._run(f, h, options, w0)
+
+    # -- the iteration -----------------------------------------------------
+    def _run(self, f, h, opt: LcpSolverOptions, w0: np.ndarray) -> LcpResult:
+        B, n, m = self.batch_size, self.n, self.m
+        relaxed = opt.mode == "relaxed"
+        kappa_target = opt.kappa if relaxed else 0.0
+        kappa_floor = opt.kappa if relaxed else opt.kappa_tol / opt.undercut
+        comp_tol = opt.centrality_tol * opt.kappa if relaxed else opt.kappa_tol
+        rtol, inv_m = opt.residual_tol, 1.0 / m
+
+        def comp_violation(yz):
+            return np.abs(yz - kappa_target).max(axis=1) if relaxed else yz.max(axis=1)
+
+        W = w0.copy()
+        status = np.full(B, int(LcpStatus.ITERATION_LIMIT), dtype=np.int64)
+        iters = np.zeros(B, dtype=np.int64)
+        active = np.arange(B)
+        b = np.concatenate([f, h], axis=1)
+        A, kkt, w = self._A, self._kkt, W
+        r = np.matmul(A, w[..., None])[..., 0] + b
+        yz = w[:, n : n + m] * w[:, n + m :]
+        eqv = np.abs(r).max(axis=1)
+        cv = comp_violation(yz)
+
+        for it in range(opt.max_iterations + 1):
+            # -- convergence: finished problems leave the working set -------
+            done = (eqv <= rtol) & (cv <= comp_tol)
+            if done.any():
+                status[active[done]] = LcpStatus.CONVERGED
+                W[active[done]] = w[done]
+                keep = ~done
+                active = active[keep]
+                if active.size == 0:
+                    break
+                w, r, b, A = w[keep], r[keep], b[keep], A[keep]
+                yz, eqv, cv = yz[keep], eqv[keep], cv[keep]
+                kkt = kkt.take(keep)
+            if it == opt.max_iterations:
+                break
+
+            v = w[:, n:]  # (y, z) side by side
+            y, z = v[:, :m], v[:, m:]
+            fac = kkt.factor(y, z)
+            fac.prepare(r[:, :n], r[:, n:])
+            # predictor (affine) step: complementarity target κ_target
+            a3 = kappa_target - yz
+            _, dya, dza = fac.step(a3, want_x=False)
+            s = np.maximum((-np.concatenate([dya, dza], axis=1) / v).max(axis=1), 1.0)
+            alpha_aff = (1.0 / s)[:, None]
+            mu = yz.sum(axis=1) * inv_m
+            mu_aff = ((y + alpha_aff * dya) * (z + alpha_aff * dza)).sum(axis=1) * inv_m
+            sigma = np.minimum(np.maximum(mu_aff / mu, 0.0), 1.0) ** 3
+            kap = np.maximum(sigma * mu, kappa_floor)
+            # corrector: centring plus the second-order term, same factorisation
+            dx, dy, dz = fac.step(kap[:, None] - yz - dya * dza)
+            d = np.concatenate([dx, dy, dz], axis=1)
+            bad = None
+            if not (np.isfinite(d.sum()) and fac.ok.all()):
+                bad = ~fac.ok | ~np.isfinite(d).all(axis=1)
+                d[bad] = 0.0
+            # fraction to the boundary keeps (y, z) > 0
+            s = (-d[:, n:] / v).max(axis=1)
+            tau = np.maximum(opt.step_fraction, 1.0 - cv)
+            alpha = np.where(s > 0, np.minimum(1.0, tau / np.where(s > 0, s, 1.0)), 1.0)
+            if bad is not None:
+                alpha[bad] = 0.0
+            # backtracking: halve while neither violation decreases
+            for k in range(opt.max_backtracks + 1):
+                w_new = w + alpha[:, None] * d
+                r_new = np.matmul(A, w_new[..., None])[..., 0] + b
+                yz_new = w_new[:, n : n + m] * w_new[:, n + m :]
+                eq_new = np.abs(r_new).max(axis=1)
+                cv_new = comp_violation(yz_new)
+                ok = (eq_new < eqv) | (cv_new < cv)
+                if k == opt.max_backtracks or ok.all():
+                    break
+                alpha = np.where(ok, alpha, 0.5 * alpha)
+            w, r, yz, eqv, cv = w_new, r_new, yz_new, eq_new, cv_new
+            iters[active] += 1
+
+            # -- failures: collapsed step, singular matrix, divergence ------
+            failed = alpha < opt.min_step
+            if bad is not None:
+                failed |= bad
+            big = np.abs(w).max(axis=1) > opt.max_norm
+            if big.any():
+                failed |= big
+            if failed.any():
+                fail_status = np.where(
+                    alpha < opt.min_step, LcpStatus.LINE_SEARCH_FAILURE, LcpStatus.DIVERGED
+                )
+                if bad is not None:
+                    fail_status[bad] = LcpStatus.NUMERICAL_FAILURE
+                # a problem that meets the tolerances anyway is still converged
+                conv = (eqv <= rtol) & (cv <= comp_tol)
+                status[active[failed]] = np.where(conv[failed], LcpStatus.CONVERGED, fail_status[failed])
+                W[active[failed]] = w[failed]
+                keep = ~failed
+                active = active[keep]
+                if active.size == 0:
+                    break
+                w, r, b, A = w[keep], r[keep], b[keep], A[keep]
+                yz, eqv, cv = yz[keep], eqv[keep], cv[keep]
+                kkt = kkt.take(keep)
+        if active.size:
+            W[active] = w
+
+        # guard: never hand out NaN (a failed problem keeps its last finite point)
+        if not np.isfinite(W).all():
+            nonfinite = ~np.isfinite(W).all(axis=1)
+            W[nonfinite] = np.nan_to_num(W[nonfinite], nan=0.0, posinf=0.0, neginf=0.0)
+            status[nonfinite] = LcpStatus.NUMERICAL_FAILURE
+        return self._make_result(W, status, iters, f, h, opt)
+
+    def _make_result(self, W, status, iters, f, h, opt) -> LcpResult:
+        n, m = self.n, self.m
+        r = np.matmul(self._A, W[..., None])[..., 0] + np.concatenate([f, h], axis=1)
+        x, y, z = W[:, :n], W[:, n : n + m], W[:, n + m :]
+        yz = y * z
+        res = np.abs(r).max(axis=1)
+        comp = yz.max(axis=1)
+        cen = np.abs(yz - opt.kappa).max(axis=1) if opt.mode == "relaxed" else comp
+        kap = yz.mean(axis=1)
+        if self.batched:
+            return LcpResult(x, y, z, status, iters, res, comp, cen, kap, True, opt, self)
+        return LcpResult(
+            x[0], y[0], z[0], LcpStatus(int(status[0])), int(iters[0]), float(res[0]),
+            float(comp[0]), float(cen[0]), float(kap[0]), False, opt, self,
+        )
+
+
+def solve(E, F, G, H, f, h, *, options: LcpSolverOptions | None = None, warm_start=None,
+          linear_solver: str = "structured") -> LcpResult:
+    """Solve one LCP of form (13).
+
+    Args:
+        E, F, G, H, f, h: problem data θ, shapes (n, n), (n, m), (m, n),
+            (m, m), (n,), (m,).
+        options: :class:`LcpSolverOptions`; default converge mode to 1e-8.
+        warm_start: optional initial point (x, y, z).
+        linear_solver: ``"structured"`` or ``"dense"``.
+    Returns:
+        :class:`LcpResult` with ``x``, ``y``, ``z``, ``status``,
+        ``iterations``, ``residual``; ``result.derivatives()`` gives
+        ∂(x, y, z)/∂(f, h).
+    """
+    lcp = FactoredLcp(E, F, G, H, batched=False, linear_solver=linear_solver)
+    return lcp.solve(f, h, options=options, warm_start=warm_start)
+
+
+def solve_batch(E, F, G, H, f, h, *, options: LcpSolverOptions | None = None, warm_start=None,
+                linear_solver: str = "structured") -> LcpResult:
+    """Solve B LCPs of equal size at once; every argument has a leading batch axis B."""
+    lcp = FactoredLcp(E, F, G, H, batched=True, linear_solver=linear_solver)
+    return lcp.solve(f, h, options=options, warm_start=warm_start)
