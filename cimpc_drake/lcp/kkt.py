@@ -7,10 +7,11 @@ The Newton matrix of the residual (18) has the pattern (eq. 22)
 Two interchangeable implementations solve ∂r/∂w · Δ = a for right-hand
 sides a = (a1, a2, a3):
 
-* :class:`StructuredKkt` (eqs. 23-30): Δz is eliminated with the third row,
-  then the x-block by its Schur complement.  E⁻¹, G E⁻¹, E⁻¹ F and
-  S₀ = H − G E⁻¹ F are computed once per data set ("offline"); each
-  iteration only factorises the m×m matrix S = S₀ − diag(z / y).
+* :class:`StructuredKkt` (eqs. 23-30): the x-block is eliminated by its
+  Schur complement and one of (Δy_i, Δz_i) per pair with the third row.
+  E⁻¹, G E⁻¹, E⁻¹ F and S₀ = H − G E⁻¹ F are computed once per data set
+  ("offline"); each iteration only factorises one m×m matrix, a diagonal
+  update of S₀ (see :class:`_StructuredFactor`).
 * :class:`DenseKkt`: LU of the full (n + 2m)-square matrix, the reference
   path.
 
@@ -25,6 +26,13 @@ import numpy as np
 from scipy.linalg import lapack
 
 from .data import LcpMatrices
+
+try:  # numpy's batched-solve kernel without the Python wrapper (about 6 µs less per call)
+    from numpy.linalg import _umath_linalg as _ul
+
+    _solve1 = _ul.solve1
+except (ImportError, AttributeError):  # pragma: no cover - other numpy versions
+    _solve1 = None
 
 __all__ = ["StructuredKkt", "DenseKkt", "BatchLu", "make_kkt"]
 
@@ -64,12 +72,23 @@ class BatchLu:
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """Solve A X = rhs for rhs of shape (B, k) or (B, k, c)."""
         if self._factors is None and (rhs.ndim == 2 or rhs.shape[2] == 1):
-            try:
-                if rhs.ndim == 2:
-                    return np.linalg.solve(self._a, rhs[..., None])[..., 0]
-                return np.linalg.solve(self._a, rhs)
-            except np.linalg.LinAlgError:
-                pass  # some matrix is singular: find which, below
+            if rhs.ndim == 2:
+                if _solve1 is not None:
+                    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+                        x = _solve1(self._a, rhs, signature="dd->d")
+                    if np.isfinite(x.sum()):
+                        return x
+                else:
+                    try:
+                        return np.linalg.solve(self._a, rhs[..., None])[..., 0]
+                    except np.linalg.LinAlgError:
+                        pass
+            else:
+                try:
+                    return np.linalg.solve(self._a, rhs)
+                except np.linalg.LinAlgError:
+                    pass
+            # some matrix is singular (or the result overflowed): find which, below
         if self._factors is None:
             self._factorise()
         out = np.empty_like(rhs)
@@ -119,23 +138,46 @@ class StructuredKkt:
         return out
 
     def factor(self, y: np.ndarray, z: np.ndarray) -> "_StructuredFactor":
-        """Factorise S = S₀ − diag(z / y) at the point (y, z), shapes (B, m)."""
+        """Factorise the condensed matrix at the point (y, z), shapes (B, m)."""
         return _StructuredFactor(self, y, z)
 
     def condensed_matrix(self, y: np.ndarray, z: np.ndarray) -> np.ndarray:
-        """The m×m matrix S = H − G E⁻¹ F − diag(y⁻¹ ∘ z) of eq. 28."""
-        S = self.S0.copy()
-        m = self.m
-        S.reshape(S.shape[0], m * m)[:, :: m + 1] -= z / y
-        return S
+        """The m×m matrix factorised at (y, z) (see :class:`_StructuredFactor`)."""
+        return _StructuredFactor(self, y, z, factorise=False).matrix
 
 
 class _StructuredFactor:
-    __slots__ = ("kkt", "y", "z", "lu", "_c", "_ex")
+    """The condensed Newton system at one point (y, z) (eqs. 25-30).
 
-    def __init__(self, kkt: StructuredKkt, y, z):
+    Eliminating x leaves S₀ Δy + Δz = ρ (S₀ = H − G E⁻¹ F, ρ = a2 − G E⁻¹ a1)
+    and z ∘ Δy + y ∘ Δz = a3.  The paper eliminates Δz = (a3 − z ∘ Δy) / y
+    everywhere, giving S₀ − diag(z / y); near a solution z / y grows without
+    bound for inactive pairs and Δz inherits the rounding error of Δy times
+    z / y.  Here each pair eliminates the variable of its *larger* partner:
+    Δz_i = (a3_i − z_i Δy_i) / y_i when y_i ≥ z_i, Δy_i = (a3_i − y_i Δz_i) / z_i
+    otherwise.  With u the kept unknowns, Δy = p + c ∘ u, Δz = q + e ∘ u and
+
+        (S₀ diag(c) + diag(e)) u = ρ − S₀ p − q,
+
+    |c|, |e| <= 1.  It is the same m×m solve as eq. 29 (a column scaling of
+    S₀ − diag(z / y)), at the same cost, without the huge entries.
+    """
+
+    __slots__ = ("kkt", "y", "z", "lu", "matrix", "_c", "_e", "_iy", "_iz", "_rho", "_ex")
+
+    def __init__(self, kkt: StructuredKkt, y, z, factorise: bool = True):
         self.kkt, self.y, self.z = kkt, y, z
-        self.lu = BatchLu(kkt.condensed_matrix(y, z))
+        keep_y = y >= z
+        t = np.minimum(y, z) / np.maximum(y, z)  # z / y where y is kept, else y / z
+        self._c = np.where(keep_y, 1.0, -t)
+        self._e = np.where(keep_y, -t, 1.0)
+        self._iy = keep_y / y
+        self._iz = ~keep_y / z
+        S = kkt.S0 * self._c[:, None, :]
+        m = kkt.m
+        S.reshape(S.shape[0], m * m)[:, :: m + 1] += self._e
+        self.matrix = S
+        self.lu = BatchLu(S) if factorise else None
 
     @property
     def ok(self) -> np.ndarray:
@@ -146,34 +188,36 @@ class _StructuredFactor:
         predictor and the corrector: a1 = −r1, a2 = −r2 (vectors (B, n), (B, m))."""
         k = self.kkt
         if k.n:
-            self._c = (k.GEinv @ r1[..., None])[..., 0] - r2
+            self._rho = (k.GEinv @ r1[..., None])[..., 0] - r2
             self._ex = -(k.Einv @ r1[..., None])[..., 0]
         else:
-            self._c = -r2
+            self._rho = -r2
             self._ex = r1[:, :0]
 
     def step(self, a3: np.ndarray, want_x: bool = True):
         """Newton step for a1 = −r1, a2 = −r2 (see :meth:`prepare`) and the
         complementarity right-hand side a3 (B, m); returns (Δx or None, Δy, Δz)."""
-        y = self.y
-        dy = self.lu.solve(self._c - a3 / y)
-        dz = (a3 - self.z * dy) / y
+        k = self.kkt
+        p = a3 * self._iz
+        q = a3 * self._iy
+        u = self.lu.solve(self._rho - (k.S0 @ p[..., None])[..., 0] - q)
+        dy = p + self._c * u
+        dz = q + self._e * u
         if not want_x:
             return None, dy, dz
-        k = self.kkt
         dx = self._ex - (k.EinvF @ dy[..., None])[..., 0] if k.n else self._ex
         return dx, dy, dz
 
     def solve(self, a1, a2, a3):
         """Δ for right-hand sides a1 (B, n, k), a2 (B, m, k), a3 (B, m, k) (eqs. 25-30)."""
         k = self.kkt
-        yinv = 1.0 / self.y[..., None]
-        rhs = a2 - a3 * yinv  # r̃_y of eq. 26
-        if k.n:
-            rhs = rhs - k.GEinv @ a1
-        dy = self.lu.solve(rhs)  # eq. 29
-        dx = k.Einv @ a1 - k.EinvF @ dy if k.n else a1  # eq. 30
-        dz = (a3 - self.z[..., None] * dy) * yinv  # eq. 27
+        rho = a2 - k.GEinv @ a1 if k.n else a2
+        p = a3 * self._iz[..., None]
+        q = a3 * self._iy[..., None]
+        u = self.lu.solve(rho - k.S0 @ p - q)
+        dy = p + self._c[..., None] * u
+        dz = q + self._e[..., None] * u
+        dx = k.Einv @ a1 - k.EinvF @ dy if k.n else a1
         return dx, dy, dz
 
 

@@ -250,12 +250,10 @@ class LcpResult:
         lcp = self._lcp
         n, m, B = lcp.n, lcp.m, lcp.batch_size
         k = n + m
-        I = np.broadcast_to(np.eye(k), (B, k, k))
-        dx, dy, dz = self.sensitivity(I[:, :n], I[:, n:])
-        sl = (slice(None), slice(None), slice(0, n)), (slice(None), slice(None), slice(n, k))
-        if not self.batched:
-            sl = (slice(None), slice(0, n)), (slice(None), slice(n, k))
-        return LcpDerivatives(dx[sl[0]], dx[sl[1]], dy[sl[0]], dy[sl[1]], dz[sl[0]], dz[sl[1]])
+        eye = np.eye(k) if not self.batched else np.broadcast_to(np.eye(k), (B, k, k))
+        dx, dy, dz = self.sensitivity(eye[..., :n, :], eye[..., n:, :])
+        f_cols, h_cols = (Ellipsis, slice(0, n)), (Ellipsis, slice(n, k))
+        return LcpDerivatives(dx[f_cols], dx[h_cols], dy[f_cols], dy[h_cols], dz[f_cols], dz[h_cols])
 
 
 class FactoredLcp:
@@ -302,7 +300,8 @@ class FactoredLcp:
     def matrices(self) -> LcpMatrices:
         return self._mats
 
-    def solve(self, f, h, *, options: LcpSolverOptions | None = None, warm_start=None) -> LcpResult:
+    def solve(self, f, h, *, options: LcpSolverOptions | None = None, warm_start=None,
+              trace: list | None = None) -> LcpResult:
         """Solve with vectors f (n,) and h (m,) (or (B, n), (B, m) when batched).
 
         Args:
@@ -310,6 +309,9 @@ class FactoredLcp:
             options: :class:`LcpSolverOptions` (default: converge mode).
             warm_start: optional (x, y, z) initial point (y, z are raised to
                 ``options.warm_start_floor``).
+            trace: optional list; each iteration appends a tuple
+                (batch indices of the working set, their iterates w = (x, y, z))
+                before the Newton step (for diagnostics and tests).
         Returns:
             :class:`LcpResult`. Never raises on a numerical failure; the
             status says what happened and the arrays are finite.
@@ -333,10 +335,11 @@ class FactoredLcp:
             w0[:, :n] = check_vector_batch("warm_start x", xs, B, n, bt)
             w0[:, n : n + m] = np.maximum(check_vector_batch("warm_start y", ys, B, m, bt), options.warm_start_floor)
             w0[:, n + m :] = np.maximum(check_vector_batch("warm_start z", zs, B, m, bt), options.warm_start_floor)
-        return self._run(f, h, options, w0)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            return self._run(f, h, options, w0, trace)
 
     # -- the iteration -----------------------------------------------------
-    def _run(self, f, h, opt: LcpSolverOptions, w0: np.ndarray) -> LcpResult:
+    def _run(self, f, h, opt: LcpSolverOptions, w0: np.ndarray, trace=None) -> LcpResult:
         B, n, m = self.batch_size, self.n, self.m
         relaxed = opt.mode == "relaxed"
         kappa_target = opt.kappa if relaxed else 0.0
@@ -374,6 +377,8 @@ class FactoredLcp:
             if it == opt.max_iterations:
                 break
 
+            if trace is not None:
+                trace.append((active.copy(), w.copy()))
             v = w[:, n:]  # (y, z) side by side
             y, z = v[:, :m], v[:, m:]
             fac = kkt.factor(y, z)
