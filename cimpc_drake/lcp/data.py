@@ -38,6 +38,9 @@ def as_float_array(name: str, value) -> np.ndarray:
 
 
 def _check_finite(name: str, arr: np.ndarray) -> None:
+    # fast path: a finite sum means every entry is finite (an overflowing sum falls through)
+    if arr.size and np.isfinite(arr.sum()):
+        return
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} contains NaN or Inf")
 

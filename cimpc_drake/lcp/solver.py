@@ -35,8 +35,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import kernel as _kernel
 from .data import LcpMatrices, as_float_array, check_vector_batch
-from .kkt import DenseKkt, StructuredKkt, make_kkt
+from .kkt import make_kkt
 
 __all__ = [
     "LcpStatus",
@@ -169,20 +170,35 @@ class LcpResult:
         )
 
     # -- implicit differentiation (eqs. 15-17) ------------------------------
-    def _batched_yz(self):
-        y, z = (self.y, self.z) if self.batched else (self.y[None], self.z[None])
-        return y, z
-
-    def _get_factor(self):
+    def _newton_solve(self, a1, a2, a3):
+        """Solve ∂r/∂w Δ = (a1, a2, a3) at the returned point; batched (B, ., k) arrays
+        (a3 may be None for zero).  Returns (Δ (B, N, k), ok (B,)), Δ = 0 where singular."""
+        lcp = self._lcp
+        if lcp.backend == "compiled":
+            W = np.concatenate([self.x, self.y, self.z], axis=-1)
+            W = W if self.batched else W[None]
+            c = np.ascontiguousarray
+            out, ok = _kernel.sensitivity(lcp.linear_solver == "structured", lcp._A, lcp._pre, c(W),
+                                          c(a1), c(a2), None if a3 is None else c(a3))
+            return out, ok
         if self._factor is None:
-            y, z = self._batched_yz()
-            self._factor = self._lcp._kkt.factor(y, z)
-        return self._factor
+            y, z = (self.y, self.z) if self.batched else (self.y[None], self.z[None])
+            self._factor = lcp._kkt.factor(y, z)
+        fac = self._factor
+        if a3 is None:
+            a3 = np.zeros((a2.shape[0], lcp.m, a2.shape[2]))
+        dx, dy, dz = fac.solve(a1, a2, a3)
+        out = np.concatenate([dx, dy, dz], axis=1)
+        ok = fac.ok & np.isfinite(out).all(axis=(1, 2))
+        out[~ok] = 0.0
+        return out, ok
 
     @property
     def sensitivity_ok(self):
         """False where the Newton matrix at the solution is singular (derivatives then zero)."""
-        ok = self._get_factor().ok
+        lcp = self._lcp
+        B, n, m = lcp.batch_size, lcp.n, lcp.m
+        _, ok = self._newton_solve(np.zeros((B, n, 1)), np.zeros((B, m, 1)), None)
         return ok if self.batched else bool(ok[0])
 
     def sensitivity_general(self, dr_dtheta) -> np.ndarray:
@@ -202,9 +218,9 @@ class LcpResult:
                 f"dr_dtheta must have shape {'(B, ' if self.batched else '('}{n + 2 * m}, k), got "
                 f"{np.shape(dr_dtheta)}"
             )
-        dx, dy, dz = self._get_factor().solve(-a[:, :n], -a[:, n : n + m], -a[:, n + m :])
-        out = np.concatenate([dx, dy, dz], axis=1)
-        out[~self._get_factor().ok] = 0.0
+        if not np.isfinite(a).all():
+            raise ValueError("dr_dtheta contains NaN or Inf")
+        out, _ = self._newton_solve(-a[:, :n], -a[:, n : n + m], -a[:, n + m :])
         return out if self.batched else out[0]
 
     def sensitivity(self, df_dtheta=None, dh_dtheta=None):
@@ -232,15 +248,14 @@ class LcpResult:
                 raise ValueError(f"{name} must have {rows} rows (and batch {B}), got shape {np.shape(val)}")
             if k is not None and a.shape[2] != k:
                 raise ValueError(f"{name} has {a.shape[2]} columns, the other has {k}")
+            if not np.isfinite(a).all():
+                raise ValueError(f"{name} contains NaN or Inf")
             k = a.shape[2]
             mats[name] = a
         a1 = -mats["df_dtheta"] if "df_dtheta" in mats else np.zeros((B, n, k))
         a2 = -mats["dh_dtheta"] if "dh_dtheta" in mats else np.zeros((B, m, k))
-        fac = self._get_factor()
-        dx, dy, dz = fac.solve(a1, a2, np.zeros((B, m, k)))
-        bad = ~fac.ok
-        if bad.any():
-            dx[bad] = dy[bad] = dz[bad] = 0.0
+        out, _ = self._newton_solve(a1, a2, None)
+        dx, dy, dz = out[:, :n], out[:, n : n + m], out[:, n + m :]
         if self.batched:
             return dx, dy, dz
         return dx[0], dy[0], dz[0]
@@ -269,13 +284,23 @@ class FactoredLcp:
         batched: whether the blocks carry a leading batch axis.
         linear_solver: ``"structured"`` (Schur complement, eqs. 23-30) or
             ``"dense"`` (LU of the full Newton matrix, the reference path).
+        backend: ``"auto"`` (the compiled loop when it is built, else numpy),
+            ``"compiled"`` or ``"numpy"``.  Both run the same algorithm; the
+            numpy one is the reference and supports ``trace``.
     """
 
-    def __init__(self, E, F, G, H, *, batched: bool = False, linear_solver: str = "structured"):
+    def __init__(self, E, F, G, H, *, batched: bool = False, linear_solver: str = "structured",
+                 backend: str = "auto"):
+        if backend not in ("auto", "compiled", "numpy"):
+            raise ValueError(f"backend must be 'auto', 'compiled' or 'numpy', got {backend!r}")
+        if backend == "compiled" and not _kernel.available():
+            raise ValueError(f"backend 'compiled' is not available: {_kernel.load_error()}")
         self._mats = LcpMatrices.create(E, F, G, H, batched=batched)
         self.batched = batched
         self._kkt = make_kkt(self._mats, linear_solver)
         self.linear_solver = linear_solver
+        self.backend = "compiled" if backend == "auto" and _kernel.available() else (
+            "numpy" if backend == "auto" else backend)
         mats = self._mats
         B, n, m = mats.batch_size, mats.n, mats.m
         A = np.zeros((B, n + m, n + 2 * m))
@@ -283,6 +308,11 @@ class FactoredLcp:
         A[:, n:, :n], A[:, n:, n : n + m] = mats.G, mats.H
         A[:, n:, n + m :] = np.eye(m)
         self._A = A  # equality rows of r(w): [[E, F, 0], [G, H, I]]
+        self._pre = None
+        if self.backend == "compiled":
+            k = self._kkt
+            self._pre = (k.Einv, k.GEinv, k.EinvF, k.S0) if linear_solver == "structured" else None
+            self._ptrs = _kernel.pointers(A, self._pre)
 
     @property
     def n(self) -> int:
@@ -335,8 +365,21 @@ class FactoredLcp:
             w0[:, :n] = check_vector_batch("warm_start x", xs, B, n, bt)
             w0[:, n : n + m] = np.maximum(check_vector_batch("warm_start y", ys, B, m, bt), options.warm_start_floor)
             w0[:, n + m :] = np.maximum(check_vector_batch("warm_start z", zs, B, m, bt), options.warm_start_floor)
+        if self.backend == "compiled" and trace is None:
+            return self._run_compiled(f, h, options, w0)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             return self._run(f, h, options, w0, trace)
+
+    def _run_compiled(self, f, h, opt: LcpSolverOptions, w0: np.ndarray) -> LcpResult:
+        b = np.concatenate([f, h], axis=1)
+        status, iters, res = _kernel.run(self.linear_solver == "structured", self._ptrs, b, w0,
+                                         _options_vector(opt))
+        if not np.isfinite(w0.sum()):
+            nonfinite = ~np.isfinite(w0).all(axis=1)
+            w0[nonfinite] = np.nan_to_num(w0[nonfinite], nan=0.0, posinf=0.0, neginf=0.0)
+            status[nonfinite] = LcpStatus.NUMERICAL_FAILURE
+            res = None
+        return self._make_result(w0, status, iters, f, h, opt, res)
 
     # -- the iteration -----------------------------------------------------
     def _run(self, f, h, opt: LcpSolverOptions, w0: np.ndarray, trace=None) -> LcpResult:
@@ -453,15 +496,16 @@ class FactoredLcp:
             status[nonfinite] = LcpStatus.NUMERICAL_FAILURE
         return self._make_result(W, status, iters, f, h, opt)
 
-    def _make_result(self, W, status, iters, f, h, opt) -> LcpResult:
+    def _make_result(self, W, status, iters, f, h, opt, res=None) -> LcpResult:
         n, m = self.n, self.m
-        r = np.matmul(self._A, W[..., None])[..., 0] + np.concatenate([f, h], axis=1)
+        if res is None:
+            r = np.matmul(self._A, W[..., None])[..., 0] + np.concatenate([f, h], axis=1)
+            res = np.abs(r).max(axis=1)
         x, y, z = W[:, :n], W[:, n : n + m], W[:, n + m :]
         yz = y * z
-        res = np.abs(r).max(axis=1)
         comp = yz.max(axis=1)
         cen = np.abs(yz - opt.kappa).max(axis=1) if opt.mode == "relaxed" else comp
-        kap = yz.mean(axis=1)
+        kap = yz.sum(axis=1) / m
         if self.batched:
             return LcpResult(x, y, z, status, iters, res, comp, cen, kap, True, opt, self)
         return LcpResult(
@@ -470,8 +514,16 @@ class FactoredLcp:
         )
 
 
+def _options_vector(o: LcpSolverOptions) -> np.ndarray:
+    """Options in the layout of the compiled kernel (``O_*`` in _ipm_kernel.c)."""
+    return np.array([
+        1.0 if o.mode == "relaxed" else 0.0, o.kappa, o.kappa_tol, o.residual_tol, o.centrality_tol,
+        o.max_iterations, o.undercut, o.max_backtracks, o.step_fraction, o.min_step, o.max_norm,
+    ], dtype=np.float64)
+
+
 def solve(E, F, G, H, f, h, *, options: LcpSolverOptions | None = None, warm_start=None,
-          linear_solver: str = "structured") -> LcpResult:
+          linear_solver: str = "structured", backend: str = "auto") -> LcpResult:
     """Solve one LCP of form (13).
 
     Args:
@@ -480,17 +532,18 @@ def solve(E, F, G, H, f, h, *, options: LcpSolverOptions | None = None, warm_sta
         options: :class:`LcpSolverOptions`; default converge mode to 1e-8.
         warm_start: optional initial point (x, y, z).
         linear_solver: ``"structured"`` or ``"dense"``.
+        backend: ``"auto"``, ``"compiled"`` or ``"numpy"`` (see :class:`FactoredLcp`).
     Returns:
         :class:`LcpResult` with ``x``, ``y``, ``z``, ``status``,
         ``iterations``, ``residual``; ``result.derivatives()`` gives
         ∂(x, y, z)/∂(f, h).
     """
-    lcp = FactoredLcp(E, F, G, H, batched=False, linear_solver=linear_solver)
+    lcp = FactoredLcp(E, F, G, H, batched=False, linear_solver=linear_solver, backend=backend)
     return lcp.solve(f, h, options=options, warm_start=warm_start)
 
 
 def solve_batch(E, F, G, H, f, h, *, options: LcpSolverOptions | None = None, warm_start=None,
-                linear_solver: str = "structured") -> LcpResult:
+                linear_solver: str = "structured", backend: str = "auto") -> LcpResult:
     """Solve B LCPs of equal size at once; every argument has a leading batch axis B."""
-    lcp = FactoredLcp(E, F, G, H, batched=True, linear_solver=linear_solver)
+    lcp = FactoredLcp(E, F, G, H, batched=True, linear_solver=linear_solver, backend=backend)
     return lcp.solve(f, h, options=options, warm_start=warm_start)

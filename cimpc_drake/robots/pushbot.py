@@ -1,0 +1,53 @@
+"""Pushbot: an inverted pendulum with a prismatic arm that pushes on two walls.
+
+q = (theta, d). ``theta`` is the pole angle about +y (0 upright; the tip at
+(sin theta, 0, cos theta)); ``d`` is the arm extension along the pole-local x
+axis (0 at the tip; the arm end at tip + d (cos theta, 0, -sin theta)). The
+pivot is fixed at the world origin, so there is no floating base; ``base_body``
+is the pole. Julia ContactImplicitMPC.jl: theta_julia = -theta, d identical.
+
+Inputs: pole torque (``pole_pivot``), arm force (``arm_extension``).
+Contacts: the arm end against the left wall (x = -0.5, facing +x) and the right
+wall (x = +0.5, facing -x); two coincident 1 mm spheres, each filtered to its
+own wall by ``add_robot_plant``. q_nominal is the upright pose with the arm
+centred, touching neither wall (``stance = ()``).
+"""
+
+import numpy as np
+
+from cimpc_drake.contact import terrain as _terrain
+from cimpc_drake.contact.points import ContactPoint
+from cimpc_drake.robots.spec import RobotSpec
+
+CONTACT_RADIUS = 0.001  # m; SDFormat rejects zero-radius spheres
+
+
+def default_terrain() -> _terrain.Terrain:
+    """Walls at x = -0.5 ("left_wall") and x = +0.5 ("right_wall")."""
+    return _terrain.walls(-0.5, 0.5, x_range=(-1.5, 1.5), width=1.0)
+
+
+def from_julia(q_julia) -> np.ndarray:
+    """Julia pushbot coordinates (theta_j, d) (..., 2) -> plant q = (-theta_j, d)."""
+    q = np.array(q_julia, dtype=float)
+    q[..., 0] = -q[..., 0]
+    return q
+
+
+SPEC = RobotSpec(
+    name="pushbot",
+    model_file="pushbot.sdf",
+    planar=True,
+    contacts=(
+        ContactPoint("arm_end_left", "arm", (0.0, 0.0, 0.0), CONTACT_RADIUS, "left_wall"),
+        ContactPoint("arm_end_right", "arm", (0.0, 0.0, 0.0), CONTACT_RADIUS, "right_wall"),
+    ),
+    inputs=("pole_pivot", "arm_extension"),
+    friction=0.5,
+    terrain=default_terrain,
+    q_nominal=(0.0, 0.0),
+    base_body="pole",
+    position_names=("pole_pivot", "arm_extension"),
+    description="inverted pendulum with a prismatic arm pushing on walls at x = +-0.5 m",
+    stance=(),
+)

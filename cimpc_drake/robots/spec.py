@@ -1,0 +1,160 @@
+"""The robot description type: a model file plus contact points, inputs and defaults."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from cimpc_drake.contact.points import BodyTorqueInput, ContactPoint
+from cimpc_drake.contact.terrain import Terrain
+from cimpc_drake.resources import model_path
+
+__all__ = ["RobotSpec"]
+
+
+def _names(field: str, values, *, allow_empty: bool = False) -> tuple[str, ...]:
+    if isinstance(values, str) or not isinstance(values, (tuple, list)):
+        raise ValueError(f"{field} must be a tuple of names, got {values!r}")
+    out = tuple(values)
+    if not out and not allow_empty:
+        raise ValueError(f"{field} must not be empty")
+    for v in out:
+        if not isinstance(v, str) or not v:
+            raise ValueError(f"{field}: names must be non-empty strings, got {v!r}")
+    dup = sorted({v for v in out if out.count(v) > 1})
+    if dup:
+        raise ValueError(f"{field}: duplicate name(s) {', '.join(dup)}")
+    return out
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """Everything the algorithms need to know about one robot (data only).
+
+    Attributes:
+        name: registry name (also the model name inside ``model_file``).
+        model_file: file name under ``models/`` (see :attr:`model_path`).
+        planar: True for robots moving in the world x-z plane.
+        contacts: contact points, in the order the planner stacks them.
+        inputs: control inputs in input order; each the name of an actuated
+            joint (str) or an idealised :class:`BodyTorqueInput`.
+        friction: Coulomb friction coefficient for the robot on its terrain.
+        terrain: zero-argument callable returning the default :class:`Terrain`.
+        q_nominal: a configuration (plant q order) with every ``stance``
+            contact on the default terrain (|phi| <= 1e-6).
+        base_body: name of the floating (or root) body.
+        position_names: names of q entries in plant order (joint names).
+        description: one-line description.
+        stance: names of the contacts touching the terrain at ``q_nominal``
+            (None: all contacts).
+    """
+
+    name: str
+    model_file: str
+    planar: bool
+    contacts: tuple[ContactPoint, ...]
+    inputs: tuple[str | BodyTorqueInput, ...]
+    friction: float
+    terrain: Callable[[], Terrain]
+    q_nominal: tuple[float, ...]
+    base_body: str
+    position_names: tuple[str, ...]
+    description: str = ""
+    stance: tuple[str, ...] | None = None
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(f"name must be a non-empty string, got {self.name!r}")
+        if not isinstance(self.model_file, str) or not self.model_file:
+            raise ValueError(f"model_file must be a non-empty file name, got {self.model_file!r}")
+        if not isinstance(self.planar, bool):
+            raise ValueError(f"planar must be a bool, got {self.planar!r}")
+        contacts = tuple(self.contacts)
+        if not contacts or not all(isinstance(c, ContactPoint) for c in contacts):
+            raise ValueError("contacts must be a non-empty tuple of ContactPoint")
+        _names("contacts", [c.name for c in contacts])
+        object.__setattr__(self, "contacts", contacts)
+        inputs = tuple(self.inputs)
+        for u in inputs:
+            if not (isinstance(u, BodyTorqueInput) or (isinstance(u, str) and u)):
+                raise ValueError(f"inputs: expected joint names or BodyTorqueInput, got {u!r}")
+        _names("inputs", [u.name if isinstance(u, BodyTorqueInput) else u for u in inputs])
+        object.__setattr__(self, "inputs", inputs)
+        try:
+            mu = float(self.friction)
+        except (TypeError, ValueError):
+            raise ValueError(f"friction must be a positive number, got {self.friction!r}") from None
+        if not math.isfinite(mu) or mu <= 0.0:
+            raise ValueError(f"friction must be a positive number, got {self.friction!r}")
+        object.__setattr__(self, "friction", mu)
+        if not callable(self.terrain):
+            raise ValueError("terrain must be a zero-argument callable returning a Terrain")
+        if not isinstance(self.base_body, str) or not self.base_body:
+            raise ValueError(f"base_body must be a non-empty string, got {self.base_body!r}")
+        names = _names("position_names", self.position_names)
+        object.__setattr__(self, "position_names", names)
+        try:
+            q = tuple(float(v) for v in self.q_nominal)
+        except (TypeError, ValueError):
+            raise ValueError(f"q_nominal must be a tuple of numbers, got {self.q_nominal!r}") from None
+        if len(q) != len(names) or not all(math.isfinite(v) for v in q):
+            raise ValueError(
+                f"q_nominal must have {len(names)} finite entries (one per position name), got {q!r}"
+            )
+        object.__setattr__(self, "q_nominal", q)
+        if not isinstance(self.description, str):
+            raise ValueError("description must be a string")
+        if self.stance is not None:
+            stance = _names("stance", self.stance, allow_empty=True)
+            known = {c.name for c in contacts}
+            for s in stance:
+                if s not in known:
+                    raise ValueError(f"stance: unknown contact name {s!r}")
+            object.__setattr__(self, "stance", stance)
+
+    # ----------------------------------------------------------------- conveniences
+    @property
+    def model_path(self) -> Path:
+        """Absolute path of the model file."""
+        return model_path(self.model_file)
+
+    @property
+    def nq(self) -> int:
+        """Number of configuration coordinates (= number of velocities)."""
+        return len(self.position_names)
+
+    @property
+    def nu(self) -> int:
+        """Number of control inputs."""
+        return len(self.inputs)
+
+    @property
+    def nc(self) -> int:
+        """Number of contact points."""
+        return len(self.contacts)
+
+    @property
+    def input_names(self) -> tuple[str, ...]:
+        """Input names in input order."""
+        return tuple(u.name if isinstance(u, BodyTorqueInput) else u for u in self.inputs)
+
+    @property
+    def contact_names(self) -> tuple[str, ...]:
+        """Contact names in contact order."""
+        return tuple(c.name for c in self.contacts)
+
+    @property
+    def stance_contacts(self) -> tuple[ContactPoint, ...]:
+        """Contacts touching the terrain at ``q_nominal``."""
+        if self.stance is None:
+            return self.contacts
+        return tuple(c for c in self.contacts if c.name in self.stance)
+
+    def contact(self, name: str) -> ContactPoint:
+        """The contact point called ``name`` (ValueError otherwise)."""
+        for c in self.contacts:
+            if c.name == name:
+                return c
+        raise ValueError(f"name: unknown contact {name!r}; known: {', '.join(self.contact_names)}")
