@@ -1,0 +1,54 @@
+"""The compiled loop and the numpy reference run the same algorithm."""
+
+import os
+
+import numpy as np
+import pytest
+
+from cimpc_drake.lcp import FactoredLcp, LcpSolverOptions, kernel
+from cimpc_drake.lcp.testing import random_lcp_batch
+
+if not kernel.available():
+    if os.environ.get("CIMPC_REQUIRE_KERNEL") == "1":
+        raise RuntimeError(f"compiled LCP kernel required but unavailable: {kernel.load_error()}")
+    pytest.skip(f"compiled kernel unavailable: {kernel.load_error()}", allow_module_level=True)
+
+
+@pytest.mark.parametrize("linear_solver", ["structured", "dense"])
+@pytest.mark.parametrize("mode", ["converge", "relaxed"])
+@pytest.mark.parametrize("n,m", [(2, 8), (4, 4), (7, 6), (11, 16), (18, 24), (0, 5)])
+def test_compiled_matches_numpy(n, m, mode, linear_solver):
+    rng = np.random.default_rng(n + 7 * m)
+    P = random_lcp_batch(rng, n, m, 60, degenerate_probability=0.15)
+    opts = LcpSolverOptions(mode=mode)
+    res = {}
+    for backend in ("compiled", "numpy"):
+        lcp = FactoredLcp(P.E, P.F, P.G, P.H, batched=True, linear_solver=linear_solver, backend=backend)
+        assert lcp.backend == backend
+        res[backend] = lcp.solve(P.f, P.h, options=opts)
+    c, p = res["compiled"], res["numpy"]
+    np.testing.assert_array_equal(c.status, p.status)
+    assert np.abs(c.iterations - p.iterations).max() <= 1
+    same = c.iterations == p.iterations
+    assert same.mean() > 0.9
+    for a in ("x", "y", "z"):
+        np.testing.assert_allclose(getattr(c, a)[same], getattr(p, a)[same], atol=1e-8)
+    np.testing.assert_allclose(c.residual[same], p.residual[same], atol=1e-10)
+    # derivatives at the same point agree to rounding
+    dc, dp = c.derivatives(), p.derivatives()
+    for a, b in zip(dc, dp):
+        if b.size == 0:
+            continue
+        np.testing.assert_allclose(a[same], b[same], atol=1e-6 * max(1.0, np.abs(b).max()))
+
+
+def test_compiled_general_sensitivity_with_a3():
+    rng = np.random.default_rng(9)
+    P = random_lcp_batch(rng, 5, 7, 4)
+    opts = LcpSolverOptions.relaxed(1e-3)
+    dr = rng.standard_normal((4, 5 + 14, 3))
+    out = {}
+    for backend in ("compiled", "numpy"):
+        R = FactoredLcp(P.E, P.F, P.G, P.H, batched=True, backend=backend).solve(P.f, P.h, options=opts)
+        out[backend] = R.sensitivity_general(dr)
+    np.testing.assert_allclose(out["compiled"], out["numpy"], rtol=1e-7, atol=1e-9)
