@@ -13,6 +13,7 @@ derivatives (eqs. 15-17).
 
 from .data import LcpMatrices, residual
 from .kkt import DenseKkt, StructuredKkt
+from .polish import polish
 from .solver import (
     FactoredLcp,
     LcpDerivatives,
@@ -32,6 +33,7 @@ __all__ = [
     "LcpSolverOptions",
     "LcpStatus",
     "StructuredKkt",
+    "polish",
     "residual",
     "solve",
     "solve_batch",

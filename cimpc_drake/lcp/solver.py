@@ -314,6 +314,26 @@ class FactoredLcp:
             self._pre = (k.Einv, k.GEinv, k.EinvF, k.S0) if linear_solver == "structured" else None
             self._ptrs = _kernel.pointers(A, self._pre)
 
+    def take(self, index) -> "FactoredLcp":
+        """The sub-batch ``index`` (int array or slice), sharing nothing mutable and
+        re-using the pre-factorisation (no new offline work)."""
+        if not self.batched:
+            raise ValueError("take: only a batched FactoredLcp has sub-batches")
+        out = FactoredLcp.__new__(FactoredLcp)
+        out._mats = self._mats.take(index)
+        out.batched = True
+        out._kkt = self._kkt.take(index)
+        out.linear_solver, out.backend = self.linear_solver, self.backend
+        out._A = np.ascontiguousarray(self._A[index])
+        out._pre = None
+        if out.backend == "compiled":
+            k = out._kkt
+            if out.linear_solver == "structured":
+                out._pre = tuple(np.ascontiguousarray(a) for a in (k.Einv, k.GEinv, k.EinvF, k.S0))
+                k.Einv, k.GEinv, k.EinvF, k.S0 = out._pre
+            out._ptrs = _kernel.pointers(out._A, out._pre)
+        return out
+
     @property
     def n(self) -> int:
         return self._mats.n

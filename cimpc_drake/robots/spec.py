@@ -80,7 +80,7 @@ class RobotSpec:
         for u in inputs:
             if not (isinstance(u, BodyTorqueInput) or (isinstance(u, str) and u)):
                 raise ValueError(f"inputs: expected joint names or BodyTorqueInput, got {u!r}")
-        _names("inputs", [u.name if isinstance(u, BodyTorqueInput) else u for u in inputs])
+        _names("inputs", [u.name if isinstance(u, BodyTorqueInput) else u for u in inputs], allow_empty=True)
         object.__setattr__(self, "inputs", inputs)
         try:
             mu = float(self.friction)

@@ -1,0 +1,279 @@
+"""One-step contact dynamics as an LCP of form (13) (paper eqs. 4-12).
+
+Discretisation (the paper's eq. 5, implicit in the new configuration): with
+configurations q⁻ (previous), q (current), q⁺ (next), velocities by finite
+differences, and **impulses over the step** (force × h) for the inputs u, the
+normal contact variables γ and the friction variables β,
+
+    M⁺ (q⁺ − q)/h − M⁻ (q − q⁻)/h + h C − Jnᵀ γ − Pᵀ β − B u − j = 0      (5)
+    s_φ = φ(q⁺) + a                     γ ∘ s_φ = 0                         (6)
+    η   = P (q⁺ − q)/h + E ψ            β ∘ η  = 0                          (7)
+    s_ψ = μ γ − Eᵀ β                    ψ ∘ s_ψ = 0                         (8)
+
+with γ, β, ψ, s_φ, η, s_ψ ≥ 0, E the (nc·d × nc) map from contact to friction
+direction, j an external generalised impulse and a a per-contact height
+offset (eq. 38; zero for simulation).  ψ is the sliding speed (friction dual).
+
+The terms (M⁺, C, Jn, P, B, φ, N) are evaluated at a *linearisation point*
+q_lin and φ(q⁺) ≈ φ(q_lin) + N(q_lin)(q⁺ − q_lin):
+
+* ``q_lin = q``, M⁻ = M(q⁻): the partially linearised LCP of eq. 12;
+* ``q_lin = q⁺`` (iterated to a fixed point), M⁻ = M(q): the nonlinear
+  problem of eq. 11 (:func:`nonlinear_step`, used by the LcpSimulator);
+* ``q_lin = q̄⁺`` of a reference knot: the time-varying LCP of eqs. 19-21
+  (:mod:`cimpc_drake.contact.tvlcp`), which is exact at the reference.
+
+In the LCP: x = q⁺, y = (γ, ψ, β), z = (s_φ, s_ψ, η).  Given the evaluated
+terms the rows are affine in θ = (q⁻, q, u): f = f₀ + D_f θ, h = h₀ + D_h θ.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cimpc_drake.lcp import FactoredLcp, LcpSolverOptions, LcpStatus, polish
+
+from .model import ContactTerms
+
+__all__ = ["ContactLayout", "StepLcp", "build_step_lcp", "step_lcp", "nonlinear_step", "StepResult"]
+
+
+@dataclass(frozen=True)
+class ContactLayout:
+    """Index layout of y = (γ, ψ, β) and z = (s_φ, s_ψ, η) for nc contacts with d directions."""
+
+    nc: int
+    d: int
+
+    @property
+    def m(self) -> int:
+        return self.nc * (2 + self.d)
+
+    @property
+    def gamma(self) -> slice:
+        return slice(0, self.nc)
+
+    @property
+    def psi(self) -> slice:
+        return slice(self.nc, 2 * self.nc)
+
+    @property
+    def beta(self) -> slice:
+        return slice(2 * self.nc, self.m)
+
+    def direction_map(self) -> np.ndarray:
+        """E: (nc·d, nc), 1 where friction direction i belongs to contact c."""
+        return np.kron(np.eye(self.nc), np.ones((self.d, 1)))
+
+
+@dataclass(frozen=True)
+class StepLcp:
+    """The LCP (13) of one step, with f and h affine in θ = (q⁻, q, u).
+
+    Attributes:
+        E, F, G, H: blocks of eq. 13 (x = q⁺, y = (γ, ψ, β)).
+        f0, Df: f = f0 + Df θ, shapes (nq,), (nq, 2 nq + nu).
+        h0, Dh: h = h0 + Dh θ − offsets, shapes (m,), (m, 2 nq + nu);
+            the per-contact height offsets a enter the s_φ rows as h ← h − a.
+        layout: the y/z layout.
+    """
+
+    E: np.ndarray
+    F: np.ndarray
+    G: np.ndarray
+    H: np.ndarray
+    f0: np.ndarray
+    Df: np.ndarray
+    h0: np.ndarray
+    Dh: np.ndarray
+    layout: ContactLayout
+
+    def vectors(self, q_prev, q, u, offsets=None, impulse=None):
+        """(f, h) for θ = (q_prev, q, u), contact height offsets a and external impulse j."""
+        theta = np.concatenate([q_prev, q, u])
+        f = self.f0 + self.Df @ theta
+        if impulse is not None:
+            f = f - impulse
+        h = self.h0 + self.Dh @ theta
+        if offsets is not None:
+            h = h.copy()
+            h[self.layout.gamma] -= offsets
+        return f, h
+
+
+def build_step_lcp(terms: ContactTerms, M_prev: np.ndarray, h: float, friction: float,
+                   q_lin: np.ndarray, d: int) -> StepLcp:
+    """Assemble the LCP of eqs. 5-8 from terms evaluated at ``q_lin`` (module docstring).
+
+    Args:
+        terms: :class:`ContactTerms` at q_lin (C evaluated with the velocity of
+            the step being linearised).
+        M_prev: M⁻, the mass matrix of the old momentum term.
+        h: time step (s).
+        friction: μ.
+        q_lin: the linearisation point of φ.
+        d: friction directions per contact.
+    """
+    nq, nu = terms.B.shape
+    nc = terms.phi.shape[0]
+    lay = ContactLayout(nc, d)
+    m = lay.m
+    Ed = lay.direction_map()
+    inv_h = 1.0 / h
+    E = terms.M * inv_h
+    F = np.zeros((nq, m))
+    F[:, lay.gamma] = -terms.Jn.T
+    F[:, lay.beta] = -terms.P.T
+    # f = −M⁺ q/h − M⁻(q − q⁻)/h + h C − B u
+    Df = np.zeros((nq, 2 * nq + nu))
+    Df[:, :nq] = M_prev * inv_h
+    Df[:, nq : 2 * nq] = -(terms.M + M_prev) * inv_h
+    Df[:, 2 * nq :] = -terms.B
+    f0 = h * terms.C
+    # second block: rows s_φ, s_ψ, η
+    G = np.zeros((m, nq))
+    G[lay.gamma] = -terms.N
+    G[lay.beta] = -terms.P * inv_h
+    H = np.zeros((m, m))
+    H[lay.psi, lay.gamma] = -friction * np.eye(nc)
+    H[lay.psi, lay.beta] = Ed.T
+    H[lay.beta, lay.psi] = -Ed
+    h0 = np.zeros(m)
+    h0[lay.gamma] = -(terms.phi - terms.N @ q_lin)
+    Dh = np.zeros((m, 2 * nq + nu))
+    Dh[lay.beta, nq : 2 * nq] = terms.P * inv_h
+    return StepLcp(E, F, G, H, f0, Df, h0, Dh, lay)
+
+
+@dataclass
+class StepResult:
+    """Outcome of one simulated step."""
+
+    q_next: np.ndarray
+    gamma: np.ndarray  # normal impulses (nc,)
+    beta: np.ndarray  # friction impulses (nc·d,)
+    psi: np.ndarray
+    status: LcpStatus
+    lcp_iterations: int
+    fixed_point_iterations: int
+    converged: bool
+    lcp: object = field(default=None, repr=False)
+
+
+def _active_set(lay: ContactLayout, y: np.ndarray, z: np.ndarray):
+    """Active set for :func:`polish` of a contact LCP: y_i basic where y_i > z_i, except
+    that of two opposite friction directions at most one is basic (stiction splits are
+    otherwise free), and a contact in flight keeps its sliding speed ψ fixed."""
+    basic = y > z
+    nc, d = lay.nc, lay.d
+    beta_b = basic[lay.beta].reshape(nc, d // 2, 2)
+    beta_v = y[lay.beta].reshape(nc, d // 2, 2)
+    both = beta_b[..., 0] & beta_b[..., 1]
+    drop_first = both & (beta_v[..., 0] < beta_v[..., 1])
+    beta_b[..., 0] &= ~drop_first
+    beta_b[..., 1] &= ~(both & ~drop_first)
+    basic[lay.beta] = beta_b.reshape(-1)
+    fixed = np.zeros_like(basic)
+    flight = ~basic[lay.gamma]
+    fixed[lay.psi] = flight
+    return basic, fixed
+
+
+def _check_vec(name: str, v, n: int) -> np.ndarray:
+    a = np.asarray(v, dtype=float)
+    if a.shape != (n,):
+        raise ValueError(f"{name} must have shape ({n},), got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} contains NaN or Inf")
+    return a
+
+
+def step_lcp(model, q_prev, q, u, h: float) -> StepLcp:
+    """The partially linearised one-step LCP of eq. 12 (terms at q, M⁻ = M(q⁻))."""
+    nq, nu = model.nq, model.nu
+    q_prev = _check_vec("q_prev", q_prev, nq)
+    q = _check_vec("q", q, nq)
+    _check_vec("u", u, nu)
+    _check_h(h)
+    terms = model.evaluate(q, (q - q_prev) / h)
+    M_prev = model.evaluate(q_prev).M
+    return build_step_lcp(terms, M_prev, h, model.friction, q, model.friction_directions)
+
+
+def _check_h(h) -> None:
+    if not isinstance(h, (int, float, np.floating)) or not np.isfinite(h) or h <= 0:
+        raise ValueError(f"h must be a positive time step, got {h!r}")
+
+
+def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float = 1e-6,
+                   tol: float = 1e-10, max_fixed_point: int = 30, warm=None,
+                   M_current: np.ndarray | None = None, polish_active_set: bool = True) -> StepResult:
+    """One step of the nonlinear contact dynamics (eq. 11): terms at q⁺.
+
+    Solved by fixed-point iteration on the linearisation point: evaluate the
+    terms at q_lin, solve the LCP to ``kappa`` (interior point, converge
+    mode), set q_lin ← q⁺, until ‖Δq⁺‖∞ < tol.  At the fixed point every term
+    is evaluated at q⁺ and φ(q⁺) is exact, so the result solves eq. 11.
+
+    Args:
+        model: a ContactModel.
+        q_prev, q: the two last configurations.
+        u: the inputs as forces/torques held over the step (the LCP uses the
+            impulse h·u).
+        h: time step.
+        impulse: optional external generalised impulse (nq,).
+        kappa: complementarity tolerance of the LCP solves.
+        warm: optional previous StepResult to warm-start from.
+        M_current: M(q) if already known (saves one evaluation).
+        polish_active_set: after each converged LCP solve, solve the LCP exactly
+            on the identified active set (:func:`cimpc_drake.lcp.polish`) when
+            that gives a non-negative solution: exact complementarity, no
+            penetration or stored barrier energy from the relaxation κ.
+    """
+    nq, nu = model.nq, model.nu
+    q_prev = _check_vec("q_prev", q_prev, nq)
+    q = _check_vec("q", q, nq)
+    u = _check_vec("u", u, nu)
+    _check_h(h)
+    j = None if impulse is None else _check_vec("impulse", impulse, nq)
+    opts = LcpSolverOptions(kappa_tol=kappa, residual_tol=1e-9, max_iterations=100)
+    M_prev = model.evaluate(q).M if M_current is None else M_current
+    q_lin = q + (q - q_prev) if warm is None else warm.q_next.copy()
+    ws = None
+    total_it = 0
+    status = LcpStatus.ITERATION_LIMIT
+    res = None
+    conv = False
+    k = 0
+    for k in range(1, max_fixed_point + 1):
+        terms = model.evaluate(q_lin, (q_lin - q) / h)
+        lcp = build_step_lcp(terms, M_prev, h, model.friction, q_lin, model.friction_directions)
+        f, hv = lcp.vectors(q_prev, q, h * u, impulse=j)
+        fl = FactoredLcp(lcp.E, lcp.F, lcp.G, lcp.H)
+        res = fl.solve(f, hv, options=opts, warm_start=ws)
+        total_it += res.iterations
+        status = res.status
+        if status != LcpStatus.CONVERGED:
+            break
+        x, y, z = res.x, res.y, res.z
+        if polish_active_set:
+            basic, fixed = _active_set(lcp.layout, y, z)
+            xp, yp, zp, ok = polish(lcp.E, lcp.F, lcp.G, lcp.H, f, hv, y, z, basic_y=basic, fixed_y=fixed)
+            if ok:
+                x, y, z = xp, yp, zp
+        dq = np.abs(x - q_lin).max()
+        q_lin = x
+        ws = (x, np.maximum(y, 1e-6), np.maximum(z, 1e-6))
+        if dq < tol:
+            conv = True
+            break
+    lay = ContactLayout(model.nc, model.friction_directions)
+    if status != LcpStatus.CONVERGED:
+        x, y = res.x, res.y
+    return StepResult(
+        q_next=np.array(x, dtype=float), gamma=y[lay.gamma].copy(), beta=y[lay.beta].copy(), psi=y[lay.psi].copy(),
+        status=status, lcp_iterations=total_it, fixed_point_iterations=k,
+        converged=conv and status == LcpStatus.CONVERGED, lcp=res,
+    )

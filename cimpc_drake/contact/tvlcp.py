@@ -1,0 +1,180 @@
+"""Time-varying LCP about a reference trajectory (paper eqs. 19-21).
+
+For each knot t of a reference q̄ (T + 2 configurations, inputs ū as impulses)
+the terms of the step (q̄_t, q̄_{t+1}) → q̄_{t+2} are evaluated once, offline,
+at the reference's next configuration q̄_{t+2} (see
+:mod:`cimpc_drake.contact.dynamics`), and the solver's structure is
+pre-factorised for every knot.  Online, a horizon of knots is one batched
+interior-point solve
+
+    q_{t+1} = LCP_t(q_{t−1}, q_t, u_t)                                         (21)
+
+with its implicit derivatives ∂q_{t+1}/∂q_{t−1}, ∂q_{t+1}/∂q_t, ∂q_{t+1}/∂u_t
+(eq. 17) and the contact impulses.  Nothing is re-linearised online.  The
+per-contact height offsets a of eq. 38 are data of every evaluation.
+
+Periodic references: a knot index k ≥ T maps to knot k mod T, with the
+configurations shifted by −(k // T)·stride before the solve and the result
+shifted back; exact when the dynamics are invariant to that shift (flat or
+x-periodic terrain).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from cimpc_drake.lcp import FactoredLcp, LcpSolverOptions
+
+from .dynamics import ContactLayout, build_step_lcp
+
+__all__ = ["TimeVaryingLcp", "HorizonStep"]
+
+
+@dataclass
+class HorizonStep:
+    """One batched evaluation of LCP_t over a horizon (leading axis H).
+
+    Attributes:
+        q_next: (H, nq) next configurations.
+        dq_prev, dq, du: (H, nq, nq), (H, nq, nq), (H, nq, nu) Jacobians of
+            q_next with respect to q_{t−1}, q_t and u_t.
+        gamma, beta, psi: (H, nc), (H, nc·d), (H, nc) contact impulses and
+            sliding speeds.
+        status, iterations: per-knot solver status and iteration counts.
+        result: the underlying batched :class:`~cimpc_drake.lcp.LcpResult`.
+    """
+
+    q_next: np.ndarray
+    dq_prev: np.ndarray | None
+    dq: np.ndarray | None
+    du: np.ndarray | None
+    gamma: np.ndarray
+    beta: np.ndarray
+    psi: np.ndarray
+    status: np.ndarray
+    iterations: np.ndarray
+    result: object
+
+
+class TimeVaryingLcp:
+    """Per-knot LCPs about a reference, pre-factorised (the offline part of §IV-B).
+
+    Args:
+        model: a ContactModel (e.g. :class:`PlantContactModel`).
+        q_ref: (T + 2, nq) reference configurations; knot t maps
+            (q_ref[t], q_ref[t+1], u_t) to q_ref[t+2].
+        h: time step (s).
+        friction: μ used by the planner (default: the model's).
+        stride: (nq,) shift of the configuration per period for periodic
+            references (None: not periodic; knots past the end repeat the last).
+        linear_solver: passed to :class:`~cimpc_drake.lcp.FactoredLcp`.
+    """
+
+    def __init__(self, model, q_ref, h: float, *, friction: float | None = None, stride=None,
+                 linear_solver: str = "structured"):
+        q_ref = np.asarray(q_ref, dtype=float)
+        nq, nu = model.nq, model.nu
+        if q_ref.ndim != 2 or q_ref.shape[1] != nq or q_ref.shape[0] < 3:
+            raise ValueError(f"q_ref must have shape (T + 2, {nq}) with T >= 1, got {q_ref.shape}")
+        if not np.all(np.isfinite(q_ref)):
+            raise ValueError("q_ref contains NaN or Inf")
+        if not (np.isfinite(h) and h > 0):
+            raise ValueError(f"h must be a positive time step, got {h!r}")
+        mu = model.friction if friction is None else float(friction)
+        if not (np.isfinite(mu) and mu > 0):
+            raise ValueError(f"friction must be positive, got {friction!r}")
+        if stride is not None:
+            stride = np.asarray(stride, dtype=float)
+            if stride.shape != (nq,) or not np.all(np.isfinite(stride)):
+                raise ValueError(f"stride must be a finite vector of shape ({nq},)")
+        self.model, self.h, self.friction, self.stride = model, float(h), mu, stride
+        self.nq, self.nu, self.nc = nq, nu, model.nc
+        self.layout = ContactLayout(model.nc, model.friction_directions)
+        self.q_ref = q_ref
+        T = q_ref.shape[0] - 2
+        self.T = T
+        m = self.layout.m
+        nth = 2 * nq + nu
+        E, F, G, H = (np.empty((T, nq, nq)), np.empty((T, nq, m)), np.empty((T, m, nq)), np.empty((T, m, m)))
+        self.f0, self.Df = np.empty((T, nq)), np.empty((T, nq, nth))
+        self.h0, self.Dh = np.empty((T, m)), np.empty((T, m, nth))
+        M_prev = model.evaluate(q_ref[1]).M
+        for t in range(T):
+            q_lin = q_ref[t + 2]
+            terms = model.evaluate(q_lin, (q_lin - q_ref[t + 1]) / h)
+            s = build_step_lcp(terms, M_prev, h, mu, q_lin, model.friction_directions)
+            M_prev = terms.M
+            E[t], F[t], G[t], H[t] = s.E, s.F, s.G, s.H
+            self.f0[t], self.Df[t], self.h0[t], self.Dh[t] = s.f0, s.Df, s.h0, s.Dh
+        self.lcp = FactoredLcp(E, F, G, H, batched=True, linear_solver=linear_solver)
+        self._window_key = None
+        self._window = None
+
+    def knot_index(self, knots) -> tuple[np.ndarray, np.ndarray]:
+        """(knot in [0, T), number of whole periods) for absolute knot indices."""
+        k = np.asarray(knots, dtype=np.int64)
+        if np.any(k < 0):
+            raise ValueError("knots must be non-negative")
+        if self.stride is None:
+            return np.minimum(k, self.T - 1), np.zeros_like(k)
+        return k % self.T, k // self.T
+
+    def _sub(self, idx: np.ndarray) -> FactoredLcp:
+        key = idx.tobytes()
+        if key != self._window_key:
+            self._window = self.lcp.take(idx)
+            self._window_key = key
+        return self._window
+
+    def evaluate(self, knots, q_prev, q, u, *, offsets=None, options: LcpSolverOptions | None = None,
+                 warm_start=None, derivatives: bool = True) -> HorizonStep:
+        """LCP_t for each knot in ``knots`` (H,), in one batched solve (eq. 21).
+
+        Args:
+            knots: absolute knot indices (H,) (wrapped for periodic references).
+            q_prev, q: (H, nq) configurations q_{t−1}, q_t.
+            u: (H, nu) input impulses u_t.
+            offsets: (H, nc) contact height offsets a (eq. 38), or None.
+            options: solver options (default: relaxed, κ = 1e-4).
+            warm_start: (x, y, z) of a previous solve of the same knots.
+            derivatives: compute the Jacobians.
+        """
+        idx, periods = self.knot_index(knots)
+        Hn = idx.shape[0]
+        nq, nu = self.nq, self.nu
+        q_prev = np.asarray(q_prev, dtype=float)
+        q = np.asarray(q, dtype=float)
+        u = np.asarray(u, dtype=float)
+        for name, a, cols in (("q_prev", q_prev, nq), ("q", q, nq), ("u", u, nu)):
+            if a.shape != (Hn, cols):
+                raise ValueError(f"{name} must have shape ({Hn}, {cols}), got {a.shape}")
+            if not np.all(np.isfinite(a)):
+                raise ValueError(f"{name} contains NaN or Inf")
+        shift = None
+        if self.stride is not None and np.any(periods):
+            shift = periods[:, None] * self.stride[None, :]
+            q_prev, q = q_prev - shift, q - shift
+        theta = np.concatenate([q_prev, q, u], axis=1)
+        f = self.f0[idx] + np.einsum("hij,hj->hi", self.Df[idx], theta)
+        hv = self.h0[idx] + np.einsum("hij,hj->hi", self.Dh[idx], theta)
+        if offsets is not None:
+            a = np.asarray(offsets, dtype=float)
+            if a.shape != (Hn, self.nc) or not np.all(np.isfinite(a)):
+                raise ValueError(f"offsets must be finite with shape ({Hn}, {self.nc})")
+            hv[:, self.layout.gamma] -= a
+        opts = options if options is not None else LcpSolverOptions.relaxed(1e-4)
+        lcp = self._sub(idx)
+        if warm_start is not None and shift is not None:
+            x, y, z = warm_start
+            warm_start = (np.asarray(x) - shift, y, z)
+        res = lcp.solve(f, hv, options=opts, warm_start=warm_start)
+        dqp = dqq = dqu = None
+        if derivatives:
+            dx, _, _ = res.sensitivity(self.Df[idx], self.Dh[idx])
+            dqp, dqq, dqu = dx[:, :, :nq], dx[:, :, nq : 2 * nq], dx[:, :, 2 * nq :]
+        q_next = res.x + shift if shift is not None else res.x.copy()
+        lay = self.layout
+        return HorizonStep(q_next, dqp, dqq, dqu, res.y[:, lay.gamma], res.y[:, lay.beta],
+                           res.y[:, lay.psi], res.status, res.iterations, res)
