@@ -177,18 +177,6 @@ static double residual(const ctx_t *cx, const double *w, double *r) {
     return v;
 }
 
-/* out = [E F 0; G H I] v (no constant term) */
-static void residual_lin(const ctx_t *cx, const double *v, double *out) {
-    const int n = cx->n, m = cx->m, nr = n + m, N = cx->N;
-    for (int i = 0; i < nr; ++i) {
-        const double *row = cx->A + (size_t)i * N;
-        double s = 0.0;
-        for (int c = 0; c < nr; ++c) s += row[c] * v[c];
-        out[i] = s;
-    }
-    for (int i = 0; i < m; ++i) out[n + i] += v[nr + i];
-}
-
 /* factorise at (y, z); returns 0 on success */
 static int factor(ctx_t *cx, const double *y, const double *z) {
     int m = cx->m, n = cx->n, N = cx->N;
@@ -334,10 +322,12 @@ static void solve_one(ctx_t *cx, double *w, const double *o, int64_t *status, in
             }
         }
         if (bad) { for (int i = 0; i < N; ++i) d[i] = 0.0; alpha = 0.0; }
-        /* the equality rows are linear: r(w + a d) = r + a (A d); A d once per iteration,
-           and the exact residual whenever the cheap one says we are close to tolerance */
+        /* the equality rows are linear and the Newton step solves them: A d = -r, so
+           r(w + a d) = (1 - a) r up to rounding; the exact residual is recomputed
+           whenever this estimate says the tolerance is near */
         double *ad = cx->tmp2;
-        residual_lin(cx, d, ad);
+        if (bad) { for (int i = 0; i < n + m; ++i) ad[i] = 0.0; }
+        else { for (int i = 0; i < n + m; ++i) ad[i] = -r[i]; }
         double eq_new = eqv, cv_new = cv;
         for (int k = 0; k <= max_bt; ++k) {
             for (int i = 0; i < N; ++i) wn[i] = w[i] + alpha * d[i];
@@ -487,7 +477,18 @@ int cimpc_ipm_solve(int B, int n, int m, int structured, const double *A, const 
     if (make_ctx(&cx, n, m, structured, &buf, &piv)) return -1;
     for (int i = 0; i < B; ++i) {
         bind(&cx, i, A, b, Einv, GEinv, EinvF, S0);
-        solve_one(&cx, w + (size_t)i * N, opts, status + i, iters + i, res + i);
+        double *wi = w + (size_t)i * N, *ri = res + 4 * (size_t)i;
+        solve_one(&cx, wi, opts, status + i, iters + i, ri);
+        /* summary: [residual, max y∘z, mean y∘z, max |y∘z − κ|] */
+        double mx = 0.0, sum = 0.0, cen = 0.0;
+        for (int j = 0; j < m; ++j) {
+            double t = wi[n + j] * wi[n + m + j];
+            if (t > mx) mx = t;
+            sum += t;
+            double c = fabs(t - opts[O_KAPPA]);
+            if (c > cen) cen = c;
+        }
+        ri[1] = mx; ri[2] = sum / m; ri[3] = cen;
     }
     free(buf);
     free(piv);

@@ -69,7 +69,8 @@ def pointers(A, pre) -> tuple:
 
 
 def run(structured: bool, ptrs: tuple, b, w, opts_vec) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Run the iteration in place on ``w`` (B, N); returns (status, iterations, residual).
+    """Run the iteration in place on ``w`` (B, N); returns (status, iterations, summary)
+    with summary (B, 4) = [residual, max y∘z, mean y∘z, max |y∘z − κ|].
 
     ``ptrs`` comes from :func:`pointers` for the batch's (A, Einv, GEinv, EinvF, S0).
     Every array must be C-contiguous float64 (checked by the caller).
@@ -79,7 +80,7 @@ def run(structured: bool, ptrs: tuple, b, w, opts_vec) -> tuple[np.ndarray, np.n
     n = b.shape[1] - m
     status = np.empty(B, dtype=np.int64)
     iters = np.empty(B, dtype=np.int64)
-    res = np.empty(B)
+    res = np.empty((B, 4))  # residual, max y∘z, mean y∘z, max |y∘z − κ|
     pA, pEinv, pGEinv, pEinvF, pS0 = ptrs
     rc = _lib(B, n, m, 1 if structured else 0, pA, b.ctypes.data, pEinv, pGEinv, pEinvF, pS0,
               w.ctypes.data, status.ctypes.data, iters.ctypes.data, opts_vec.ctypes.data,

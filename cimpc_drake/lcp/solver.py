@@ -97,6 +97,10 @@ class LcpSolverOptions:
     max_norm: float = 1e12
 
     def __post_init__(self):
+        self._validate()
+        object.__setattr__(self, "_kernel_vector", _options_vector(self))
+
+    def _validate(self):
         if self.mode not in ("converge", "relaxed"):
             raise ValueError(f"mode must be 'converge' or 'relaxed', got {self.mode!r}")
         for f in fields(self):
@@ -392,14 +396,21 @@ class FactoredLcp:
 
     def _run_compiled(self, f, h, opt: LcpSolverOptions, w0: np.ndarray) -> LcpResult:
         b = np.concatenate([f, h], axis=1)
-        status, iters, res = _kernel.run(self.linear_solver == "structured", self._ptrs, b, w0,
-                                         _options_vector(opt))
+        status, iters, summ = _kernel.run(self.linear_solver == "structured", self._ptrs, b, w0,
+                                          opt._kernel_vector)
         if not np.isfinite(w0.sum()):
             nonfinite = ~np.isfinite(w0).all(axis=1)
             w0[nonfinite] = np.nan_to_num(w0[nonfinite], nan=0.0, posinf=0.0, neginf=0.0)
             status[nonfinite] = LcpStatus.NUMERICAL_FAILURE
-            res = None
-        return self._make_result(w0, status, iters, f, h, opt, res)
+            return self._make_result(w0, status, iters, f, h, opt)
+        n, m = self.n, self.m
+        x, y, z = w0[:, :n], w0[:, n : n + m], w0[:, n + m :]
+        res, comp, kap = summ[:, 0], summ[:, 1], summ[:, 2]
+        cen = summ[:, 3] if opt.mode == "relaxed" else comp
+        if self.batched:
+            return LcpResult(x, y, z, status, iters, res, comp, cen, kap, True, opt, self)
+        return LcpResult(x[0], y[0], z[0], LcpStatus(int(status[0])), int(iters[0]), float(res[0]),
+                         float(comp[0]), float(cen[0]), float(kap[0]), False, opt, self)
 
     # -- the iteration -----------------------------------------------------
     def _run(self, f, h, opt: LcpSolverOptions, w0: np.ndarray, trace=None) -> LcpResult:
