@@ -74,7 +74,7 @@ def test_hopper_drop_rests(hopper):
     body_z, foot_z = q[:, 1], q[:, 1] - q[:, 3] * np.cos(q[:, 2])
     pot = G * (3.0 * body_z + 0.3 * foot_z) - 3.0 * G * q[:, 3] + 150.0 * (0.5 - q[:, 3]) ** 2
     e = kin + pot
-    assert np.max(np.diff(e)) <= 1e-3 * 3.3 * G * h  # tiny explicit-PD work allowed, no net gain
+    assert np.max(np.diff(e)) <= 1e-9  # no energy gain at any step (measured max: -7.5e-14 J)
     assert e[-1] < e[0]
 
 

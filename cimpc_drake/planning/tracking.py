@@ -1,0 +1,399 @@
+"""The CI-MPC tracking optimiser: Gauss-Newton on the horizon (paper eqs. 31-37).
+
+Decision variables over a horizon of H knots starting at absolute knot t0
+(the planner's state x_t = (q_{t−1}, q_t), eq. 31):
+
+    z = [u_0, q_1, u_1, q_2, …, u_{H−1}, q_H]      (u impulses, q configurations)
+
+with q_{−1}, q_0 given (the current state).  Constraints (eq. 32), one
+batched time-varying LCP solve for all knots (eq. 21):
+
+    k_t(z) = q_{t+1} − LCP_{t0+t}(q_{t−1}, q_t, u_t) = 0.
+
+Cost: ½ Σ_t ‖q_{t+1} − q̄‖²_Q + ‖(q_{t+1} − q_t)/h − v̄‖²_Qv + ‖u_t − ū‖²_R
+(velocities by finite differences), written ½‖S z − r‖² with S constant, so
+the Hessian W = SᵀS is constant and pre-computed (eqs. 35-36).  Each
+Gauss-Newton step solves the quasi-definite KKT system (eq. 37)
+
+    [W + ρI   Cᵀ ] [Δz]   [−∇J]
+    [C       −δI ] [ ν] = [−k ]
+
+with C = ∂k/∂z from the implicit LCP derivatives (eq. 34), by a sparse
+LDLᵀ (QDLDL when installed, else SuperLU), whose symbolic factorisation is
+done once per horizon length.  A backtracking line search on the exact
+penalty merit J + μ‖k‖₁ (up to ``max_halvings`` halvings) makes sure a step
+never makes the plan worse; the best iterate is returned (§IV-E).
+"""
+
+from __future__ import annotations
+
+import copy
+import enum
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+from cimpc_drake.lcp import LcpSolverOptions, LcpStatus
+
+try:  # the LDLᵀ the paper uses
+    import qdldl as _qdldl
+except ImportError:  # pragma: no cover
+    _qdldl = None
+
+__all__ = ["TrackingCost", "TrackingOptions", "Plan", "PlanStatus", "TrackingOptimizer"]
+
+
+class PlanStatus(enum.IntEnum):
+    """Outcome of one :meth:`TrackingOptimizer.solve`."""
+
+    CONVERGED = 0  # constraint violation below tolerance after the iterations
+    ITERATION_LIMIT = 1  # best iterate after the fixed iteration budget
+    LINE_SEARCH_FAILURE = 2  # no step decreased the merit (best iterate returned)
+    NEWTON_FAILURE = 3  # the KKT system could not be solved
+    LCP_FAILURE = 4  # some knot's LCP did not converge at the returned plan
+
+
+def _weights(name: str, w, n: int) -> np.ndarray:
+    a = np.broadcast_to(np.asarray(w, dtype=float), (n,)).copy()
+    if not np.all(np.isfinite(a)) or np.any(a < 0):
+        raise ValueError(f"{name} must be finite and non-negative, shape ({n},)")
+    return a
+
+
+@dataclass(frozen=True)
+class TrackingCost:
+    """Diagonal tracking weights (eq. 33): configuration, velocity, input impulse.
+
+    ``terminal`` multiplies the configuration and velocity weights of the last knot.
+    """
+
+    q: tuple
+    v: tuple
+    u: tuple
+    terminal: float = 1.0
+
+
+@dataclass(frozen=True)
+class TrackingOptions:
+    """Settings of the online optimiser (the paper's reference-code values as defaults).
+
+    Attributes:
+        horizon: H, knots planned.
+        iterations: Gauss-Newton iterations per control step.
+        kappa: central-path value of the LCP solves (§IV-G).
+        residual_tol: stop early when ‖k‖∞ is below this and the last step
+            moved no decision variable by more than ``step_tol``.
+        max_halvings: line-search halvings.
+        primal_reg, dual_reg: ρ and δ of the KKT system.
+        lcp_max_iterations: interior-point iteration limit per solve.
+    """
+
+    horizon: int
+    iterations: int = 5
+    kappa: float = 2e-4
+    residual_tol: float = 3e-4
+    step_tol: float = 1e-4
+    max_halvings: int = 6
+    primal_reg: float = 1e-8
+    dual_reg: float = 1e-9
+    lcp_max_iterations: int = 50
+
+    def __post_init__(self):
+        for name in ("horizon", "iterations", "max_halvings", "lcp_max_iterations"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < (0 if name == "max_halvings" else 1):
+                raise ValueError(f"{name} must be a positive integer, got {v!r}")
+        for name in ("kappa", "residual_tol", "step_tol", "primal_reg", "dual_reg"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be positive, got {v!r}")
+
+
+@dataclass
+class Plan:
+    """An optimised horizon (absolute knots t0 … t0 + H − 1).
+
+    Attributes:
+        t0: absolute index of the first knot (the step from q[0], q[1]).
+        q: (H + 2, nq): q_{−1}, q_0 (the state it was planned from), q_1 … q_H.
+        u: (H, nu) input impulses; gamma (H, nc), beta (H, nc·d) contact impulses.
+        status, iterations, violation (‖k‖∞), cost, merit, lcp_failures (knots).
+    """
+
+    t0: int
+    q: np.ndarray
+    u: np.ndarray
+    gamma: np.ndarray
+    beta: np.ndarray
+    status: PlanStatus = PlanStatus.ITERATION_LIMIT
+    iterations: int = 0
+    violation: float = np.inf
+    cost: float = np.inf
+    merit: float = np.inf
+    lcp_failures: int = 0
+    _lcp_warm: tuple | None = field(default=None, repr=False)
+
+    def __deepcopy__(self, memo):  # Drake copies abstract state: keep it cheap
+        return copy.copy(self)
+
+    @property
+    def horizon(self) -> int:
+        return self.u.shape[0]
+
+
+class TrackingOptimizer:
+    """Gauss-Newton tracking of a reference through a time-varying LCP.
+
+    Args:
+        tvlcp: :class:`~cimpc_drake.contact.tvlcp.TimeVaryingLcp` of the reference.
+        reference: :class:`~cimpc_drake.planning.Reference` (same q as the tvlcp).
+        cost: :class:`TrackingCost`.
+        options: :class:`TrackingOptions`.
+    """
+
+    def __init__(self, tvlcp, reference, cost: TrackingCost, options: TrackingOptions):
+        self.tv, self.ref, self.options = tvlcp, reference, options
+        nq, nu, H = tvlcp.nq, tvlcp.nu, options.horizon
+        self.nq, self.nu, self.H, self.h = nq, nu, H, tvlcp.h
+        if reference.q.shape[1] != nq or reference.u.shape[1] != nu:
+            raise ValueError("reference: sizes do not match the time-varying LCP")
+        self.wq = _weights("cost.q", cost.q, nq)
+        self.wv = _weights("cost.v", cost.v, nq)
+        self.wu = _weights("cost.u", cost.u, nu)
+        if not (np.isfinite(cost.terminal) and cost.terminal > 0):
+            raise ValueError("cost.terminal must be positive")
+        self.terminal = float(cost.terminal)
+        self.lcp_options = LcpSolverOptions.relaxed(options.kappa, max_iterations=options.lcp_max_iterations)
+        self._build_cost()
+        self._build_kkt_pattern()
+        self._solver = None
+
+    # -- constant structure -------------------------------------------------
+    def _build_cost(self) -> None:
+        """S (rows: q, v, u residuals) with J = ½‖S z − r‖²; W = SᵀS."""
+        nq, nu, H, h = self.nq, self.nu, self.H, self.h
+        s = nu + nq
+        nz = H * s
+        sq = np.sqrt(self.wq)
+        sv = np.sqrt(self.wv)
+        su = np.sqrt(self.wu)
+        term = np.ones(H)
+        term[-1] = np.sqrt(self.terminal)
+        rows, cols, vals = [], [], []
+        t = np.arange(H)
+        qcol = t[:, None] * s + nu + np.arange(nq)[None, :]  # columns of q_{t+1}
+        ucol = t[:, None] * s + np.arange(nu)[None, :]
+        # q rows: 0 .. H nq
+        r0 = t[:, None] * nq + np.arange(nq)[None, :]
+        rows.append(r0.ravel()); cols.append(qcol.ravel()); vals.append((term[:, None] * sq[None, :]).ravel())
+        # v rows: H nq .. 2 H nq: (q_{t+1} − q_t)/h
+        r1 = H * nq + r0
+        wv = (term[:, None] * sv[None, :]) / h
+        rows.append(r1.ravel()); cols.append(qcol.ravel()); vals.append(wv.ravel())
+        rows.append(r1[1:].ravel()); cols.append(qcol[:-1].ravel()); vals.append(-wv[1:].ravel())
+        # u rows
+        r2 = 2 * H * nq + t[:, None] * nu + np.arange(nu)[None, :]
+        rows.append(r2.ravel()); cols.append(ucol.ravel()); vals.append(np.tile(su, H))
+        nr = 2 * H * nq + H * nu
+        S = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(nr, nz))
+        self.S, self.St = S, S.T.tocsr()
+        self.W = (S.T @ S).tocoo()
+        self._term, self._sq, self._sv, self._su = term, sq, sv, su
+        self.nz = nz
+
+    def _targets(self, t0: int, q0: np.ndarray) -> np.ndarray:
+        """r of the cost for a horizon starting at absolute knot t0 from q_0."""
+        nq, H, h = self.nq, self.H, self.h
+        j = t0 + 2 + np.arange(H)  # absolute configuration indices of q_1 .. q_H
+        qbar = self.ref.q_at(j)
+        qbar_prev = self.ref.q_at(j - 1)
+        vbar = (qbar - qbar_prev) / h
+        ubar = self.ref.u_at(t0 + np.arange(H))
+        term = self._term[:, None]
+        rq = term * self._sq * qbar
+        rv = term * self._sv * vbar
+        rv[0] += self._sv * q0 / h
+        ru = self._su * ubar
+        return np.concatenate([rq.ravel(), rv.ravel(), ru.ravel()])
+
+    def _build_kkt_pattern(self) -> None:
+        """COO indices of K = [[W + ρI, Cᵀ], [C, −δI]] (no duplicates) and the CSC order."""
+        nq, nu, H = self.nq, self.nu, self.H
+        s = nu + nq
+        nz, nk = self.nz, H * nq
+        W = self.W
+        # every diagonal entry stored (ρ goes there), duplicates merged, zeros kept
+        Wd = sp.coo_matrix((np.concatenate([W.data, np.zeros(nz)]),
+                            (np.concatenate([W.row, np.arange(nz)]), np.concatenate([W.col, np.arange(nz)]))),
+                           shape=(nz, nz))
+        Wd.sum_duplicates()
+        t = np.arange(H)
+        ii = np.arange(nq)
+        # C blocks: row block t; columns: u_t (nq x nu), q_{t+1} (nq x nq), q_t (t>=1), q_{t-1} (t>=2)
+        def block(rt, c0, ncols):
+            r = (rt[:, None, None] * nq + ii[None, :, None]) + 0 * np.arange(ncols)[None, None, :]
+            c = c0[:, None, None] + np.arange(ncols)[None, None, :] + 0 * ii[None, :, None]
+            return r.ravel(), c.ravel()
+
+        rb, cb = [], []
+        for rt, c0, nc_ in ((t, t * s, nu), (t, t * s + nu, nq), (t[1:], (t[1:] - 1) * s + nu, nq),
+                            (t[2:], (t[2:] - 2) * s + nu, nq)):
+            r, c = block(rt, c0, nc_)
+            rb.append(r)
+            cb.append(c)
+        self._c_sizes = [len(r) for r in rb]
+        crow, ccol = np.concatenate(rb), np.concatenate(cb)
+        rows = np.concatenate([Wd.row, nz + crow, ccol, nz + np.arange(nk)])
+        cols = np.concatenate([Wd.col, ccol, nz + crow, nz + np.arange(nk)])
+        n = nz + nk
+        order = sp.coo_matrix((np.arange(1, len(rows) + 1, dtype=float), (rows, cols)), shape=(n, n)).tocsc()
+        self._perm = order.data.astype(np.int64) - 1
+        self._K = order
+        self._W_data = Wd.data
+        self._W_diag = (Wd.row == Wd.col)
+        self._C_shape = (nk, nz)
+        self._crow, self._ccol = crow, ccol
+        self.nk = nk
+
+    def _kkt_values(self, A1, A2, Bu, rho: float, delta: float) -> np.ndarray:
+        nq = self.nq
+        eye = np.broadcast_to(np.eye(nq), (self.H, nq, nq))
+        # element order of each block: (row i, col j) with i major — matches block()
+        cdata = np.concatenate([(-Bu).ravel(), eye.ravel(), (-A2[1:]).ravel(), (-A1[2:]).ravel()])
+        wdata = self._W_data + rho * self._W_diag
+        data = np.concatenate([wdata, cdata, cdata, np.full(self.nk, -delta)])
+        return data[self._perm]
+
+    # -- evaluation -----------------------------------------------------------
+    def _unpack(self, z):
+        s = self.nu + self.nq
+        Z = z.reshape(self.H, s)
+        return Z[:, : self.nu], Z[:, self.nu :]
+
+    def _evaluate(self, t0, qm1, q0, z, warm, derivatives=True):
+        u, qf = self._unpack(z)
+        Q = np.vstack([qm1[None], q0[None], qf])
+        knots = t0 + np.arange(self.H)
+        out = self.tv.evaluate(knots, Q[:-2], Q[1:-1], u, options=self.lcp_options, warm_start=warm,
+                               derivatives=derivatives)
+        k = qf - out.q_next
+        return out, k.ravel()
+
+    def _cost(self, z, r):
+        e = self.S @ z - r
+        return 0.5 * float(e @ e), self.St @ e
+
+    # -- the optimiser --------------------------------------------------------
+    def initial_guess(self, t0: int, q_prev, q) -> Plan:
+        """The reference over the horizon (the first warm start, §IV-E)."""
+        H = self.H
+        j = t0 + 2 + np.arange(H)
+        qf = self.ref.q_at(j)
+        return Plan(t0, np.vstack([q_prev, q, qf]), self.ref.u_at(t0 + np.arange(H)).copy(),
+                    np.zeros((H, self.tv.nc)), np.zeros((H, self.tv.layout.beta.stop - self.tv.layout.beta.start)))
+
+    def shift(self, plan: Plan) -> Plan:
+        """Warm start for the next knot: drop the first knot, append the reference's next."""
+        t0 = plan.t0 + 1
+        j = t0 + 2 + self.H - 1
+        q = np.vstack([plan.q[1:], self.ref.q_at(j)[None]])
+        u = np.vstack([plan.u[1:], self.ref.u_at(t0 + self.H - 1)[None]])
+        g = np.vstack([plan.gamma[1:], plan.gamma[-1:]])
+        b = np.vstack([plan.beta[1:], plan.beta[-1:]])
+        warm = None
+        if plan._lcp_warm is not None:
+            x, y, zz = plan._lcp_warm
+            warm = (np.vstack([x[1:], x[-1:]]), np.vstack([y[1:], y[-1:]]), np.vstack([zz[1:], zz[-1:]]))
+        return Plan(t0, q, u, g, b, _lcp_warm=warm)
+
+    def solve(self, t0: int, q_prev, q, warm: Plan | None = None) -> Plan:
+        """Optimise the horizon starting at absolute knot ``t0`` from the state (q_prev, q).
+
+        Args:
+            t0: absolute knot index of the first step.
+            q_prev, q: the current planner state x = (q_{t−1}, q_t).
+            warm: a plan for the same t0 (typically :meth:`shift` of the last one);
+                None starts from the reference.
+        Returns:
+            the best :class:`Plan` found within the iteration budget (never NaN).
+        """
+        opt = self.options
+        nq = self.nq
+        qm1 = np.asarray(q_prev, dtype=float)
+        q0 = np.asarray(q, dtype=float)
+        if qm1.shape != (nq,) or q0.shape != (nq,) or not (np.all(np.isfinite(qm1)) and np.all(np.isfinite(q0))):
+            raise ValueError(f"q_prev and q must be finite vectors of shape ({nq},)")
+        if warm is None or warm.t0 != t0:
+            warm = self.initial_guess(t0, qm1, q0)
+        z = np.concatenate([warm.u, warm.q[2:]], axis=1).ravel()
+        r = self._targets(t0, q0)
+        out, k = self._evaluate(t0, qm1, q0, z, warm._lcp_warm)
+        J, g = self._cost(z, r)
+        mu = 10.0
+        merit = J + mu * np.abs(k).sum()
+        status = PlanStatus.ITERATION_LIMIT
+        it = 0
+        rho = opt.primal_reg
+        last_step = np.inf
+        for it in range(1, opt.iterations + 1):
+            if np.abs(k).max() < opt.residual_tol and last_step < opt.step_tol:
+                status = PlanStatus.CONVERGED
+                it -= 1
+                break
+            K = self._K
+            K.data = self._kkt_values(out.dq_prev, out.dq, out.du, rho, opt.dual_reg)
+            rhs = -np.concatenate([g, k])
+            try:
+                sol = self._factor_solve(K, rhs)
+            except Exception:  # noqa: BLE001 - any factorisation failure is a Newton failure
+                sol = None
+            if sol is None or not np.all(np.isfinite(sol)):
+                status = PlanStatus.NEWTON_FAILURE
+                break
+            dz, nu_ = sol[: self.nz], sol[self.nz :]
+            mu = max(mu, 1.1 * np.abs(nu_).max())
+            merit = J + mu * np.abs(k).sum()
+            D = float(g @ dz) - mu * np.abs(k).sum()
+            alpha, accepted = 1.0, False
+            for _ in range(opt.max_halvings + 1):
+                zt = z + alpha * dz
+                out_t, k_t = self._evaluate(t0, qm1, q0, zt, (out.result.x, out.result.y, out.result.z))
+                J_t, g_t = self._cost(zt, r)
+                m_t = J_t + mu * np.abs(k_t).sum()
+                if np.isfinite(m_t) and m_t <= merit + 1e-4 * alpha * min(D, 0.0):
+                    accepted = True
+                    break
+                alpha *= 0.5
+            if not accepted:
+                rho *= 10.0
+                status = PlanStatus.LINE_SEARCH_FAILURE
+                continue
+            rho = max(opt.primal_reg, rho / 10.0)
+            # accepted steps decrease the merit: the current iterate is the best one
+            last_step = alpha * float(np.abs(dz).max())
+            z, out, k, J, g = zt, out_t, k_t, J_t, g_t
+            merit = m_t
+            status = PlanStatus.ITERATION_LIMIT
+        else:
+            if np.abs(k).max() < opt.residual_tol and last_step < opt.step_tol:
+                status = PlanStatus.CONVERGED
+        u, qf = self._unpack(z)
+        lcp_fail = int(np.sum(out.status != LcpStatus.CONVERGED))
+        if lcp_fail and status in (PlanStatus.CONVERGED, PlanStatus.ITERATION_LIMIT):
+            status = PlanStatus.LCP_FAILURE
+        res = out.result
+        return Plan(t0, np.vstack([qm1[None], q0[None], qf]), u.copy(), out.gamma.copy(), out.beta.copy(),
+                    status=status, iterations=it, violation=float(np.abs(k).max()), cost=J, merit=float(merit),
+                    lcp_failures=lcp_fail, _lcp_warm=(res.x.copy(), res.y.copy(), res.z.copy()))
+
+    def _factor_solve(self, K, rhs):
+        if _qdldl is not None:
+            if self._solver is None:
+                self._solver = _qdldl.Solver(K)
+            else:
+                self._solver.update(K)
+            return self._solver.solve(rhs)
+        from scipy.sparse.linalg import splu
+
+        return splu(K.tocsc()).solve(rhs)
