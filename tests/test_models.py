@@ -295,8 +295,7 @@ def test_julia_reference_stance_feet_on_ground(name, file, tol):
     module = importlib.import_module(f"cimpc_drake.robots.{name}")
     spec = module.SPEC
     data = np.load(REFERENCES / file)
-    q = module.from_julia(data["q"])
-    q[:, 1] += spec.contacts[0].radius
+    q = module.from_julia(data["q"])  # includes the contact radius in z
     plant = make_plant(spec)
     context = plant.CreateDefaultContext()
     gaps = []

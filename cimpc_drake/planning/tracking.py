@@ -54,18 +54,23 @@ class PlanStatus(enum.IntEnum):
     LCP_FAILURE = 4  # some knot's LCP did not converge at the returned plan
 
 
-def _weights(name: str, w, n: int) -> np.ndarray:
-    a = np.broadcast_to(np.asarray(w, dtype=float), (n,)).copy()
+def _weights(name: str, w, n: int, H: int) -> np.ndarray:
+    """Weights as (H, n): a vector (n,) for every knot, or one row per knot (H, n)."""
+    a = np.asarray(w, dtype=float)
+    if a.shape not in ((n,), (H, n)):
+        raise ValueError(f"{name} must have shape ({n},) or ({H}, {n}), got {a.shape}")
     if not np.all(np.isfinite(a)) or np.any(a < 0):
-        raise ValueError(f"{name} must be finite and non-negative, shape ({n},)")
-    return a
+        raise ValueError(f"{name} must be finite and non-negative")
+    return np.broadcast_to(a, (H, n)).copy()
 
 
 @dataclass(frozen=True)
 class TrackingCost:
     """Diagonal tracking weights (eq. 33): configuration, velocity, input impulse.
 
-    ``terminal`` multiplies the configuration and velocity weights of the last knot.
+    Each is a vector (one value per coordinate, every knot) or an (H, n) array
+    (a schedule over the horizon, e.g. growing towards its end).  ``terminal``
+    multiplies the configuration and velocity weights of the last knot.
     """
 
     q: tuple
@@ -158,9 +163,9 @@ class TrackingOptimizer:
         self.nq, self.nu, self.H, self.h = nq, nu, H, tvlcp.h
         if reference.q.shape[1] != nq or reference.u.shape[1] != nu:
             raise ValueError("reference: sizes do not match the time-varying LCP")
-        self.wq = _weights("cost.q", cost.q, nq)
-        self.wv = _weights("cost.v", cost.v, nq)
-        self.wu = _weights("cost.u", cost.u, nu)
+        self.wq = _weights("cost.q", cost.q, nq, H)
+        self.wv = _weights("cost.v", cost.v, nq, H)
+        self.wu = _weights("cost.u", cost.u, nu, H)
         if not (np.isfinite(cost.terminal) and cost.terminal > 0):
             raise ValueError("cost.terminal must be positive")
         self.terminal = float(cost.terminal)
@@ -186,15 +191,15 @@ class TrackingOptimizer:
         ucol = t[:, None] * s + np.arange(nu)[None, :]
         # q rows: 0 .. H nq
         r0 = t[:, None] * nq + np.arange(nq)[None, :]
-        rows.append(r0.ravel()); cols.append(qcol.ravel()); vals.append((term[:, None] * sq[None, :]).ravel())
+        rows.append(r0.ravel()); cols.append(qcol.ravel()); vals.append((term[:, None] * sq).ravel())
         # v rows: H nq .. 2 H nq: (q_{t+1} − q_t)/h
         r1 = H * nq + r0
-        wv = (term[:, None] * sv[None, :]) / h
+        wv = (term[:, None] * sv) / h
         rows.append(r1.ravel()); cols.append(qcol.ravel()); vals.append(wv.ravel())
         rows.append(r1[1:].ravel()); cols.append(qcol[:-1].ravel()); vals.append(-wv[1:].ravel())
         # u rows
         r2 = 2 * H * nq + t[:, None] * nu + np.arange(nu)[None, :]
-        rows.append(r2.ravel()); cols.append(ucol.ravel()); vals.append(np.tile(su, H))
+        rows.append(r2.ravel()); cols.append(ucol.ravel()); vals.append(su.ravel())
         nr = 2 * H * nq + H * nu
         S = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(nr, nz))
         self.S, self.St = S, S.T.tocsr()
@@ -213,7 +218,7 @@ class TrackingOptimizer:
         term = self._term[:, None]
         rq = term * self._sq * qbar
         rv = term * self._sv * vbar
-        rv[0] += self._sv * q0 / h
+        rv[0] += term[0, 0] * self._sv[0] * q0 / h
         ru = self._su * ubar
         return np.concatenate([rq.ravel(), rv.ravel(), ru.ravel()])
 

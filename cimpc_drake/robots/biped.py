@@ -54,6 +54,7 @@ def from_julia(q_julia) -> np.ndarray:
         q[..., 3 + 3 * leg] = -thigh - theta
         q[..., 4 + 3 * leg] = thigh - calf
         q[..., 5 + 3 * leg] = calf + 0.5 * math.pi - foot
+    q[..., 1] = q[..., 1] + CONTACT_RADIUS  # sphere centre 1 mm above the Julia point foot
     return q
 
 

@@ -37,6 +37,7 @@ def from_julia(q_julia) -> np.ndarray:
     """
     q = np.array(q_julia, dtype=float)
     q[..., 2] = -q[..., 2]
+    q[..., 1] = q[..., 1] + CONTACT_RADIUS  # sphere centre 1 mm above the Julia point foot
     return q
 
 

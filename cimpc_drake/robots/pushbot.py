@@ -51,3 +51,20 @@ SPEC = RobotSpec(
     description="inverted pendulum with a prismatic arm pushing on walls at x = +-0.5 m",
     stance=(),
 )
+
+
+# ---------------------------------------------------------------- controller defaults
+TIME_STEP = 0.04  # s, the paper's pushbot setting (Table IV): H = 40, 2 simulator sub-steps
+
+#: CI-MPC settings (fields of cimpc_drake.systems.CiMpcConfig); data only, so this
+#: module stays below the systems layer.
+_H = 40
+CONTROLLER = dict(
+    horizon=_H, iterations=5, kappa=1e-4,
+    # configuration weights growing along the horizon: deviations now are cheap,
+    # being upright at the end of the horizon is not
+    q_weights=[[12.0 * (t / _H) ** 2, 12.0 * (t / _H) ** 2] for t in range(1, _H + 1)],
+    v_weights=[1.0 / TIME_STEP**2, 0.01 / TIME_STEP**2],
+    u_weights=[100.0, 1.0],  # on impulses: the pole torque is expensive, the arm cheap
+    terminal=1.0,
+)

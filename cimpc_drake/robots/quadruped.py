@@ -53,6 +53,7 @@ def from_julia(q_julia) -> np.ndarray:
         thigh, calf = qj[..., 3 + 2 * leg], qj[..., 4 + 2 * leg]
         q[..., 3 + 2 * leg] = -thigh - theta
         q[..., 4 + 2 * leg] = thigh - calf
+    q[..., 1] = q[..., 1] + CONTACT_RADIUS  # sphere centre 1 mm above the Julia point foot
     return q
 
 

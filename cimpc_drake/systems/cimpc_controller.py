@@ -1,0 +1,159 @@
+"""CiMpcController: contact-implicit MPC as a Drake LeafSystem (paper §IV, Algorithm 2).
+
+Every ``time_step`` (the reference's h) a periodic unrestricted update reads
+the state estimate, converts the plant-style (q, v) to the planner's state
+(q − h v, q), warm-starts from the previous plan shifted by one knot
+(§IV-E), runs a fixed number of Gauss-Newton iterations of the tracking
+problem through the time-varying LCP (eqs. 31-37), and stores the first
+input of the plan as the command (held until the next update: no direct
+feedthrough).
+
+Ports:
+    input  ``state``        (2 nq) plant-style (q, v) estimate.
+    output ``control``      (nu) inputs as forces/torques (plan impulse / h).
+    output ``plan``         abstract: the last :class:`~cimpc_drake.planning.Plan`.
+    output ``diagnostics``  (8): [solve time (ms), Gauss-Newton iterations,
+                            plan status, LCP failures (knots), fallback (0/1),
+                            knot, constraint violation, state fault (0/1)].
+
+Faults (non-finite state, Newton failure, non-finite plan) never raise: the
+controller holds a safe command — the previous plan's next input when it
+has one, else the reference's feed-forward input — and says so in
+``diagnostics``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from cimpc_drake.contact.tvlcp import TimeVaryingLcp
+from cimpc_drake.planning.tracking import Plan, PlanStatus, TrackingCost, TrackingOptimizer, TrackingOptions
+
+__all__ = ["CiMpcConfig", "CiMpcController", "AddCiMpcController", "DIAGNOSTICS"]
+
+DIAGNOSTICS = ("solve_ms", "iterations", "plan_status", "lcp_failures", "fallback", "knot", "violation",
+               "state_fault")
+
+
+@dataclass
+class CiMpcConfig:
+    """Controller settings (loadable from YAML with pydrake's ``yaml_load_typed``).
+
+    Attributes:
+        horizon: H, knots planned.
+        iterations: Gauss-Newton iterations per update.
+        kappa: central-path value of the planner's LCP solves.
+        q_weights, v_weights, u_weights: diagonal tracking weights, one value per
+            coordinate (nq, nq, nu) or one row per knot (H rows: a schedule).
+        terminal: multiplier of the last knot's q and v weights.
+        residual_tol: constraint tolerance of the optimiser.
+    """
+
+    horizon: int = 10
+    iterations: int = 5
+    kappa: float = 2e-4
+    q_weights: list = field(default_factory=list)
+    v_weights: list = field(default_factory=list)
+    u_weights: list = field(default_factory=list)
+    terminal: float = 1.0
+    residual_tol: float = 3e-4
+
+    def cost(self) -> TrackingCost:
+        return TrackingCost(q=np.asarray(self.q_weights, float), v=np.asarray(self.v_weights, float),
+                            u=np.asarray(self.u_weights, float), terminal=self.terminal)
+
+    def options(self) -> TrackingOptions:
+        return TrackingOptions(horizon=self.horizon, iterations=self.iterations, kappa=self.kappa,
+                               residual_tol=self.residual_tol)
+
+
+class CiMpcController(LeafSystem):
+    """Contact-implicit MPC tracking ``reference`` with the planning ``model``.
+
+    Args:
+        model: the planner's ContactModel.
+        reference: :class:`~cimpc_drake.planning.Reference` (its h is the update period).
+        config: :class:`CiMpcConfig`.
+        start_knot: knot of the reference at simulation time 0.
+    """
+
+    def __init__(self, model, reference, config: CiMpcConfig, *, start_knot: int = 0):
+        super().__init__()
+        nq, nu = model.nq, model.nu
+        for name, w, n in (("q_weights", config.q_weights, nq), ("v_weights", config.v_weights, nq),
+                           ("u_weights", config.u_weights, nu)):
+            shape = np.shape(w)
+            if shape not in ((n,), (config.horizon, n)):
+                raise ValueError(f"config.{name} must have shape ({n},) or ({config.horizon}, {n}), got {shape}")
+        self.model, self.reference, self.config = model, reference, config
+        self.h = reference.h
+        self.start_knot = int(start_knot)
+        self.tvlcp = TimeVaryingLcp(model, reference.q, reference.h, stride=reference.stride)
+        self.optimizer = TrackingOptimizer(self.tvlcp, reference, config.cost(), config.options())
+        self.nq, self.nu = nq, nu
+        self.state_port = self.DeclareVectorInputPort("state", 2 * nq)
+        u0 = reference.u_at(self.start_knot) / self.h
+        self._u = self.DeclareDiscreteState(BasicVector(u0))
+        self._diag = self.DeclareDiscreteState(len(DIAGNOSTICS))
+        self._plan = self.DeclareAbstractState(AbstractValue.Make(None))
+        self.control_port = self.DeclareStateOutputPort("control", self._u)
+        self.diagnostics_port = self.DeclareStateOutputPort("diagnostics", self._diag)
+        self.plan_port = self.DeclareAbstractOutputPort(
+            "plan", lambda: AbstractValue.Make(None), self.CalcPlan,
+            prerequisites_of_calc={self.abstract_state_ticket(self._plan)})
+        self.DeclarePeriodicUnrestrictedUpdateEvent(self.h, 0.0, self.Update)
+        self.solve_times: list[float] = []  # wall-clock seconds per update (for summaries)
+
+    def knot_at(self, t: float) -> int:
+        return self.start_knot + int(round(t / self.h))
+
+    def Update(self, context, state) -> None:
+        t0 = time.perf_counter()
+        x = self.state_port.Eval(context)
+        knot = self.knot_at(context.get_time())
+        prev: Plan | None = context.get_abstract_state(self._plan).get_value()
+        nq = self.nq
+        q, v = x[:nq], x[nq:]
+        fault = not np.all(np.isfinite(x))
+        plan = None
+        if not fault:
+            warm = None
+            if prev is not None and prev.t0 == knot - 1:
+                warm = self.optimizer.shift(prev)
+            try:
+                plan = self.optimizer.solve(knot, q - self.h * v, q, warm)
+            except (ValueError, FloatingPointError, np.linalg.LinAlgError):
+                plan = None
+        ok = plan is not None and np.all(np.isfinite(plan.u)) and plan.status != PlanStatus.NEWTON_FAILURE
+        if ok:
+            u = plan.u[0] / self.h
+            fallback = 0.0
+        else:  # safe command: previous plan's next input, else the reference's feed-forward
+            if prev is not None and prev.t0 == knot - 1 and prev.horizon > 1:
+                u = prev.u[1] / self.h
+            else:
+                u = self.reference.u_at(knot) / self.h
+            fallback = 1.0
+        dt = time.perf_counter() - t0
+        self.solve_times.append(dt)
+        state.get_mutable_discrete_state(self._u).SetFromVector(u)
+        diag = [dt * 1e3, plan.iterations if plan else 0, int(plan.status) if plan else int(PlanStatus.NEWTON_FAILURE),
+                plan.lcp_failures if plan else 0, fallback, knot, plan.violation if plan else np.inf, float(fault)]
+        diag = np.nan_to_num(np.array(diag, dtype=float), posinf=1e300)
+        state.get_mutable_discrete_state(self._diag).SetFromVector(diag)
+        state.get_mutable_abstract_state(self._plan).set_value(plan if ok else prev)
+
+    def CalcPlan(self, context, output) -> None:
+        output.set_value(context.get_abstract_state(self._plan).get_value())
+
+
+def AddCiMpcController(builder, model, reference, config: CiMpcConfig, **kwargs) -> CiMpcController:
+    """Add a :class:`CiMpcController` to ``builder`` and return it."""
+    ctrl = builder.AddSystem(CiMpcController(model, reference, config, **kwargs))
+    ctrl.set_name("cimpc_controller")
+    return ctrl

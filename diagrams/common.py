@@ -1,0 +1,153 @@
+"""Shared scenario plumbing: visualisation of planner-model states, pushes, running, summaries."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.geometry import Meshcat, MeshcatVisualizer, SceneGraph
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import LeafSystem
+from pydrake.systems.primitives import VectorLogSink
+from pydrake.systems.rendering import MultibodyPositionToGeometryPose
+
+__all__ = ["ImpulseSchedule", "AddStateVisualizer", "Scenario", "ScenarioResult", "run_scenario"]
+
+
+class ImpulseSchedule(LeafSystem):
+    """Outputs generalised impulses ``impulses[i]`` during [times[i], times[i] + width), else 0.
+
+    With ``width`` = the simulator's step, each impulse lands in exactly one step.
+    """
+
+    def __init__(self, size: int, times, impulses, width: float):
+        super().__init__()
+        self.times = np.asarray(times, dtype=float)
+        self.impulses = np.asarray(impulses, dtype=float).reshape(len(self.times), size)
+        self.width = float(width)
+        self.DeclareVectorOutputPort("impulse", size, self.Calc, prerequisites_of_calc={self.time_ticket()})
+
+    def Calc(self, context, out):
+        t = context.get_time()
+        hit = (t >= self.times - 1e-9) & (t < self.times + self.width - 1e-9)
+        out.SetFromVector(self.impulses[hit].sum(axis=0) if hit.any() else np.zeros(self.impulses.shape[1]))
+
+
+def AddStateVisualizer(builder, spec, terrain, state_port, meshcat: Meshcat, *, planar: bool):
+    """Show a (q, v) state of the robot's model in Meshcat (for simulators that are not MultibodyPlants).
+
+    A MultibodyPlant is built only for its geometry (never simulated) and the
+    positions are mapped to geometry poses.  Returns the MeshcatVisualizer.
+    """
+    from cimpc_drake.contact.plant import _parse  # the same parser setup as add_robot_plant
+
+    scene_graph = builder.AddSystem(SceneGraph())
+    plant = MultibodyPlant(0.0)
+    plant.RegisterAsSourceForSceneGraph(scene_graph)
+    _parse(plant, spec)
+    terrain.add_to_plant(plant, friction=spec.friction)
+    plant.Finalize()
+    to_pose = builder.AddSystem(MultibodyPositionToGeometryPose(plant, input_multibody_state=True))
+    builder.Connect(state_port, to_pose.get_input_port())
+    builder.Connect(to_pose.get_output_port(), scene_graph.get_source_pose_port(plant.get_source_id()))
+    vis = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat)
+    if planar:
+        meshcat.Set2dRenderMode(xmin=-1.5, xmax=1.5, ymin=-0.2, ymax=1.6)
+    return vis, plant
+
+
+@dataclass
+class Scenario:
+    """A built scenario: the diagram and the handles a run needs."""
+
+    name: str
+    plant_kind: str
+    diagram: object
+    controller: object
+    state_log: object
+    diag_log: object
+    force_log: object | None
+    visualizer: object | None
+    meshcat: object | None
+    reference: object
+    success: callable  # (ScenarioResult) -> (bool, reason)
+    extra: dict = field(default_factory=dict)
+
+
+@dataclass
+class ScenarioResult:
+    scenario: str
+    plant: str
+    sim_time_s: float
+    wall_time_s: float
+    t: np.ndarray
+    x: np.ndarray
+    diagnostics: np.ndarray
+    forces: np.ndarray | None
+    solve_ms: np.ndarray
+    success: bool = False
+    failure_reason: str = ""
+
+    def summary(self, reference, period_ms: float) -> dict:
+        s = self.solve_ms
+        d = self.diagnostics
+        nq = self.x.shape[1] // 2
+        q = self.x[:, :nq]
+        knots = np.round(self.t / reference.h).astype(int)
+        qref = reference.q_at(knots + 1)
+        return {
+            "scenario": self.scenario, "plant": self.plant, "sim_time_s": self.sim_time_s,
+            "wall_time_s": self.wall_time_s,
+            "real_time_factor": self.sim_time_s / self.wall_time_s if self.wall_time_s > 0 else None,
+            "success": bool(self.success), "failure_reason": self.failure_reason,
+            "policy": {
+                "period_ms": period_ms, "updates": int(len(s)),
+                "solve_ms": {"mean": float(np.mean(s)), "p50": float(np.percentile(s, 50)),
+                             "p95": float(np.percentile(s, 95)), "max": float(np.max(s))} if len(s) else {},
+                "overruns": int(np.sum(s > period_ms)),
+                "lcp_failures": int(np.sum(d[:, 3] > 0)) if len(d) else 0,
+                "newton_failures": int(np.sum(d[:, 2] == 3)) if len(d) else 0,
+                "fallbacks": int(np.sum(d[:, 4] > 0)) if len(d) else 0,
+            },
+            "tracking": {
+                "q_rms": float(np.sqrt(np.mean((q - qref) ** 2))),
+                "x_progress_m": float(q[-1, 0] - q[0, 0]),
+                "reference_x_progress_m": float(qref[-1, 0] - qref[0, 0]),
+            },
+        }
+
+
+def run_scenario(sc: Scenario, duration: float, *, record: str | None = None) -> ScenarioResult:
+    """Run the Simulator for ``duration`` seconds (optionally recording Meshcat to a static HTML file)."""
+    if not (np.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration must be positive, got {duration!r}")
+    simulator = Simulator(sc.diagram)
+    sc.controller.solve_times.clear()
+    if record and sc.visualizer is not None:
+        sc.visualizer.StartRecording()
+    t0 = time.perf_counter()
+    simulator.AdvanceTo(duration)
+    wall = time.perf_counter() - t0
+    ctx = simulator.get_context()
+    slog = sc.state_log.FindLog(ctx)
+    dlog = sc.diag_log.FindLog(ctx)
+    flog = sc.force_log.FindLog(ctx) if sc.force_log is not None else None
+    if record and sc.visualizer is not None:
+        sc.visualizer.StopRecording()
+        sc.visualizer.PublishRecording()
+        with open(record, "w") as fh:
+            fh.write(sc.meshcat.StaticHtml())
+    res = ScenarioResult(sc.name, sc.plant_kind, duration, wall, slog.sample_times(), slog.data().T,
+                         dlog.data().T, None if flog is None else flog.data().T,
+                         np.array(sc.controller.solve_times) * 1e3)
+    res.success, res.failure_reason = sc.success(res)
+    return res
+
+
+def add_logger(builder, port, period: float):
+    log = builder.AddSystem(VectorLogSink(port.size(), period))
+    builder.Connect(port, log.get_input_port())
+    return log

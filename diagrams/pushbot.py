@@ -1,0 +1,78 @@
+"""pushbot-push: an upright reference without contact; pushes on the pole (paper §V-B).
+
+The policy is never told about the walls' role: recovering from the larger
+pushes needs the arm to push on a wall, which the planner discovers through
+the complementarity constraints of its time-varying LCP.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import DiagramBuilder
+
+from cimpc_drake.contact.model import PlantContactModel
+from cimpc_drake.planning import Reference
+from cimpc_drake.robots import get_robot
+from cimpc_drake.robots import pushbot as pushbot_defaults
+from cimpc_drake.systems import AddLcpSimulator
+from cimpc_drake.systems.cimpc_controller import AddCiMpcController, CiMpcConfig
+
+from .common import AddStateVisualizer, ImpulseSchedule, Scenario, add_logger
+
+# pushes on the pole: generalised impulses on theta (N·m·s) at these times (s)
+PUSH_TIMES = (0.4, 4.4, 6.0, 10.0)
+PUSH_IMPULSES = (-0.8, 0.8, 0.8, -0.8)
+
+
+def build_pushbot_push(*, plant: str = "lcp", meshcat=None, config=None, push_times=PUSH_TIMES,
+                       push_impulses=PUSH_IMPULSES, substeps: int = 2) -> Scenario:
+    """Build the pushbot push-recovery diagram.
+
+    Args:
+        plant: ``"lcp"`` (the LcpSimulator at h / substeps).
+        meshcat: a Meshcat instance for visualisation (None: no visualiser).
+        config: :class:`~cimpc_drake.systems.cimpc_controller.CiMpcConfig` (default: the robot's).
+        push_times, push_impulses: the disturbances (impulses on the pole angle).
+        substeps: simulator steps per controller update.
+    """
+    if plant != "lcp":
+        raise ValueError(f"plant must be 'lcp' for pushbot-push (got {plant!r}); the Drake plant comes next")
+    spec = get_robot("pushbot")
+    cfg = config or CiMpcConfig(**pushbot_defaults.CONTROLLER)
+    h = pushbot_defaults.TIME_STEP
+    model = PlantContactModel.from_spec(spec)
+    T = 50
+    ref = Reference.constant("pushbot", spec.q_nominal, T, h, model.nu, model.nc, model.friction_directions)
+    b = DiagramBuilder()
+    sim = AddLcpSimulator(b, model, h / substeps, q0=np.array(spec.q_nominal))
+    ctrl = AddCiMpcController(b, model, ref, cfg)
+    pushes = np.zeros((len(push_times), model.nq))
+    pushes[:, 0] = push_impulses
+    sched = b.AddSystem(ImpulseSchedule(model.nq, push_times, pushes, h / substeps))
+    b.Connect(sched.get_output_port(), sim.impulse_port)
+    b.Connect(sim.state_port, ctrl.state_port)
+    b.Connect(ctrl.control_port, sim.u_port)
+    vis = None
+    if meshcat is not None:
+        vis, _ = AddStateVisualizer(b, spec, spec.terrain(), sim.state_port, meshcat, planar=True)
+    slog = add_logger(b, sim.state_port, h / substeps)
+    dlog = add_logger(b, ctrl.diagnostics_port, h)
+    flog = add_logger(b, sim.contact_forces_port, h / substeps)
+    diagram = b.Build()
+
+    def success(res):
+        th = res.x[:, 0]
+        t = res.t
+        if np.any(np.abs(th) > 1.2):
+            return False, "the pole fell (|theta| > 1.2 rad)"
+        for tp in push_times:
+            after = (t > tp + 2.0) & (t < tp + 2.05)
+            if after.any() and np.abs(th[after]).max() > 0.05 and tp + 2.0 < t[-1]:
+                return False, f"not within 0.05 rad of upright 2 s after the push at {tp} s"
+        wall = res.forces[:, :2].max() if res.forces is not None else 0.0
+        if wall <= 1e-6:
+            return False, "the arm never touched a wall"
+        return True, ""
+
+    return Scenario("pushbot-push", plant, diagram, ctrl, slog, dlog, flog, vis, meshcat, ref, success,
+                    extra={"push_times": push_times, "wall_force_index": (0, 2)})
