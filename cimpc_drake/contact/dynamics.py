@@ -37,7 +37,8 @@ from cimpc_drake.lcp import FactoredLcp, LcpSolverOptions, LcpStatus, polish
 
 from .model import ContactTerms
 
-__all__ = ["ContactLayout", "StepLcp", "build_step_lcp", "step_lcp", "nonlinear_step", "StepResult"]
+__all__ = ["ContactLayout", "StepLcp", "build_step_lcp", "linearize_step", "step_lcp", "nonlinear_step",
+           "StepResult"]
 
 
 @dataclass(frozen=True)
@@ -144,6 +145,83 @@ def build_step_lcp(terms: ContactTerms, M_prev: np.ndarray, h: float, friction: 
     h0[lay.gamma] = -(terms.phi - terms.N @ q_lin)
     Dh = np.zeros((m, 2 * nq + nu))
     Dh[lay.beta, nq : 2 * nq] = terms.P * inv_h
+    return StepLcp(E, F, G, H, f0, Df, h0, Dh, lay)
+
+
+def _momentum_residual(model, q_prev, q, q_next, u, lam, h, d):
+    """Eq. 5 with every term at q⁺ (eq. 11): the nonlinear momentum residual (impulses)."""
+    t = model.evaluate(q_next, (q_next - q) / h)
+    M_prev = model.evaluate(q).M
+    nc = t.phi.shape[0]
+    gamma, beta = lam[:nc], lam[nc:]
+    return (t.M @ (q_next - q) - M_prev @ (q - q_prev)) / h + h * t.C - t.Jn.T @ gamma - t.P.T @ beta - t.B @ u
+
+
+def linearize_step(model, q_prev, q, q_next, u, gamma, beta, h: float, *, eps: float = 1e-6) -> StepLcp:
+    """First-order expansion of the nonlinear step (eqs. 5-11) about a reference point (eq. 19).
+
+    The momentum residual d(q⁻, q, q⁺, u, λ) of eq. 11 is expanded to first
+    order about (q⁻, q, q⁺, u, λ) — including the configuration dependence of
+    M, C, J, B (e.g. the gravity-torque gradient that makes an inverted
+    pendulum unstable), by central differences of the model terms — and so is
+    the tangential-velocity row P(q⁺)(q⁺ − q)/h; φ is expanded as in
+    :func:`build_step_lcp`.  At the reference point the LCP reproduces the
+    nonlinear step exactly.
+
+    Args:
+        model: ContactModel.
+        q_prev, q, q_next: the reference configurations q̄⁻, q̄, q̄⁺.
+        u, gamma, beta: the reference input and contact impulses.
+        h: time step.
+        eps: finite-difference step.
+    """
+    nq, nu, nc, d = model.nq, model.nu, model.nc, model.friction_directions
+    q_prev, q, q_next = (np.asarray(a, dtype=float) for a in (q_prev, q, q_next))
+    u, gamma, beta = (np.asarray(a, dtype=float) for a in (u, gamma, beta))
+    lam = np.concatenate([gamma, beta])
+    terms = model.evaluate(q_next, (q_next - q) / h)
+    lay = ContactLayout(nc, d)
+    m = lay.m
+    Ed = lay.direction_map()
+    res = lambda a, b, c: _momentum_residual(model, a, b, c, u, lam, h, d)  # noqa: E731
+    d0 = res(q_prev, q, q_next)
+    D_qm = model.evaluate(q).M / h  # exact: d is linear in q⁻
+    D_q = np.empty((nq, nq))
+    D_qp = np.empty((nq, nq))
+    tang = lambda a, c: model.evaluate(c).P @ (c - a) / h  # noqa: E731
+    T_q = np.empty((nc * d, nq))
+    T_qp = np.empty((nc * d, nq))
+    for i in range(nq):
+        e = np.zeros(nq)
+        e[i] = eps
+        D_q[:, i] = (res(q_prev, q + e, q_next) - res(q_prev, q - e, q_next)) / (2 * eps)
+        D_qp[:, i] = (res(q_prev, q, q_next + e) - res(q_prev, q, q_next - e)) / (2 * eps)
+        T_q[:, i] = (tang(q + e, q_next) - tang(q - e, q_next)) / (2 * eps)
+        T_qp[:, i] = (tang(q, q_next + e) - tang(q, q_next - e)) / (2 * eps)
+    D_u = -terms.B
+    E = D_qp
+    F = np.zeros((nq, m))
+    F[:, lay.gamma] = -terms.Jn.T
+    F[:, lay.beta] = -terms.P.T
+    Df = np.concatenate([D_qm, D_q, D_u], axis=1)
+    theta_ref = np.concatenate([q_prev, q, u])
+    y_ref = np.zeros(m)
+    y_ref[lay.gamma], y_ref[lay.beta] = gamma, beta
+    f0 = d0 - E @ q_next - F @ y_ref - Df @ theta_ref
+    # second block
+    G = np.zeros((m, nq))
+    G[lay.gamma] = -terms.N
+    G[lay.beta] = -T_qp
+    H = np.zeros((m, m))
+    H[lay.psi, lay.gamma] = -model.friction * np.eye(nc)
+    H[lay.psi, lay.beta] = Ed.T
+    H[lay.beta, lay.psi] = -Ed
+    eta0 = terms.P @ (q_next - q) / h  # tangential velocity at the reference
+    h0 = np.zeros(m)
+    h0[lay.gamma] = -(terms.phi - terms.N @ q_next)
+    Dh = np.zeros((m, 2 * nq + nu))
+    Dh[lay.beta, nq : 2 * nq] = -T_q
+    h0[lay.beta] = -(eta0 - T_qp @ q_next - T_q @ q)
     return StepLcp(E, F, G, H, f0, Df, h0, Dh, lay)
 
 

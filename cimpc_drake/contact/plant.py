@@ -216,7 +216,16 @@ def add_robot_plant(
 
     plant.set_contact_model(ContactModel.kPoint)
     if discrete_contact_approximation is not None:
-        plant.set_discrete_contact_approximation(discrete_contact_approximation)
+        approx = discrete_contact_approximation
+        if isinstance(approx, str):
+            from pydrake.multibody.plant import DiscreteContactApproximation
+
+            table = {"sap": DiscreteContactApproximation.kSap, "lagged": DiscreteContactApproximation.kLagged,
+                     "similar": DiscreteContactApproximation.kSimilar, "tamsi": DiscreteContactApproximation.kTamsi}
+            if approx.lower() not in table:
+                raise ValueError(f"discrete_contact_approximation must be one of {sorted(table)}, got {approx!r}")
+            approx = table[approx.lower()]
+        plant.set_discrete_contact_approximation(approx)
     plant.Finalize()
     validate_plant(plant, model_instance, spec)
 

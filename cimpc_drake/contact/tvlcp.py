@@ -27,7 +27,7 @@ import numpy as np
 
 from cimpc_drake.lcp import FactoredLcp, LcpSolverOptions
 
-from .dynamics import ContactLayout, build_step_lcp
+from .dynamics import ContactLayout, build_step_lcp, linearize_step
 
 __all__ = ["TimeVaryingLcp", "HorizonStep"]
 
@@ -70,10 +70,17 @@ class TimeVaryingLcp:
         stride: (nq,) shift of the configuration per period for periodic
             references (None: not periodic; knots past the end repeat the last).
         linear_solver: passed to :class:`~cimpc_drake.lcp.FactoredLcp`.
+        u_ref, gamma_ref, beta_ref: (T, ·) reference input and contact impulses
+            (zeros if None), the expansion point of the first-order model.
+        linearization: ``"first_order"`` (default: the nonlinear step expanded
+            to first order about the reference, :func:`linearize_step`, which
+            keeps e.g. the gravity-torque gradient) or ``"frozen"`` (terms
+            evaluated at the reference and held constant, :func:`build_step_lcp`).
     """
 
     def __init__(self, model, q_ref, h: float, *, friction: float | None = None, stride=None,
-                 linear_solver: str = "structured"):
+                 linear_solver: str = "structured", u_ref=None, gamma_ref=None, beta_ref=None,
+                 linearization: str = "first_order"):
         q_ref = np.asarray(q_ref, dtype=float)
         nq, nu = model.nq, model.nu
         if q_ref.ndim != 2 or q_ref.shape[1] != nq or q_ref.shape[0] < 3:
@@ -89,7 +96,12 @@ class TimeVaryingLcp:
             stride = np.asarray(stride, dtype=float)
             if stride.shape != (nq,) or not np.all(np.isfinite(stride)):
                 raise ValueError(f"stride must be a finite vector of shape ({nq},)")
+        if linearization not in ("first_order", "frozen"):
+            raise ValueError(f"linearization must be 'first_order' or 'frozen', got {linearization!r}")
+        if friction is not None and linearization == "first_order" and mu != model.friction:
+            raise ValueError("friction: a planner friction different from the model's needs linearization='frozen'")
         self.model, self.h, self.friction, self.stride = model, float(h), mu, stride
+        self.linearization = linearization
         self.nq, self.nu, self.nc = nq, nu, model.nc
         self.layout = ContactLayout(model.nc, model.friction_directions)
         self.q_ref = q_ref
@@ -100,12 +112,24 @@ class TimeVaryingLcp:
         E, F, G, H = (np.empty((T, nq, nq)), np.empty((T, nq, m)), np.empty((T, m, nq)), np.empty((T, m, m)))
         self.f0, self.Df = np.empty((T, nq)), np.empty((T, nq, nth))
         self.h0, self.Dh = np.empty((T, m)), np.empty((T, m, nth))
+        d = model.friction_directions
+        refs = {}
+        for name, val, cols in (("u_ref", u_ref, nu), ("gamma_ref", gamma_ref, model.nc),
+                                ("beta_ref", beta_ref, model.nc * d)):
+            a = np.zeros((T, cols)) if val is None else np.asarray(val, dtype=float)
+            if a.shape != (T, cols) or not np.all(np.isfinite(a)):
+                raise ValueError(f"{name} must be finite with shape ({T}, {cols})")
+            refs[name] = a
         M_prev = model.evaluate(q_ref[1]).M
         for t in range(T):
             q_lin = q_ref[t + 2]
-            terms = model.evaluate(q_lin, (q_lin - q_ref[t + 1]) / h)
-            s = build_step_lcp(terms, M_prev, h, mu, q_lin, model.friction_directions)
-            M_prev = terms.M
+            if linearization == "first_order":
+                s = linearize_step(model, q_ref[t], q_ref[t + 1], q_lin, refs["u_ref"][t],
+                                   refs["gamma_ref"][t], refs["beta_ref"][t], h)
+            else:
+                terms = model.evaluate(q_lin, (q_lin - q_ref[t + 1]) / h)
+                s = build_step_lcp(terms, M_prev, h, mu, q_lin, d)
+                M_prev = terms.M
             E[t], F[t], G[t], H[t] = s.E, s.F, s.G, s.H
             self.f0[t], self.Df[t], self.h0[t], self.Dh[t] = s.f0, s.Df, s.h0, s.Dh
         self.lcp = FactoredLcp(E, F, G, H, batched=True, linear_solver=linear_solver)
