@@ -20,12 +20,12 @@ from cimpc_drake.systems.cimpc_controller import AddCiMpcController, CiMpcConfig
 from .common import AddStateVisualizer, ImpulseSchedule, Scenario, add_logger
 
 # pushes on the pole: generalised impulses on theta (N·m·s) at these times (s)
-PUSH_TIMES = (0.4, 4.4, 6.0, 10.0)
-PUSH_IMPULSES = (-0.8, 0.8, 0.8, -0.8)
+PUSH_TIMES = (0.4, 3.4, 6.4, 9.4)
+PUSH_IMPULSES = (-2.0, 2.0, 2.5, -1.5)
 
 
 def build_pushbot_push(*, plant: str = "lcp", meshcat=None, config=None, push_times=PUSH_TIMES,
-                       push_impulses=PUSH_IMPULSES, substeps: int = 2) -> Scenario:
+                       push_impulses=PUSH_IMPULSES, substeps: int = 2, planner_contact: bool = True) -> Scenario:
     """Build the pushbot push-recovery diagram.
 
     Args:
@@ -34,6 +34,9 @@ def build_pushbot_push(*, plant: str = "lcp", meshcat=None, config=None, push_ti
         config: :class:`~cimpc_drake.systems.cimpc_controller.CiMpcConfig` (default: the robot's).
         push_times, push_impulses: the disturbances (impulses on the pole angle).
         substeps: simulator steps per controller update.
+        planner_contact: False gives the planner a model whose walls are out of
+            reach (the contrast experiment: without contact in the model the
+            policy cannot use the walls).
     """
     if plant != "lcp":
         raise ValueError(f"plant must be 'lcp' for pushbot-push (got {plant!r}); the Drake plant comes next")
@@ -41,11 +44,16 @@ def build_pushbot_push(*, plant: str = "lcp", meshcat=None, config=None, push_ti
     cfg = config or CiMpcConfig(**pushbot_defaults.CONTROLLER)
     h = pushbot_defaults.TIME_STEP
     model = PlantContactModel.from_spec(spec)
+    planner = model
+    if not planner_contact:
+        from cimpc_drake.contact import terrain as _terrain
+
+        planner = PlantContactModel.from_spec(spec, terrain=_terrain.walls(-1e3, 1e3, x_range=(-1.5e3, 1.5e3), width=1.0))
     T = 50
     ref = Reference.constant("pushbot", spec.q_nominal, T, h, model.nu, model.nc, model.friction_directions)
     b = DiagramBuilder()
     sim = AddLcpSimulator(b, model, h / substeps, q0=np.array(spec.q_nominal))
-    ctrl = AddCiMpcController(b, model, ref, cfg)
+    ctrl = AddCiMpcController(b, planner, ref, cfg)
     pushes = np.zeros((len(push_times), model.nq))
     pushes[:, 0] = push_impulses
     sched = b.AddSystem(ImpulseSchedule(model.nq, push_times, pushes, h / substeps))

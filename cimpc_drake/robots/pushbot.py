@@ -64,7 +64,7 @@ CONTROLLER = dict(
     # configuration weights growing along the horizon: deviations now are cheap,
     # being upright at the end of the horizon is not
     q_weights=[[12.0 * (t / _H) ** 2, 12.0 * (t / _H) ** 2] for t in range(1, _H + 1)],
-    v_weights=[1.0 / TIME_STEP**2, 0.01 / TIME_STEP**2],
+    v_weights=[1.0, 0.01],
     u_weights=[100.0, 1.0],  # on impulses: the pole torque is expensive, the arm cheap
     terminal=1.0,
 )
