@@ -1,4 +1,4 @@
-"""Command line: ``cimpc info`` and ``cimpc robots`` (scenarios come with the controller)."""
+"""Command line: ``cimpc list``, ``cimpc run SCENARIO``, ``cimpc info``, ``cimpc robots``."""
 
 from __future__ import annotations
 
@@ -40,11 +40,88 @@ def _robots(args) -> int:
     return 0
 
 
+def _list(args) -> int:
+    from cimpc_drake.diagrams import SCENARIOS
+
+    for name, fn in SCENARIOS.items():
+        doc = (fn.__doc__ or "").strip().splitlines()[0]
+        print(f"{name:16s} {doc}")
+    return 0
+
+
+def _plot(res, sc, path: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    nq = res.x.shape[1] // 2
+    knots = np.round(res.t / sc.reference.h).astype(int)
+    qref = sc.reference.q_at(knots + 1)
+    fig, ax = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+    for i in range(nq):
+        line, = ax[0].plot(res.t, res.x[:, i], label=f"q[{i}]")
+        ax[0].plot(res.t, qref[:, i], "--", color=line.get_color(), lw=0.8)
+    ax[0].set_ylabel("configuration (solid) / reference (dashed)")
+    ax[0].legend(ncol=min(nq, 6), fontsize=7)
+    if res.forces is not None:
+        nc = sc.controller.model.nc
+        for c in range(nc):
+            ax[1].plot(res.t, res.forces[:, c], label=f"contact {c}")
+        ax[1].set_ylabel("normal force (N)")
+        ax[1].legend(fontsize=7)
+    tu = np.arange(len(res.solve_ms)) * sc.reference.h
+    ax[2].plot(tu, res.solve_ms, ".", ms=2)
+    ax[2].axhline(sc.reference.h * 1e3, color="r", lw=0.8, label="period")
+    ax[2].set_ylabel("solve time (ms)")
+    ax[2].set_xlabel("time (s)")
+    ax[2].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _run(args) -> int:
+    from cimpc_drake.diagrams import SCENARIOS, run_scenario
+
+    if args.scenario not in SCENARIOS:
+        print(f"unknown scenario {args.scenario!r}; known: {', '.join(SCENARIOS)}", file=sys.stderr)
+        return 2
+    meshcat = None
+    if args.record:
+        from pydrake.geometry import Meshcat, MeshcatParams
+
+        meshcat = Meshcat(MeshcatParams(host="localhost", port=0))
+    sc = SCENARIOS[args.scenario](plant=args.plant, meshcat=meshcat)
+    res = run_scenario(sc, args.duration, record=args.record)
+    summary = res.summary(sc.reference, sc.reference.h * 1e3)
+    if args.plot:
+        _plot(res, sc, args.plot)
+    text = json.dumps(summary, indent=2)
+    print(text)
+    if args.json:
+        with open(args.json, "w") as fh:
+            fh.write(text + "\n")
+    if args.record:
+        print(f"recording: {args.record}", file=sys.stderr)
+    return 0 if summary["success"] else 1
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="cimpc", description="Contact-implicit MPC on Drake")
     sub = ap.add_subparsers(dest="command", required=True)
     sub.add_parser("info", help="versions and the LCP backend in use").set_defaults(fn=_info)
     sub.add_parser("robots", help="list the robot registry").set_defaults(fn=_robots)
+    sub.add_parser("list", help="list the scenarios").set_defaults(fn=_list)
+    run = sub.add_parser("run", help="run a scenario in Drake's Simulator")
+    run.add_argument("scenario")
+    run.add_argument("--plant", choices=("lcp", "drake"), default="lcp")
+    run.add_argument("--duration", type=float, default=12.0, help="simulated seconds")
+    run.add_argument("--record", metavar="FILE.html", help="save a static Meshcat recording")
+    run.add_argument("--plot", metavar="FILE.png", help="plot tracking, contact forces, solve times")
+    run.add_argument("--json", metavar="FILE", help="write the summary JSON here")
+    run.set_defaults(fn=_run)
     args = ap.parse_args(argv)
     return args.fn(args)
 

@@ -1,0 +1,139 @@
+"""CiMpcController in Diagrams: closed loop, faults, Meshcat recording."""
+
+import numpy as np
+import pytest
+from pydrake.geometry import Meshcat, MeshcatParams
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
+
+from cimpc_drake.contact.model import PlantContactModel
+from cimpc_drake.diagrams import build_pushbot_push, run_scenario
+from cimpc_drake.diagrams.common import AddStateVisualizer
+from cimpc_drake.planning import Reference
+from cimpc_drake.planning.tracking import PlanStatus
+from cimpc_drake.robots import get_robot
+from cimpc_drake.robots import pushbot as pushbot_defaults
+from cimpc_drake.systems import AddLcpSimulator
+from cimpc_drake.systems.cimpc_controller import DIAGNOSTICS, AddCiMpcController, CiMpcConfig
+
+H_STEP = pushbot_defaults.TIME_STEP
+D = {name: i for i, name in enumerate(DIAGNOSTICS)}
+
+
+def _hand_built(meshcat=None, q0=(0.1, 0.0), horizon=20):
+    spec = get_robot("pushbot")
+    model = PlantContactModel.from_spec(spec)
+    ref = Reference.constant("pushbot", spec.q_nominal, 30, H_STEP, model.nu, model.nc, model.friction_directions)
+    cfg = CiMpcConfig(**{**pushbot_defaults.CONTROLLER, "horizon": horizon,
+                         "q_weights": [10.0, 1.0]})
+    b = DiagramBuilder()
+    sim = AddLcpSimulator(b, model, H_STEP / 2, q0=np.array(q0))
+    ctrl = AddCiMpcController(b, model, ref, cfg)
+    b.Connect(sim.state_port, ctrl.state_port)
+    b.Connect(ctrl.control_port, sim.u_port)
+    vis = None
+    if meshcat is not None:
+        vis, _ = AddStateVisualizer(b, spec, spec.terrain(), sim.state_port, meshcat, planar=True)
+    return b, sim, ctrl, vis
+
+
+def test_hand_built_diagram_records_the_robot(tmp_path):
+    meshcat = Meshcat(MeshcatParams(host="localhost", port=0))
+    b, sim, ctrl, vis = _hand_built(meshcat)
+    simulator = Simulator(b.Build())
+    vis.StartRecording()
+    simulator.AdvanceTo(1.0)
+    vis.StopRecording()
+    vis.PublishRecording()
+    path = tmp_path / "pushbot.html"
+    path.write_text(meshcat.StaticHtml())
+    html = path.read_text()
+    assert len(html) > 100_000
+    assert "animation" in html and "pole" in html and "arm" in html
+    ctx = sim.GetMyContextFromRoot(simulator.get_context())
+    x = sim.state_port.Eval(ctx)
+    assert abs(x[0]) < 0.1  # on its way back to upright
+
+
+def test_nan_state_estimate_holds_a_safe_command():
+    class NanAfter(LeafSystem):  # passes the state through, NaN between 0.2 s and 0.3 s
+        def __init__(self, n):
+            super().__init__()
+            self.inp = self.DeclareVectorInputPort("x", n)
+            self.DeclareVectorOutputPort("y", n, self.Calc)
+
+        def Calc(self, context, out):
+            x = self.inp.Eval(context).copy()
+            if 0.2 <= context.get_time() < 0.3:
+                x[:] = np.nan
+            out.SetFromVector(x)
+
+    spec = get_robot("pushbot")
+    model = PlantContactModel.from_spec(spec)
+    ref = Reference.constant("pushbot", spec.q_nominal, 30, H_STEP, model.nu, model.nc, model.friction_directions)
+    b = DiagramBuilder()
+    sim = AddLcpSimulator(b, model, H_STEP / 2, q0=np.array([0.05, 0.0]))
+    ctrl = AddCiMpcController(b, model, ref, CiMpcConfig(**{**pushbot_defaults.CONTROLLER, "horizon": 20,
+                                                            "q_weights": [10.0, 1.0]}))
+    filt = b.AddSystem(NanAfter(4))
+    b.Connect(sim.state_port, filt.inp)
+    b.Connect(filt.get_output_port(), ctrl.state_port)
+    b.Connect(ctrl.control_port, sim.u_port)
+    simulator = Simulator(b.Build())
+    simulator.AdvanceTo(0.25)
+    cctx = ctrl.GetMyContextFromRoot(simulator.get_context())
+    diag = ctrl.diagnostics_port.Eval(cctx)
+    assert diag[D["state_fault"]] == 1 and diag[D["fallback"]] == 1
+    assert np.all(np.isfinite(ctrl.control_port.Eval(cctx)))
+    simulator.AdvanceTo(1.0)  # the run goes on and recovers
+    diag = ctrl.diagnostics_port.Eval(cctx)
+    assert diag[D["state_fault"]] == 0 and diag[D["fallback"]] == 0
+    assert np.all(np.isfinite(sim.state_port.Eval(sim.GetMyContextFromRoot(simulator.get_context()))))
+
+
+def test_singular_kkt_is_a_newton_failure_with_fallback(monkeypatch):
+    b, sim, ctrl, _ = _hand_built()
+
+    def broken(K, rhs):
+        raise RuntimeError("singular KKT (forced)")
+
+    monkeypatch.setattr(ctrl.optimizer, "_factor_solve", broken)
+    simulator = Simulator(b.Build())
+    simulator.AdvanceTo(0.2)
+    cctx = ctrl.GetMyContextFromRoot(simulator.get_context())
+    diag = ctrl.diagnostics_port.Eval(cctx)
+    assert diag[D["plan_status"]] == PlanStatus.NEWTON_FAILURE and diag[D["fallback"]] == 1
+    assert np.all(np.isfinite(ctrl.control_port.Eval(cctx)))
+
+
+def test_lcp_non_convergence_is_reported():
+    from cimpc_drake.lcp import LcpSolverOptions
+
+    b, sim, ctrl, _ = _hand_built(q0=(0.3, 0.0))
+    ctrl.optimizer.lcp_options = LcpSolverOptions.relaxed(1e-4, max_iterations=1, centrality_tol=1e-14)  # forced
+    simulator = Simulator(b.Build())
+    simulator.AdvanceTo(0.2)
+    cctx = ctrl.GetMyContextFromRoot(simulator.get_context())
+    diag = ctrl.diagnostics_port.Eval(cctx)
+    assert diag[D["lcp_failures"]] > 0
+    assert np.all(np.isfinite(ctrl.control_port.Eval(cctx)))
+    assert np.all(np.isfinite(sim.state_port.Eval(sim.GetMyContextFromRoot(simulator.get_context()))))
+
+
+@pytest.mark.slow
+def test_pushbot_push_scenario_recovers_using_the_wall():
+    sc = build_pushbot_push()
+    res = run_scenario(sc, 12.0)
+    assert res.success, res.failure_reason
+    s = res.summary(sc.reference, 40.0)
+    assert s["policy"]["solve_ms"]["p95"] < 40.0
+    assert s["policy"]["fallbacks"] == 0
+
+
+def test_config_validation():
+    spec = get_robot("pushbot")
+    model = PlantContactModel.from_spec(spec)
+    ref = Reference.constant("pushbot", spec.q_nominal, 30, H_STEP, model.nu, model.nc, model.friction_directions)
+    with pytest.raises(ValueError, match="q_weights"):
+        AddCiMpcController(DiagramBuilder(), model, ref, CiMpcConfig(horizon=10, q_weights=[1.0],
+                                                                      v_weights=[1.0, 1.0], u_weights=[1.0, 1.0]))
