@@ -287,13 +287,18 @@ def _check_h(h) -> None:
 
 def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float = 1e-6,
                    tol: float = 1e-10, max_fixed_point: int = 30, warm=None,
-                   M_current: np.ndarray | None = None, polish_active_set: bool = True) -> StepResult:
+                   M_current: np.ndarray | None = None, polish_active_set: bool = True,
+                   picard_iterations: int = 4) -> StepResult:
     """One step of the nonlinear contact dynamics (eq. 11): terms at q⁺.
 
-    Solved by fixed-point iteration on the linearisation point: evaluate the
-    terms at q_lin, solve the LCP to ``kappa`` (interior point, converge
-    mode), set q_lin ← q⁺, until ‖Δq⁺‖∞ < tol.  At the fixed point every term
-    is evaluated at q⁺ and φ(q⁺) is exact, so the result solves eq. 11.
+    Solved by iterating on the linearisation point q_lin: solve an LCP to
+    ``kappa`` (interior point, converge mode), set q_lin ← q⁺, until
+    ‖Δq⁺‖∞ < tol.  The first ``picard_iterations`` use the terms evaluated
+    at q_lin and held constant (cheap; enough when they vary slowly); later
+    ones the first-order expansion of the whole step at the iterate
+    (:func:`linearize_step`, a Josephy-Newton step: fast links, impacts).  At
+    convergence every term is evaluated at q⁺ and φ(q⁺) is exact, so the
+    result solves eq. 11.
 
     Args:
         model: a ContactModel.
@@ -325,11 +330,18 @@ def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float 
     res = None
     conv = False
     k = 0
+    lay = ContactLayout(model.nc, model.friction_directions)
+    y_lin = None
     for k in range(1, max_fixed_point + 1):
-        terms = model.evaluate(q_lin, (q_lin - q) / h)
-        lcp = build_step_lcp(terms, M_prev, h, model.friction, q_lin, model.friction_directions)
+        if k <= picard_iterations or y_lin is None:
+            # Picard: terms at q_lin, held constant (cheap, contracts for slowly varying terms)
+            terms = model.evaluate(q_lin, (q_lin - q) / h)
+            lcp = build_step_lcp(terms, M_prev, h, model.friction, q_lin, model.friction_directions)
+        else:
+            # Newton (Josephy): first-order expansion of the whole step at the iterate
+            lcp = linearize_step(model, q_prev, q, q_lin, h * u, y_lin[lay.gamma], y_lin[lay.beta], h)
         f, hv = lcp.vectors(q_prev, q, h * u, impulse=j)
-        fl = FactoredLcp(lcp.E, lcp.F, lcp.G, lcp.H)
+        fl = FactoredLcp(lcp.E, lcp.F, lcp.G, lcp.H, linear_solver="dense")
         res = fl.solve(f, hv, options=opts, warm_start=ws)
         total_it += res.iterations
         status = res.status
@@ -342,12 +354,11 @@ def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float 
             if ok:
                 x, y, z = xp, yp, zp
         dq = np.abs(x - q_lin).max()
-        q_lin = x
+        q_lin, y_lin = x, y
         ws = (x, np.maximum(y, 1e-6), np.maximum(z, 1e-6))
         if dq < tol:
             conv = True
             break
-    lay = ContactLayout(model.nc, model.friction_directions)
     if status != LcpStatus.CONVERGED:
         x, y = res.x, res.y
     return StepResult(
