@@ -60,7 +60,7 @@ TIME_STEP = 0.04  # s, the paper's pushbot setting (Table IV): H = 40, 2 simulat
 #: module stays below the systems layer.
 _H = 40
 CONTROLLER = dict(
-    horizon=_H, iterations=5, kappa=1e-4,
+    horizon=_H, iterations=10, kappa=1e-4,  # 10 Gauss-Newton iterations, as the paper for this robot
     # configuration weights growing along the horizon: deviations now are cheap,
     # being upright at the end of the horizon is not
     q_weights=[[12.0 * (t / _H) ** 2, 12.0 * (t / _H) ** 2] for t in range(1, _H + 1)],
