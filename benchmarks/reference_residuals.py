@@ -30,10 +30,8 @@ from ContactImplicitMPC.jl, not part of this repository) this script
 
 Conventions found in the data (they matter for the conversion):
 
-* ``from_julia`` of hopper / quadruped / biped does not add ``CONTACT_RADIUS`` to
-  z although its docstring says it does; a Julia point foot on the ground then
-  has φ = −1 mm in our model.  :func:`convert_q` adds it when ``from_julia``
-  left z unchanged (and records that in ``radius_added``).
+* ``from_julia`` of hopper / quadruped / biped adds ``CONTACT_RADIUS`` to z (our
+  feet are 1 mm spheres, Julia's points).
 * The hopper file's packed ``z`` is ``[q⁺, γ, b, ψ, η, s_φ, s_ψ]`` (Julia's
   ``unpack_z``; s_φ matches φ(q⁺)), not the order the references README gives.
 
@@ -139,14 +137,9 @@ def _robot_module(robot: str):
     return {"hopper": robots.hopper, "quadruped": robots.quadruped, "biped": robots.biped}[robot]
 
 
-def convert_q(module, q_julia: np.ndarray) -> tuple[np.ndarray, bool]:
-    """(q, radius_added): ``module.from_julia(q_julia)``, plus ``CONTACT_RADIUS`` on z when
-    ``from_julia`` left z unchanged (its docstring promises the shift)."""
-    q = np.array(module.from_julia(q_julia), dtype=float)
-    if np.allclose(q[..., 1], np.asarray(q_julia)[..., 1], rtol=0.0, atol=1e-12):
-        q[..., 1] += module.CONTACT_RADIUS
-        return q, True
-    return q, False
+def convert_q(module, q_julia: np.ndarray) -> np.ndarray:
+    """Our plant q for Julia configurations (``module.from_julia``)."""
+    return np.array(module.from_julia(q_julia), dtype=float)
 
 
 def coordinate_jacobian(module, q_julia: np.ndarray, eps: float = 1e-6) -> np.ndarray:
@@ -184,7 +177,6 @@ class Analysis:
     mu: float
     input_map: np.ndarray  # U: u_ours = U u_julia
     input_unrepresented: float  # max_t ‖A⁻ᵀ B_jᵀ − B U‖ (Julia input forces our B cannot apply)
-    radius_added: bool
     terms: dict  # implicit − midpoint split at the worst implicit step
     data: dict = field(repr=False, default_factory=dict)
 
@@ -205,7 +197,7 @@ def analyse(name: str, references: Path = DEFAULT_REFERENCES) -> Analysis:
     h = float(data["h"])
     qj = np.asarray(data["q"], dtype=float)
     T = data["u"].shape[0]
-    q, radius_added = convert_q(module, qj)
+    q = convert_q(module, qj)
     nq = q.shape[1]
     scale = model.plant.CalcTotalMass(model.context) * GRAVITY * h
 
@@ -266,7 +258,7 @@ def analyse(name: str, references: Path = DEFAULT_REFERENCES) -> Analysis:
         name=name, robot=info.robot, h=h, scale=scale, position_names=tuple(model.position_names),
         q=q, u=u, gamma=gamma, beta=beta, flight=flight, r_implicit=r_imp, r_midpoint=r_mid,
         phi=phi, eta=eta, cone=cone, psi=psi, mu=mu, input_map=U, input_unrepresented=unrep,
-        radius_added=radius_added, terms=terms, data=data,
+        terms=terms, data=data,
     )
 
 
@@ -332,7 +324,6 @@ def summary(a: Analysis) -> dict:
     out["scale_m_g_h"] = a.scale
     out["input_map"] = a.input_map.tolist()
     out["input_unrepresented_per_unit_u"] = a.input_unrepresented
-    out["radius_added_to_z"] = a.radius_added
     if a.robot == "hopper":
         out["julia_own_model_max_rel"] = float(np.abs(julia_hopper_residual(a.data)).max() / a.scale)
         out["sum_gamma_over_T_m_g_h"] = float(a.gamma.sum() / (len(a.gamma) * a.scale))

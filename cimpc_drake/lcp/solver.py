@@ -445,9 +445,7 @@ class FactoredLcp:
                 active = active[keep]
                 if active.size == 0:
                     break
-                w, r, b, A = w[keep], r[keep], b[keep], A[keep]
-                yz, eqv, cv = yz[keep], eqv[keep], cv[keep]
-                kkt = kkt.take(keep)
+                w, r, b, A, yz, eqv, cv, kkt = _compact(keep, w, r, b, A, yz, eqv, cv, kkt)
             if it == opt.max_iterations:
                 break
 
@@ -514,9 +512,7 @@ class FactoredLcp:
                 active = active[keep]
                 if active.size == 0:
                     break
-                w, r, b, A = w[keep], r[keep], b[keep], A[keep]
-                yz, eqv, cv = yz[keep], eqv[keep], cv[keep]
-                kkt = kkt.take(keep)
+                w, r, b, A, yz, eqv, cv, kkt = _compact(keep, w, r, b, A, yz, eqv, cv, kkt)
         if active.size:
             W[active] = w
 
@@ -543,6 +539,12 @@ class FactoredLcp:
             x[0], y[0], z[0], LcpStatus(int(status[0])), int(iters[0]), float(res[0]),
             float(comp[0]), float(cen[0]), float(kap[0]), False, opt, self,
         )
+
+
+def _compact(keep, *arrays_and_kkt):
+    """The working set's arrays (and KKT pre-factorisation, last) restricted to ``keep``."""
+    *arrays, kkt = arrays_and_kkt
+    return (*(a[keep] for a in arrays), kkt.take(keep))
 
 
 def _options_vector(o: LcpSolverOptions) -> np.ndarray:
