@@ -335,6 +335,15 @@ def test_legged_drop_same_contact_state(name):
     assert abs(d["final_height_diff"]) < 0.03, d
 
 
+@pytest.mark.parametrize("name", ["quadruped", "biped"])
+def test_passive_drop_same_contact_state(name):
+    """No control at all: the models have no joint limits and only the feet collide, so both
+    simulators fold the legs; after 1 s the same contacts carry load in both."""
+    spec, drake, lcp = legged_drop(name, kp=0.0, kd=0.0, feedforward=False)
+    assert drake.contact_set() == lcp.contact_set() == set(spec.contact_names)
+    assert lcp.info["failed_steps"] <= 5  # measured: 0 (quadruped), 3 (biped, folding links)
+
+
 # ----------------------------------------------------------------------------- BodyTorqueApplier
 def test_body_torque_applier_matches_contact_model_input_map():
     """A pure body torque on the hopper in the MultibodyPlant equals the PlantContactModel B column."""
