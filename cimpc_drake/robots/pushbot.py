@@ -24,7 +24,8 @@ CONTACT_RADIUS = 0.001  # m; SDFormat rejects zero-radius spheres
 
 def default_terrain() -> _terrain.Terrain:
     """Walls at x = -0.5 ("left_wall") and x = +0.5 ("right_wall")."""
-    return _terrain.walls(-0.5, 0.5, x_range=(-1.5, 1.5), width=1.0)
+    # thick walls: the light arm end (10 g) must not tunnel through them in compliant simulators
+    return _terrain.walls(-0.5, 0.5, x_range=(-1.5, 1.5), width=1.0, thickness=1.0)
 
 
 def from_julia(q_julia) -> np.ndarray:
