@@ -183,21 +183,32 @@ def linearize_step(model, q_prev, q, q_next, u, gamma, beta, h: float, *, eps: f
     lay = ContactLayout(nc, d)
     m = lay.m
     Ed = lay.direction_map()
-    res = lambda a, b, c: _momentum_residual(model, a, b, c, u, lam, h, d)  # noqa: E731
-    d0 = res(q_prev, q, q_next)
-    D_qm = model.evaluate(q).M / h  # exact: d is linear in q⁻
+    gamma_, beta_ = lam[:nc], lam[nc:]
+
+    def momentum(t, M_q, qm, qq, qp):  # eq. 11 residual from terms t at q⁺ and M(q)
+        return (t.M @ (qp - qq) - M_q @ (qq - qm)) / h + h * t.C - t.Jn.T @ gamma_ - t.P.T @ beta_ - t.B @ u
+
+    M_q = model.evaluate(q).M
+    d0 = momentum(terms, M_q, q_prev, q, q_next)
+    D_qm = M_q / h  # exact: the residual is linear in q⁻
     D_q = np.empty((nq, nq))
     D_qp = np.empty((nq, nq))
-    tang = lambda a, c: model.evaluate(c).P @ (c - a) / h  # noqa: E731
-    T_q = np.empty((nc * d, nq))
+    T_q = np.empty((nc * d, nq))  # ∂[P(q⁺)(q⁺ − q)/h]/∂q = −P(q⁺)/h (P depends on q⁺ only)
     T_qp = np.empty((nc * d, nq))
     for i in range(nq):
         e = np.zeros(nq)
         e[i] = eps
-        D_q[:, i] = (res(q_prev, q + e, q_next) - res(q_prev, q - e, q_next)) / (2 * eps)
-        D_qp[:, i] = (res(q_prev, q, q_next + e) - res(q_prev, q, q_next - e)) / (2 * eps)
-        T_q[:, i] = (tang(q + e, q_next) - tang(q - e, q_next)) / (2 * eps)
-        T_qp[:, i] = (tang(q, q_next + e) - tang(q, q_next - e)) / (2 * eps)
+        # q⁺ ± e: terms at the perturbed q⁺ (M(q) unchanged)
+        tp = model.evaluate(q_next + e, (q_next + e - q) / h)
+        tm = model.evaluate(q_next - e, (q_next - e - q) / h)
+        D_qp[:, i] = (momentum(tp, M_q, q_prev, q, q_next + e) - momentum(tm, M_q, q_prev, q, q_next - e)) / (2 * eps)
+        T_qp[:, i] = (tp.P @ (q_next + e - q) - tm.P @ (q_next - e - q)) / (2 * eps * h)
+        # q ± e: the velocity in C(q⁺, v) and the old momentum M(q)(q − q⁻) change
+        sp_ = model.evaluate(q_next, (q_next - q - e) / h)
+        sm_ = model.evaluate(q_next, (q_next - q + e) / h)
+        Mp, Mm = model.evaluate(q + e).M, model.evaluate(q - e).M
+        D_q[:, i] = (momentum(sp_, Mp, q_prev, q + e, q_next) - momentum(sm_, Mm, q_prev, q - e, q_next)) / (2 * eps)
+    T_q[:] = -terms.P / h
     D_u = -terms.B
     E = D_qp
     F = np.zeros((nq, m))
