@@ -137,3 +137,29 @@ def test_config_validation():
     with pytest.raises(ValueError, match="q_weights"):
         AddCiMpcController(DiagramBuilder(), model, ref, CiMpcConfig(horizon=10, q_weights=[1.0],
                                                                       v_weights=[1.0, 1.0], u_weights=[1.0, 1.0]))
+
+
+def test_contact_height_heuristic_moves_the_planner_surface():
+    """Eq. 38: an impact (normal impulse above the threshold) sets a_c = −φ_c(q)."""
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    spec = get_robot("pushbot")
+    model = PlantContactModel.from_spec(spec)
+    ref = Reference.constant("pushbot", spec.q_nominal, 30, H_STEP, model.nu, model.nc, model.friction_directions)
+    cfg = CiMpcConfig(**{**pushbot_defaults.CONTROLLER, "horizon": 10, "q_weights": [10.0, 1.0],
+                         "impact_threshold": 0.05})
+    b = DiagramBuilder()
+    q0 = np.array([0.1, 0.3])  # arm end at x = sin 0.1 + 0.3 cos 0.1, 0.1 m from the right wall
+    sim = AddLcpSimulator(b, model, H_STEP / 2, q0=q0)
+    ctrl = AddCiMpcController(b, model, ref, cfg)
+    forces = b.AddSystem(ConstantVectorSource(np.array([0.0, 5.0])))  # "measured": right contact hit
+    b.Connect(forces.get_output_port(), ctrl.contact_forces_port)
+    b.Connect(sim.state_port, ctrl.state_port)
+    b.Connect(ctrl.control_port, sim.u_port)
+    simulator = Simulator(b.Build())
+    simulator.AdvanceTo(0.0)
+    cctx = ctrl.GetMyContextFromRoot(simulator.get_context())
+    a = ctrl.contact_offsets_port.Eval(cctx)
+    phi = model.evaluate(q0).phi
+    assert a[0] == 0.0
+    assert a[1] == pytest.approx(-phi[1], abs=1e-9) and a[1] < -0.05

@@ -276,12 +276,12 @@ class TrackingOptimizer:
         Z = z.reshape(self.H, s)
         return Z[:, : self.nu], Z[:, self.nu :]
 
-    def _evaluate(self, t0, qm1, q0, z, warm, derivatives=True):
+    def _evaluate(self, t0, qm1, q0, z, warm, derivatives=True, offsets=None):
         u, qf = self._unpack(z)
         Q = np.vstack([qm1[None], q0[None], qf])
         knots = t0 + np.arange(self.H)
         out = self.tv.evaluate(knots, Q[:-2], Q[1:-1], u, options=self.lcp_options, warm_start=warm,
-                               derivatives=derivatives)
+                               derivatives=derivatives, offsets=offsets)
         k = qf - out.q_next
         return out, k.ravel()
 
@@ -312,7 +312,7 @@ class TrackingOptimizer:
             warm = (np.vstack([x[1:], x[-1:]]), np.vstack([y[1:], y[-1:]]), np.vstack([zz[1:], zz[-1:]]))
         return Plan(t0, q, u, g, b, _lcp_warm=warm)
 
-    def solve(self, t0: int, q_prev, q, warm: Plan | None = None) -> Plan:
+    def solve(self, t0: int, q_prev, q, warm: Plan | None = None, *, contact_offsets=None) -> Plan:
         """Optimise the horizon starting at absolute knot ``t0`` from the state (q_prev, q).
 
         Args:
@@ -320,6 +320,8 @@ class TrackingOptimizer:
             q_prev, q: the current planner state x = (q_{t−1}, q_t).
             warm: a plan for the same t0 (typically :meth:`shift` of the last one);
                 None starts from the reference.
+            contact_offsets: (nc,) per-contact height offsets a of eq. 38
+                (φ_MPC = φ + a), held over the horizon; None means zero.
         Returns:
             the best :class:`Plan` found within the iteration budget (never NaN).
         """
@@ -333,7 +335,14 @@ class TrackingOptimizer:
             warm = self.initial_guess(t0, qm1, q0)
         z = np.concatenate([warm.u, warm.q[2:]], axis=1).ravel()
         r = self._targets(t0, q0)
-        out, k = self._evaluate(t0, qm1, q0, z, warm._lcp_warm)
+        offs = None
+        if contact_offsets is not None:
+            a = np.asarray(contact_offsets, dtype=float)
+            if a.shape != (self.tv.nc,) or not np.all(np.isfinite(a)):
+                raise ValueError(f"contact_offsets must be finite with shape ({self.tv.nc},)")
+            if np.any(a):
+                offs = np.broadcast_to(a, (self.H, self.tv.nc))
+        out, k = self._evaluate(t0, qm1, q0, z, warm._lcp_warm, offsets=offs)
         J, g = self._cost(z, r)
         mu = 10.0
         merit = J + mu * np.abs(k).sum()
@@ -363,7 +372,8 @@ class TrackingOptimizer:
             alpha, accepted = 1.0, False
             for _ in range(opt.max_halvings + 1):
                 zt = z + alpha * dz
-                out_t, k_t = self._evaluate(t0, qm1, q0, zt, (out.result.x, out.result.y, out.result.z))
+                out_t, k_t = self._evaluate(t0, qm1, q0, zt, (out.result.x, out.result.y, out.result.z),
+                                            offsets=offs)
                 J_t, g_t = self._cost(zt, r)
                 m_t = J_t + mu * np.abs(k_t).sum()
                 if np.isfinite(m_t) and m_t <= merit + 1e-4 * alpha * min(D, 0.0):

@@ -10,8 +10,15 @@ feedthrough).
 
 Ports:
     input  ``state``        (2 nq) plant-style (q, v) estimate.
+    input  ``contact_forces`` (nc, optional) measured normal forces; with
+                            ``impact_threshold`` set they drive the contact-height
+                            heuristic of eq. 38 (§IV-E): when a contact's normal
+                            impulse over the last period exceeds the threshold,
+                            its offset a_c becomes −φ_c(q), the planner's ground
+                            is moved to where the contact is.
     output ``control``      (nu) inputs as forces/torques (plan impulse / h).
     output ``plan``         abstract: the last :class:`~cimpc_drake.planning.Plan`.
+    output ``contact_offsets`` (nc) the current offsets a of eq. 38.
     output ``diagnostics``  (8): [solve time (ms), Gauss-Newton iterations,
                             plan status, LCP failures (knots), fallback (0/1),
                             knot, constraint violation, state fault (0/1)].
@@ -52,6 +59,9 @@ class CiMpcConfig:
             coordinate (nq, nq, nu) or one row per knot (H rows: a schedule).
         terminal: multiplier of the last knot's q and v weights.
         residual_tol: constraint tolerance of the optimiser.
+        impact_threshold: normal impulse (N·s over one period) above which a
+            contact counts as an impact for the contact-height heuristic
+            (eq. 38); None disables it (the reference code uses 0.02-0.1).
     """
 
     horizon: int = 10
@@ -62,6 +72,7 @@ class CiMpcConfig:
     u_weights: list = field(default_factory=list)
     terminal: float = 1.0
     residual_tol: float = 3e-4
+    impact_threshold: float | None = None
 
     def cost(self) -> TrackingCost:
         return TrackingCost(q=np.asarray(self.q_weights, float), v=np.asarray(self.v_weights, float),
@@ -97,12 +108,15 @@ class CiMpcController(LeafSystem):
         self.optimizer = TrackingOptimizer(self.tvlcp, reference, config.cost(), config.options())
         self.nq, self.nu = nq, nu
         self.state_port = self.DeclareVectorInputPort("state", 2 * nq)
+        self.contact_forces_port = self.DeclareVectorInputPort("contact_forces", model.nc)
+        self._offsets = self.DeclareDiscreteState(model.nc)
         u0 = reference.u_at(self.start_knot) / self.h
         self._u = self.DeclareDiscreteState(BasicVector(u0))
         self._diag = self.DeclareDiscreteState(len(DIAGNOSTICS))
         self._plan = self.DeclareAbstractState(AbstractValue.Make(None))
         self.control_port = self.DeclareStateOutputPort("control", self._u)
         self.diagnostics_port = self.DeclareStateOutputPort("diagnostics", self._diag)
+        self.contact_offsets_port = self.DeclareStateOutputPort("contact_offsets", self._offsets)
         self.plan_port = self.DeclareAbstractOutputPort(
             "plan", lambda: AbstractValue.Make(None), self.CalcPlan,
             prerequisites_of_calc={self.abstract_state_ticket(self._plan)})
@@ -120,13 +134,20 @@ class CiMpcController(LeafSystem):
         nq = self.nq
         q, v = x[:nq], x[nq:]
         fault = not np.all(np.isfinite(x))
+        offsets = context.get_discrete_state(self._offsets).get_value().copy()
+        if not fault and self.config.impact_threshold is not None and self.contact_forces_port.HasValue(context):
+            impulse = self.contact_forces_port.Eval(context) * self.h
+            hit = np.isfinite(impulse) & (impulse > self.config.impact_threshold)
+            if hit.any():  # eq. 38: the planner's surface moves to where the contact is now
+                phi = self.model.evaluate(q).phi
+                offsets[hit] = -phi[hit]
         plan = None
         if not fault:
             warm = None
             if prev is not None and prev.t0 == knot - 1:
                 warm = self.optimizer.shift(prev)
             try:
-                plan = self.optimizer.solve(knot, q - self.h * v, q, warm)
+                plan = self.optimizer.solve(knot, q - self.h * v, q, warm, contact_offsets=offsets)
             except (ValueError, FloatingPointError, np.linalg.LinAlgError):
                 plan = None
         ok = plan is not None and np.all(np.isfinite(plan.u)) and plan.status != PlanStatus.NEWTON_FAILURE
@@ -146,6 +167,7 @@ class CiMpcController(LeafSystem):
                 plan.lcp_failures if plan else 0, fallback, knot, plan.violation if plan else np.inf, float(fault)]
         diag = np.nan_to_num(np.array(diag, dtype=float), posinf=1e300)
         state.get_mutable_discrete_state(self._diag).SetFromVector(diag)
+        state.get_mutable_discrete_state(self._offsets).SetFromVector(offsets)
         state.get_mutable_abstract_state(self._plan).set_value(plan if ok else prev)
 
     def CalcPlan(self, context, output) -> None:
