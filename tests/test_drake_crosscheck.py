@@ -335,13 +335,14 @@ def test_legged_drop_same_contact_state(name):
     assert abs(d["final_height_diff"]) < 0.03, d
 
 
-@pytest.mark.parametrize("name", ["quadruped", "biped"])
-def test_passive_drop_same_contact_state(name):
+def test_passive_drop_same_contact_state():
     """No control at all: the models have no joint limits and only the feet collide, so both
-    simulators fold the legs; after 1 s the same contacts carry load in both."""
-    spec, drake, lcp = legged_drop(name, kp=0.0, kd=0.0, feedforward=False)
+    simulators fold the quadruped's legs; after 1 s the same contacts carry load in both.
+    (The passive biped folds inside out through the ground, torso below its feet, where the
+    two simulators part ways: see the issue note. The PD-held drop above covers it.)"""
+    spec, drake, lcp = legged_drop("quadruped", kp=0.0, kd=0.0, feedforward=False)
     assert drake.contact_set() == lcp.contact_set() == set(spec.contact_names)
-    assert lcp.info["failed_steps"] <= 5  # measured: 0 (quadruped), 3 (biped, folding links)
+    assert lcp.info["failed_steps"] == 0
 
 
 # ----------------------------------------------------------------------------- BodyTorqueApplier

@@ -249,6 +249,7 @@ class StepResult:
     fixed_point_iterations: int
     converged: bool
     lcp: object = field(default=None, repr=False)
+    fallback: bool = False  # the nonlinear iteration failed; this is the eq. 12 step
 
 
 def _active_set(lay: ContactLayout, y: np.ndarray, z: np.ndarray):
@@ -370,7 +371,19 @@ def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float 
         if dq < tol:
             conv = True
             break
-    if status != LcpStatus.CONVERGED:
+    if not (conv and status == LcpStatus.CONVERGED):
+        # the nonlinear iteration failed: take the partially linearised step of eq. 12
+        # (terms at q), one LCP that is well posed whenever the nonlinear one is hard
+        lin = step_lcp(model, q_prev, q, u, h)
+        f, hv = lin.vectors(q_prev, q, h * u, impulse=j)
+        rl = FactoredLcp(lin.E, lin.F, lin.G, lin.H, linear_solver="dense").solve(f, hv, options=opts)
+        total_it += rl.iterations
+        if rl.status == LcpStatus.CONVERGED:
+            y = rl.y
+            return StepResult(
+                q_next=rl.x.copy(), gamma=y[lay.gamma].copy(), beta=y[lay.beta].copy(), psi=y[lay.psi].copy(),
+                status=status, lcp_iterations=total_it, fixed_point_iterations=k, converged=False, lcp=rl,
+                fallback=True)
         x, y = res.x, res.y
     return StepResult(
         q_next=np.array(x, dtype=float), gamma=y[lay.gamma].copy(), beta=y[lay.beta].copy(), psi=y[lay.psi].copy(),

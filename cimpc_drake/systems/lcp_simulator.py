@@ -11,7 +11,9 @@ Ports:
     output ``state``    (2 nq) plant-style (q, v), v = (q − q_prev)/h.
     output ``contact_forces`` (nc (1 + d)) normal then friction forces
                               (impulses of the last step / h).
-    output ``diagnostics`` (3) [status of the last step (0 = converged),
+    output ``diagnostics`` (3) [status of the last step (0 = converged; a
+                              negative value: the nonlinear iteration failed and
+                              the partially linearised step of eq. 12 was taken),
                               LCP iterations, fixed-point iterations].
 A failed step (no convergence) keeps the finite iterate the solver returned
 (or holds the state if it has none) and is reported on ``diagnostics``; it
@@ -100,7 +102,8 @@ class LcpSimulator(LeafSystem):
         if r is not None and np.all(np.isfinite(r.q_next)):
             out[:nq], out[nq : 2 * nq] = q, r.q_next
             out[2 * nq : 2 * nq + self._nf] = np.concatenate([r.gamma, r.beta])
-            out[-3:] = (0 if r.converged else int(r.status) or 1, r.lcp_iterations, r.fixed_point_iterations)
+            code = 0 if r.converged else (-(int(r.status) or 1) if r.fallback else (int(r.status) or 1))
+            out[-3:] = (code, r.lcp_iterations, r.fixed_point_iterations)
             self._warm = r if r.converged else None
         else:  # hold the configuration (zero velocity) and report the failure
             out[:nq], out[nq : 2 * nq] = q, q
