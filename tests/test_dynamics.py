@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from cimpc_drake.contact import terrain
-from cimpc_drake.contact.dynamics import build_step_lcp, nonlinear_step, step_lcp
+from cimpc_drake.contact.dynamics import nonlinear_step, step_lcp
 from cimpc_drake.contact.model import PlantContactModel
 from cimpc_drake.contact.tvlcp import TimeVaryingLcp
 from cimpc_drake.lcp import LcpSolverOptions, LcpStatus, solve

@@ -1,11 +1,19 @@
 """One-step contact dynamics as an LCP of form (13) (paper eqs. 4-12).
 
-Discretisation (the paper's eq. 5, implicit in the new configuration): with
-configurations q⁻ (previous), q (current), q⁺ (next), velocities by finite
-differences, and **impulses over the step** (force × h) for the inputs u, the
-normal contact variables γ and the friction variables β,
+Discretisation (backward Euler in velocity form, implicit in the new
+configuration): with configurations q⁻ (previous), q (current), q⁺ (next),
+velocities v = (q − q⁻)/h, v⁺ = (q⁺ − q)/h, and **impulses over the step**
+(force × h) for the inputs u, the normal contact variables γ and the
+friction variables β,
 
-    M⁺ (q⁺ − q)/h − M⁻ (q − q⁻)/h + h C − Jnᵀ γ − Pᵀ β − B u − j = 0      (5)
+    M (v⁺ − v) + h C − Jnᵀ γ − Pᵀ β − B u − j = 0                           (5')
+
+with C = C(q, v)v − τ_g the full bias (Drake's Coriolis/centrifugal terms
+minus gravity).  The paper's eq. 5 writes the momentum difference
+M⁺ v⁺ − M⁻ v; with the full Coriolis term in C that counts Ṁ v twice (the
+bias already contains it), which injects energy when M changes quickly
+(fast-folding legs).  (5') is its consistent form: both momenta use the same
+M, so the scheme is dissipative like backward Euler.
     s_φ = φ(q⁺) + a                     γ ∘ s_φ = 0                         (6)
     η   = P (q⁺ − q)/h + E ψ            β ∘ η  = 0                          (7)
     s_ψ = μ γ − Eᵀ β                    ψ ∘ s_ψ = 0                         (8)
@@ -14,11 +22,11 @@ with γ, β, ψ, s_φ, η, s_ψ ≥ 0, E the (nc·d × nc) map from contact to f
 direction, j an external generalised impulse and a a per-contact height
 offset (eq. 38; zero for simulation).  ψ is the sliding speed (friction dual).
 
-The terms (M⁺, C, Jn, P, B, φ, N) are evaluated at a *linearisation point*
+The terms (M, C, Jn, P, B, φ, N) are evaluated at a *linearisation point*
 q_lin and φ(q⁺) ≈ φ(q_lin) + N(q_lin)(q⁺ − q_lin):
 
-* ``q_lin = q``, M⁻ = M(q⁻): the partially linearised LCP of eq. 12;
-* ``q_lin = q⁺`` (iterated to a fixed point), M⁻ = M(q): the nonlinear
+* ``q_lin = q`` (C at v): the partially linearised LCP of eq. 12;
+* ``q_lin = q⁺`` (iterated to a fixed point, C at v⁺): the nonlinear
   problem of eq. 11 (:func:`nonlinear_step`, used by the LcpSimulator);
 * ``q_lin = q̄⁺`` of a reference knot: the time-varying LCP of eqs. 19-21
   (:mod:`cimpc_drake.contact.tvlcp`), which is exact at the reference.
@@ -104,14 +112,13 @@ class StepLcp:
         return f, h
 
 
-def build_step_lcp(terms: ContactTerms, M_prev: np.ndarray, h: float, friction: float,
+def build_step_lcp(terms: ContactTerms, h: float, friction: float,
                    q_lin: np.ndarray, d: int) -> StepLcp:
     """Assemble the LCP of eqs. 5-8 from terms evaluated at ``q_lin`` (module docstring).
 
     Args:
         terms: :class:`ContactTerms` at q_lin (C evaluated with the velocity of
             the step being linearised).
-        M_prev: M⁻, the mass matrix of the old momentum term.
         h: time step (s).
         friction: μ.
         q_lin: the linearisation point of φ.
@@ -127,10 +134,10 @@ def build_step_lcp(terms: ContactTerms, M_prev: np.ndarray, h: float, friction: 
     F = np.zeros((nq, m))
     F[:, lay.gamma] = -terms.Jn.T
     F[:, lay.beta] = -terms.P.T
-    # f = −M⁺ q/h − M⁻(q − q⁻)/h + h C − B u
+    # f = −M (2q − q⁻)/h + h C − B u
     Df = np.zeros((nq, 2 * nq + nu))
-    Df[:, :nq] = M_prev * inv_h
-    Df[:, nq : 2 * nq] = -(terms.M + M_prev) * inv_h
+    Df[:, :nq] = terms.M * inv_h
+    Df[:, nq : 2 * nq] = -2.0 * terms.M * inv_h
     Df[:, 2 * nq :] = -terms.B
     f0 = h * terms.C
     # second block: rows s_φ, s_ψ, η
@@ -149,12 +156,11 @@ def build_step_lcp(terms: ContactTerms, M_prev: np.ndarray, h: float, friction: 
 
 
 def _momentum_residual(model, q_prev, q, q_next, u, lam, h, d):
-    """Eq. 5 with every term at q⁺ (eq. 11): the nonlinear momentum residual (impulses)."""
+    """Eq. 5' with every term at q⁺ (eq. 11): the nonlinear momentum residual (impulses)."""
     t = model.evaluate(q_next, (q_next - q) / h)
-    M_prev = model.evaluate(q).M
     nc = t.phi.shape[0]
     gamma, beta = lam[:nc], lam[nc:]
-    return (t.M @ (q_next - q) - M_prev @ (q - q_prev)) / h + h * t.C - t.Jn.T @ gamma - t.P.T @ beta - t.B @ u
+    return t.M @ (q_next - 2.0 * q + q_prev) / h + h * t.C - t.Jn.T @ gamma - t.P.T @ beta - t.B @ u
 
 
 def linearize_step(model, q_prev, q, q_next, u, gamma, beta, h: float, *, eps: float = 1e-6) -> StepLcp:
@@ -185,12 +191,11 @@ def linearize_step(model, q_prev, q, q_next, u, gamma, beta, h: float, *, eps: f
     Ed = lay.direction_map()
     gamma_, beta_ = lam[:nc], lam[nc:]
 
-    def momentum(t, M_q, qm, qq, qp):  # eq. 11 residual from terms t at q⁺ and M(q)
-        return (t.M @ (qp - qq) - M_q @ (qq - qm)) / h + h * t.C - t.Jn.T @ gamma_ - t.P.T @ beta_ - t.B @ u
+    def momentum(t, qm, qq, qp):  # eq. 11 residual from terms t at q⁺
+        return t.M @ (qp - 2.0 * qq + qm) / h + h * t.C - t.Jn.T @ gamma_ - t.P.T @ beta_ - t.B @ u
 
-    M_q = model.evaluate(q).M
-    d0 = momentum(terms, M_q, q_prev, q, q_next)
-    D_qm = M_q / h  # exact: the residual is linear in q⁻
+    d0 = momentum(terms, q_prev, q, q_next)
+    D_qm = terms.M / h  # exact: the residual is linear in q⁻
     D_q = np.empty((nq, nq))
     D_qp = np.empty((nq, nq))
     T_q = np.empty((nc * d, nq))  # ∂[P(q⁺)(q⁺ − q)/h]/∂q = −P(q⁺)/h (P depends on q⁺ only)
@@ -198,16 +203,15 @@ def linearize_step(model, q_prev, q, q_next, u, gamma, beta, h: float, *, eps: f
     for i in range(nq):
         e = np.zeros(nq)
         e[i] = eps
-        # q⁺ ± e: terms at the perturbed q⁺ (M(q) unchanged)
+        # q⁺ ± e: terms at the perturbed q⁺
         tp = model.evaluate(q_next + e, (q_next + e - q) / h)
         tm = model.evaluate(q_next - e, (q_next - e - q) / h)
-        D_qp[:, i] = (momentum(tp, M_q, q_prev, q, q_next + e) - momentum(tm, M_q, q_prev, q, q_next - e)) / (2 * eps)
+        D_qp[:, i] = (momentum(tp, q_prev, q, q_next + e) - momentum(tm, q_prev, q, q_next - e)) / (2 * eps)
         T_qp[:, i] = (tp.P @ (q_next + e - q) - tm.P @ (q_next - e - q)) / (2 * eps * h)
-        # q ± e: the velocity in C(q⁺, v) and the old momentum M(q)(q − q⁻) change
+        # q ± e: the velocity in C(q⁺, v⁺) changes, and the explicit −2 M q / h term
         sp_ = model.evaluate(q_next, (q_next - q - e) / h)
         sm_ = model.evaluate(q_next, (q_next - q + e) / h)
-        Mp, Mm = model.evaluate(q + e).M, model.evaluate(q - e).M
-        D_q[:, i] = (momentum(sp_, Mp, q_prev, q + e, q_next) - momentum(sm_, Mm, q_prev, q - e, q_next)) / (2 * eps)
+        D_q[:, i] = (momentum(sp_, q_prev, q + e, q_next) - momentum(sm_, q_prev, q - e, q_next)) / (2 * eps)
     T_q[:] = -terms.P / h
     D_u = -terms.B
     E = D_qp
@@ -288,8 +292,7 @@ def step_lcp(model, q_prev, q, u, h: float) -> StepLcp:
     _check_vec("u", u, nu)
     _check_h(h)
     terms = model.evaluate(q, (q - q_prev) / h)
-    M_prev = model.evaluate(q_prev).M
-    return build_step_lcp(terms, M_prev, h, model.friction, q, model.friction_directions)
+    return build_step_lcp(terms, h, model.friction, q, model.friction_directions)
 
 
 def _check_h(h) -> None:
@@ -299,7 +302,7 @@ def _check_h(h) -> None:
 
 def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float = 1e-6,
                    tol: float = 1e-10, max_fixed_point: int = 30, warm=None,
-                   M_current: np.ndarray | None = None, polish_active_set: bool = True,
+                   polish_active_set: bool = True,
                    picard_iterations: int = 4) -> StepResult:
     """One step of the nonlinear contact dynamics (eq. 11): terms at q⁺.
 
@@ -321,7 +324,6 @@ def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float 
         impulse: optional external generalised impulse (nq,).
         kappa: complementarity tolerance of the LCP solves.
         warm: optional previous StepResult to warm-start from.
-        M_current: M(q) if already known (saves one evaluation).
         polish_active_set: after each converged LCP solve, solve the LCP exactly
             on the identified active set (:func:`cimpc_drake.lcp.polish`) when
             that gives a non-negative solution: exact complementarity, no
@@ -334,7 +336,6 @@ def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float 
     _check_h(h)
     j = None if impulse is None else _check_vec("impulse", impulse, nq)
     opts = LcpSolverOptions(kappa_tol=kappa, residual_tol=1e-9, max_iterations=100)
-    M_prev = model.evaluate(q).M if M_current is None else M_current
     q_lin = q + (q - q_prev) if warm is None else warm.q_next.copy()
     ws = None
     total_it = 0
@@ -348,7 +349,7 @@ def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float 
         if k <= picard_iterations or y_lin is None:
             # Picard: terms at q_lin, held constant (cheap, contracts for slowly varying terms)
             terms = model.evaluate(q_lin, (q_lin - q) / h)
-            lcp = build_step_lcp(terms, M_prev, h, model.friction, q_lin, model.friction_directions)
+            lcp = build_step_lcp(terms, h, model.friction, q_lin, model.friction_directions)
         else:
             # Newton (Josephy): first-order expansion of the whole step at the iterate
             lcp = linearize_step(model, q_prev, q, q_lin, h * u, y_lin[lay.gamma], y_lin[lay.beta], h)

@@ -120,7 +120,6 @@ class TimeVaryingLcp:
             if a.shape != (T, cols) or not np.all(np.isfinite(a)):
                 raise ValueError(f"{name} must be finite with shape ({T}, {cols})")
             refs[name] = a
-        M_prev = model.evaluate(q_ref[1]).M
         for t in range(T):
             q_lin = q_ref[t + 2]
             if linearization == "first_order":
@@ -128,8 +127,7 @@ class TimeVaryingLcp:
                                    refs["gamma_ref"][t], refs["beta_ref"][t], h)
             else:
                 terms = model.evaluate(q_lin, (q_lin - q_ref[t + 1]) / h)
-                s = build_step_lcp(terms, M_prev, h, mu, q_lin, d)
-                M_prev = terms.M
+                s = build_step_lcp(terms, h, mu, q_lin, d)
             E[t], F[t], G[t], H[t] = s.E, s.F, s.G, s.H
             self.f0[t], self.Df[t], self.h0[t], self.Dh[t] = s.f0, s.Df, s.h0, s.Dh
         self.lcp = FactoredLcp(E, F, G, H, batched=True, linear_solver=linear_solver)
