@@ -14,10 +14,10 @@ from ContactImplicitMPC.jl, not part of this repository) this script
    impulses b unchanged (Julia's ``friction_mapping = [1 -1]`` pairs (+x, −x)
    exactly as our P rows [t, −t] with t = ŷ × n = +x on flat ground);
 2. evaluates, for every step t (q_t, q_{t+1}, u_t, γ_t, b_t → q_{t+2}), our momentum
-   residual of eq. 5 in the nonlinear form (terms at q⁺ = q_{t+2}, old momentum
-   M(q_{t+1}), C at (q⁺, v⁺), see :mod:`cimpc_drake.contact.dynamics`)::
+   residual of eq. 5' in the nonlinear form (every term at q⁺ = q_{t+2}, C at
+   (q⁺, v⁺), see :mod:`cimpc_drake.contact.dynamics`)::
 
-       r_t = M(q⁺) v⁺ − M(q) v + h C(q⁺, v⁺) − Jn(q⁺)ᵀ γ − P(q⁺)ᵀ β − B(q⁺) u
+       r_t = M(q⁺) (v⁺ − v) + h C(q⁺, v⁺) − Jn(q⁺)ᵀ γ − P(q⁺)ᵀ β − B(q⁺) u
 
    and the same with the Julia discretisation (variational midpoint: M and C
    at the midpoints q_{m1} = (q_t + q_{t+1})/2, q_{m2} = (q_{t+1} + q_{t+2})/2, C
@@ -229,11 +229,10 @@ def analyse(name: str, references: Path = DEFAULT_REFERENCES) -> Analysis:
         q0, q1, q2 = q[t], q[t + 1], q[t + 2]
         v1, v2 = (q1 - q0) / h, (q2 - q1) / h
         t2 = model.evaluate(q2, v2)
-        M1 = model.evaluate(q1).M
         tm1 = model.evaluate(0.5 * (q0 + q1), v1)
         tm2 = model.evaluate(0.5 * (q1 + q2), v2)
         contact = t2.Jn.T @ gamma[t] + t2.P.T @ beta[t]
-        mom_imp = t2.M @ v2 - M1 @ v1 + h * t2.C
+        mom_imp = t2.M @ (v2 - v1) + h * t2.C
         mom_mid = tm2.M @ v2 - tm1.M @ v1 + 0.5 * h * (tm1.C + tm2.C)
         vj2 = (qj[t + 2] - qj[t + 1]) / h
         damp = AinvT @ (-h * damping * vj2)
@@ -244,7 +243,7 @@ def analyse(name: str, references: Path = DEFAULT_REFERENCES) -> Analysis:
         phi[t] = t2.phi
         eta[t] = t2.P @ v2 + (E @ psi[t] if psi is not None else 0.0)
         split.append({
-            "mass_matrix": (t2.M - tm2.M) @ v2 - (M1 - tm1.M) @ v1,
+            "mass_matrix": (t2.M - tm2.M) @ v2 - (t2.M - tm1.M) @ v1,
             "bias": h * t2.C - 0.5 * h * (tm1.C + tm2.C),
             "input_map": -(t2.B - tm2.B) @ u[t],
             "julia_joint_damping": damp,

@@ -129,9 +129,9 @@ def test_midpoint_residual_is_roundoff(name):
     assert a.rel(a.r_midpoint).max() < 1e-4
 
 
-@pytest.mark.parametrize("name, measured", [(QUADRUPED, 0.0697), (BIPED, 0.0473)])
+@pytest.mark.parametrize("name, measured", [(QUADRUPED, 0.0821), (BIPED, 0.0637)])
 def test_implicit_residual_bounded(name, measured):
-    """Our eq. 5 (terms at q⁺) differs from the midpoint rule by O(h)·Δv; bound 0.15 m g h,
+    """Our eq. 5' (terms at q⁺) differs from the midpoint rule by O(h)·Δv; bound 0.15 m g h,
     about twice the measured maximum, at liftoff/touchdown steps; rms stays below 0.05."""
     a = _analysis(name)
     rel = a.rel(a.r_implicit)
