@@ -254,8 +254,10 @@ def legged_drop(name: str, duration: float = 1.0, height: float = 0.1, kp: float
     # the feedback law runs at each simulator's step: 1 ms in Drake; the LcpSimulator at
     # LEGGED_LCP_STEP keeps the two closed loops comparable (at 10 ms they differ by the
     # sampling of the PD law more than by the contact physics)
+    # the SDF joint limits, enforced by Drake, are enforced by the LcpSimulator too
+    model = PlantContactModel.from_spec(spec, joint_limits=True)
     return spec, run_drake(spec, law, q0, duration, **drake_kwargs), run_lcp(spec, law, q0, duration,
-                                                                             h=LEGGED_LCP_STEP)
+                                                                             h=LEGGED_LCP_STEP, model=model)
 
 
 def compare(spec, drake: Run, lcp: Run) -> dict:
@@ -340,14 +342,14 @@ def test_legged_drop_same_contact_state(name):
     assert abs(d["final_height_diff"]) < 0.03, d
 
 
-def test_passive_drop_same_contact_state():
-    """No control at all: the models have no joint limits and only the feet collide, so both
-    simulators fold the quadruped's legs; after 1 s the same contacts carry load in both.
-    (The passive biped folds inside out through the ground, torso below its feet, where the
-    two simulators part ways: see the issue note. The PD-held drop above covers it.)"""
-    spec, drake, lcp = legged_drop("quadruped", kp=0.0, kd=0.0, feedforward=False)
-    assert drake.contact_set() == lcp.contact_set() == set(spec.contact_names)
-    assert lcp.info["failed_steps"] <= 2  # measured 1 of 500 (taken by the eq. 12 fallback, reported)
+@pytest.mark.parametrize("name", ["quadruped", "biped"])
+def test_passive_drop_same_contact_state(name):
+    """No control at all: the legs fold onto their joint limits (enforced by both simulators);
+    after 1 s the same contacts carry load in both."""
+    spec, drake, lcp = legged_drop(name, kp=0.0, kd=0.0, feedforward=False)
+    d = compare(spec, drake, lcp)
+    assert drake.contact_set() == lcp.contact_set(), d
+    assert lcp.info["failed_steps"] <= 5, d  # measured: 3 of 500 (quadruped), 0 (biped); eq. 12 fallback
 
 
 # ----------------------------------------------------------------------------- BodyTorqueApplier

@@ -218,3 +218,20 @@ def test_bad_inputs(hopper):
     tv = TimeVaryingLcp(model, qs, 0.01)
     with pytest.raises(ValueError, match="^u "):
         tv.evaluate(np.arange(3), qs[:3], qs[:3], np.zeros((3, 3)))
+
+
+def test_joint_limits_hold_the_collapsing_hopper_leg():
+    """With joint_limits=True the SDF's leg range (0.1 .. 1.0 m) is a unilateral constraint:
+    with no leg force the leg collapses onto its lower limit and the body rests on it."""
+    spec = get_robot("hopper")
+    model = PlantContactModel.from_spec(spec, joint_limits=True)
+    assert model.nl == 2
+    q0 = np.array(spec.q_nominal)
+    qs, _, res = _simulate(model, q0, 150, 0.01, control=lambda q, v: np.zeros(2))
+    r_final, z_final = qs[-1, 3], qs[-1, 1]
+    assert r_final == pytest.approx(0.1, abs=1e-6)
+    assert z_final == pytest.approx(0.1 + 0.001, abs=1e-5)
+    lim = res[-1].lcp.y[res[-1].lcp.y.shape[0] - 2]  # lower-limit impulse carries the body
+    assert lim / 0.01 == pytest.approx(3.0 * G, rel=1e-3)
+    free = PlantContactModel.from_spec(spec)
+    assert free.nl == 0 and free.evaluate(q0).limit_phi.shape == (0,)

@@ -51,14 +51,20 @@ __all__ = ["ContactLayout", "StepLcp", "build_step_lcp", "linearize_step", "step
 
 @dataclass(frozen=True)
 class ContactLayout:
-    """Index layout of y = (γ, ψ, β) and z = (s_φ, s_ψ, η) for nc contacts with d directions."""
+    """Index layout of y = (γ, ψ, β, λ_lim) and z = (s_φ, s_ψ, η, s_lim) for nc contacts
+    with d directions and nl joint-limit constraints (frictionless, last)."""
 
     nc: int
     d: int
+    nl: int = 0
 
     @property
     def m(self) -> int:
-        return self.nc * (2 + self.d)
+        return self.nc * (2 + self.d) + self.nl
+
+    @property
+    def limit(self) -> slice:
+        return slice(self.nc * (2 + self.d), self.m)
 
     @property
     def gamma(self) -> slice:
@@ -70,7 +76,7 @@ class ContactLayout:
 
     @property
     def beta(self) -> slice:
-        return slice(2 * self.nc, self.m)
+        return slice(2 * self.nc, self.nc * (2 + self.d))
 
     def direction_map(self) -> np.ndarray:
         """E: (nc·d, nc), 1 where friction direction i belongs to contact c."""
@@ -126,7 +132,8 @@ def build_step_lcp(terms: ContactTerms, h: float, friction: float,
     """
     nq, nu = terms.B.shape
     nc = terms.phi.shape[0]
-    lay = ContactLayout(nc, d)
+    nl = terms.limit_phi.shape[0]
+    lay = ContactLayout(nc, d, nl)
     m = lay.m
     Ed = lay.direction_map()
     inv_h = 1.0 / h
@@ -134,6 +141,8 @@ def build_step_lcp(terms: ContactTerms, h: float, friction: float,
     F = np.zeros((nq, m))
     F[:, lay.gamma] = -terms.Jn.T
     F[:, lay.beta] = -terms.P.T
+    if nl:
+        F[:, lay.limit] = -terms.limit_N.T
     # f = −M (2q − q⁻)/h + h C − B u
     Df = np.zeros((nq, 2 * nq + nu))
     Df[:, :nq] = terms.M * inv_h
@@ -150,6 +159,9 @@ def build_step_lcp(terms: ContactTerms, h: float, friction: float,
     H[lay.beta, lay.psi] = -Ed
     h0 = np.zeros(m)
     h0[lay.gamma] = -(terms.phi - terms.N @ q_lin)
+    if nl:
+        G[lay.limit] = -terms.limit_N
+        h0[lay.limit] = -(terms.limit_phi - terms.limit_N @ q_lin)
     Dh = np.zeros((m, 2 * nq + nu))
     Dh[lay.beta, nq : 2 * nq] = terms.P * inv_h
     return StepLcp(E, F, G, H, f0, Df, h0, Dh, lay)
@@ -163,7 +175,8 @@ def _momentum_residual(model, q_prev, q, q_next, u, lam, h, d):
     return t.M @ (q_next - 2.0 * q + q_prev) / h + h * t.C - t.Jn.T @ gamma - t.P.T @ beta - t.B @ u
 
 
-def linearize_step(model, q_prev, q, q_next, u, gamma, beta, h: float, *, eps: float = 1e-6) -> StepLcp:
+def linearize_step(model, q_prev, q, q_next, u, gamma, beta, h: float, *, eps: float = 1e-6,
+                   limit_impulse=None) -> StepLcp:
     """First-order expansion of the nonlinear step (eqs. 5-11) about a reference point (eq. 19).
 
     The momentum residual d(q⁻, q, q⁺, u, λ) of eq. 11 is expanded to first
@@ -180,19 +193,25 @@ def linearize_step(model, q_prev, q, q_next, u, gamma, beta, h: float, *, eps: f
         u, gamma, beta: the reference input and contact impulses.
         h: time step.
         eps: finite-difference step.
+        limit_impulse: (nl,) joint-limit impulses of the reference (zeros if None),
+            when the model enforces joint limits.
     """
     nq, nu, nc, d = model.nq, model.nu, model.nc, model.friction_directions
     q_prev, q, q_next = (np.asarray(a, dtype=float) for a in (q_prev, q, q_next))
     u, gamma, beta = (np.asarray(a, dtype=float) for a in (u, gamma, beta))
     lam = np.concatenate([gamma, beta])
     terms = model.evaluate(q_next, (q_next - q) / h)
-    lay = ContactLayout(nc, d)
+    nl = terms.limit_phi.shape[0]
+    lay = ContactLayout(nc, d, nl)
     m = lay.m
+    lam_lim = np.zeros(nl) if limit_impulse is None else np.asarray(limit_impulse, dtype=float)
+    lim_force = terms.limit_N.T @ lam_lim if nl else 0.0  # constant rows: no q dependence
     Ed = lay.direction_map()
     gamma_, beta_ = lam[:nc], lam[nc:]
 
     def momentum(t, qm, qq, qp):  # eq. 11 residual from terms t at q⁺
-        return t.M @ (qp - 2.0 * qq + qm) / h + h * t.C - t.Jn.T @ gamma_ - t.P.T @ beta_ - t.B @ u
+        return (t.M @ (qp - 2.0 * qq + qm) / h + h * t.C - t.Jn.T @ gamma_ - t.P.T @ beta_ - t.B @ u
+                - lim_force)
 
     d0 = momentum(terms, q_prev, q, q_next)
     D_qm = terms.M / h  # exact: the residual is linear in q⁻
@@ -218,10 +237,14 @@ def linearize_step(model, q_prev, q, q_next, u, gamma, beta, h: float, *, eps: f
     F = np.zeros((nq, m))
     F[:, lay.gamma] = -terms.Jn.T
     F[:, lay.beta] = -terms.P.T
+    if nl:
+        F[:, lay.limit] = -terms.limit_N.T
     Df = np.concatenate([D_qm, D_q, D_u], axis=1)
     theta_ref = np.concatenate([q_prev, q, u])
     y_ref = np.zeros(m)
     y_ref[lay.gamma], y_ref[lay.beta] = gamma, beta
+    if nl:
+        y_ref[lay.limit] = lam_lim
     f0 = d0 - E @ q_next - F @ y_ref - Df @ theta_ref
     # second block
     G = np.zeros((m, nq))
@@ -237,6 +260,9 @@ def linearize_step(model, q_prev, q, q_next, u, gamma, beta, h: float, *, eps: f
     Dh = np.zeros((m, 2 * nq + nu))
     Dh[lay.beta, nq : 2 * nq] = -T_q
     h0[lay.beta] = -(eta0 - T_qp @ q_next - T_q @ q)
+    if nl:
+        G[lay.limit] = -terms.limit_N
+        h0[lay.limit] = -(terms.limit_phi - terms.limit_N @ q_next)
     return StepLcp(E, F, G, H, f0, Df, h0, Dh, lay)
 
 
@@ -343,7 +369,7 @@ def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float 
     res = None
     conv = False
     k = 0
-    lay = ContactLayout(model.nc, model.friction_directions)
+    lay = ContactLayout(model.nc, model.friction_directions, getattr(model, "nl", 0))
     y_lin = None
     for k in range(1, max_fixed_point + 1):
         if k <= picard_iterations or y_lin is None:
@@ -352,7 +378,8 @@ def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float 
             lcp = build_step_lcp(terms, h, model.friction, q_lin, model.friction_directions)
         else:
             # Newton (Josephy): first-order expansion of the whole step at the iterate
-            lcp = linearize_step(model, q_prev, q, q_lin, h * u, y_lin[lay.gamma], y_lin[lay.beta], h)
+            lcp = linearize_step(model, q_prev, q, q_lin, h * u, y_lin[lay.gamma], y_lin[lay.beta], h,
+                                 limit_impulse=y_lin[lay.limit])
         f, hv = lcp.vectors(q_prev, q, h * u, impulse=j)
         fl = FactoredLcp(lcp.E, lcp.F, lcp.G, lcp.H, linear_solver="dense")
         res = fl.solve(f, hv, options=opts, warm_start=ws)

@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -66,6 +66,9 @@ class ContactTerms:
             ``[t1, -t1, t2, -t2]`` (d = 4), each ``t^T J_p``.
         Jp: (nc, 3, nq) translational Jacobians of the contact points (world frame).
         p: (nc, 3) contact point positions (world).
+        limit_phi: (nl,) joint-limit gaps (q_i − lower or upper − q_i), when the
+            model enforces joint limits (else empty).
+        limit_N: (nl, nq) their gradients (±e_i rows).
     """
 
     M: np.ndarray
@@ -77,6 +80,8 @@ class ContactTerms:
     P: np.ndarray
     Jp: np.ndarray
     p: np.ndarray
+    limit_phi: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    limit_N: np.ndarray | None = None
 
 
 @runtime_checkable
@@ -174,6 +179,10 @@ class PlantContactModel:
         inputs: in input order, names of actuated joints (str) or :class:`BodyTorqueInput`.
         planar: True for robots in the world x-z plane (d = 2 friction
             directions per contact, the in-plane tangent only), else d = 4.
+        joint_limits: also report the plant's finite joint position limits as
+            frictionless unilateral constraints (``limit_phi``, ``limit_N``);
+            the LCP simulator then enforces them.  Off by default: the
+            paper's planning problems have none.
 
     Attributes:
         plant, context (this model's own context; ``evaluate`` overwrites its
@@ -196,6 +205,7 @@ class PlantContactModel:
         inputs: Sequence[str | BodyTorqueInput],
         *,
         planar: bool,
+        joint_limits: bool = False,
     ):
         from pydrake.multibody.plant import MultibodyPlant
         from pydrake.multibody.tree import JacobianWrtVariable
@@ -267,6 +277,24 @@ class PlantContactModel:
         self.friction = mu
         self.planar = planar
         self.friction_directions = 2 if planar else 4
+        # joint position limits as unilateral constraints: rows +e_i (lower) and −e_i (upper)
+        rows, offs = [], []
+        if joint_limits:
+            lo, hi = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+            for i in range(nq):
+                if np.isfinite(lo[i]):
+                    e = np.zeros(nq)
+                    e[i] = 1.0
+                    rows.append(e)
+                    offs.append(-lo[i])
+                if np.isfinite(hi[i]):
+                    e = np.zeros(nq)
+                    e[i] = -1.0
+                    rows.append(e)
+                    offs.append(hi[i])
+        self._limit_N = np.array(rows).reshape(len(rows), nq)
+        self._limit_off = np.array(offs, dtype=float)
+        self.nl = len(rows)
         self.contacts = contacts
         self.terrain = terrain
         self.input_names = input_names
@@ -314,7 +342,8 @@ class PlantContactModel:
 
     # ----------------------------------------------------------------- construction
     @classmethod
-    def from_spec(cls, spec, *, terrain: Terrain | None = None, friction: float | None = None):
+    def from_spec(cls, spec, *, terrain: Terrain | None = None, friction: float | None = None,
+                  joint_limits: bool = False):
         """Model of a robot description (``robots.RobotSpec`` or any ``PlantSpec``).
 
         Builds its plant with :func:`cimpc_drake.contact.plant.make_plant`;
@@ -330,6 +359,7 @@ class PlantContactModel:
             spec.friction if friction is None else friction,
             spec.inputs,
             planar=spec.planar,
+            joint_limits=joint_limits,
         )
 
     def __repr__(self) -> str:
@@ -406,4 +436,6 @@ class PlantContactModel:
             P=P.reshape(nc * 2 * nt, nq),
             Jp=Jp,
             p=p,
+            limit_phi=self._limit_N @ q + self._limit_off,
+            limit_N=self._limit_N.copy(),
         )

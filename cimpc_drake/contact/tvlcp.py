@@ -103,7 +103,7 @@ class TimeVaryingLcp:
         self.model, self.h, self.friction, self.stride = model, float(h), mu, stride
         self.linearization = linearization
         self.nq, self.nu, self.nc = nq, nu, model.nc
-        self.layout = ContactLayout(model.nc, model.friction_directions)
+        self.layout = ContactLayout(model.nc, model.friction_directions, getattr(model, "nl", 0))
         self.q_ref = q_ref
         T = q_ref.shape[0] - 2
         self.T = T
