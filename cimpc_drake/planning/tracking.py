@@ -92,6 +92,11 @@ class TrackingOptions:
         max_halvings: line-search halvings.
         primal_reg, dual_reg: ρ and δ of the KKT system.
         lcp_max_iterations: interior-point iteration limit per solve.
+        lcp_warm_start_floor: warm-started LCP variables y, z are raised to at
+            least this. A previous solution's near-zero pairs belong to another
+            knot's (shifted) problem; starting the interior point right at the
+            boundary there stalls it (measured on the hopper: 10 of 10 knots
+            failing with 1e-8, none with 0.1).
     """
 
     horizon: int
@@ -103,13 +108,14 @@ class TrackingOptions:
     primal_reg: float = 1e-8
     dual_reg: float = 1e-9
     lcp_max_iterations: int = 50
+    lcp_warm_start_floor: float = 0.1
 
     def __post_init__(self):
         for name in ("horizon", "iterations", "max_halvings", "lcp_max_iterations"):
             v = getattr(self, name)
             if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < (0 if name == "max_halvings" else 1):
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
-        for name in ("kappa", "residual_tol", "step_tol", "primal_reg", "dual_reg"):
+        for name in ("kappa", "residual_tol", "step_tol", "primal_reg", "dual_reg", "lcp_warm_start_floor"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be positive, got {v!r}")
@@ -169,7 +175,8 @@ class TrackingOptimizer:
         if not (np.isfinite(cost.terminal) and cost.terminal > 0):
             raise ValueError("cost.terminal must be positive")
         self.terminal = float(cost.terminal)
-        self.lcp_options = LcpSolverOptions.relaxed(options.kappa, max_iterations=options.lcp_max_iterations)
+        self.lcp_options = LcpSolverOptions.relaxed(options.kappa, max_iterations=options.lcp_max_iterations,
+                                                    warm_start_floor=options.lcp_warm_start_floor)
         self._build_cost()
         self._build_kkt_pattern()
         self._solver = None
