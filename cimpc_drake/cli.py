@@ -1,4 +1,5 @@
-"""Command line: ``cimpc list``, ``cimpc run SCENARIO``, ``cimpc info``, ``cimpc robots``."""
+"""Command line: ``cimpc list``, ``cimpc run SCENARIO``, ``cimpc info``, ``cimpc robots``,
+``cimpc reference list|generate|check``."""
 
 from __future__ import annotations
 
@@ -108,6 +109,55 @@ def _run(args) -> int:
     return 0 if summary["success"] else 1
 
 
+def _reference(args) -> int:
+    """``cimpc reference list | generate NAME [--out FILE] | check NAME [--json FILE]``."""
+    from cimpc_drake.planning import motions
+
+    if args.action == "list":
+        for name in motions.motion_names():
+            m = motions.get_motion(name)
+            path = motions.reference_path(name)
+            state = "shipped" if path.is_file() else "not generated"
+            print(f"{name:18s} {m.robot:10s} T={m.T:4d} h={m.h:g}  [{state}]  {m.description}")
+        return 0
+    if not args.name:
+        print(f"reference {args.action}: a reference NAME is required", file=sys.stderr)
+        return 2
+    try:
+        m = motions.get_motion(args.name)
+    except ValueError as exc:
+        print(str(exc), file=sys.stderr)
+        return 2
+    from cimpc_drake.planning.trajopt import check_reference, make_model, optimize, replay
+
+    if args.action == "generate":
+        res = optimize(m, progress=not args.quiet)
+        out = args.out or motions.reference_path(args.name)
+        res.reference.save(out)
+        summary = {"name": args.name, "file": str(out), "success": res.success, "status": res.status,
+                   "iterations": res.iterations, "wall_time_s": round(res.wall_time_s, 2), **res.residuals}
+        print(json.dumps(summary, indent=2))
+        return 0 if res.success else 1
+    # check
+    from cimpc_drake.planning.reference import Reference
+
+    try:
+        ref = Reference.load(args.file, robot=m.robot) if args.file else motions.load_reference(args.name)
+    except ValueError as exc:
+        print(str(exc), file=sys.stderr)
+        return 2
+    _, model = make_model(m)
+    out = check_reference(ref, model, name=args.name)
+    if not args.no_replay:
+        out["replay"] = replay(ref, model)
+    text = json.dumps(out, indent=2)
+    print(text)
+    if args.json:
+        with open(args.json, "w") as fh:
+            fh.write(text + "\n")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="cimpc", description="Contact-implicit MPC on Drake")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -122,6 +172,15 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--plot", metavar="FILE.png", help="plot tracking, contact forces, solve times")
     run.add_argument("--json", metavar="FILE", help="write the summary JSON here")
     run.set_defaults(fn=_run)
+    ref = sub.add_parser("reference", help="reference motions: list, generate, check")
+    ref.add_argument("action", choices=("list", "generate", "check"))
+    ref.add_argument("name", nargs="?", help="reference name (see `cimpc reference list`)")
+    ref.add_argument("--out", metavar="FILE", help="generate: write here (default: the shipped file)")
+    ref.add_argument("--json", metavar="FILE", help="check: also write the residuals JSON here")
+    ref.add_argument("--file", metavar="FILE", help="check: a reference file instead of the shipped one")
+    ref.add_argument("--no-replay", action="store_true", help="check: skip the open-loop replay")
+    ref.add_argument("--quiet", action="store_true", help="generate: no progress bar")
+    ref.set_defaults(fn=_reference)
     args = ap.parse_args(argv)
     return args.fn(args)
 

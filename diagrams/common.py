@@ -125,6 +125,12 @@ def run_scenario(sc: Scenario, duration: float, *, record: str | None = None) ->
     if not (np.isfinite(duration) and duration > 0):
         raise ValueError(f"duration must be positive, got {duration!r}")
     simulator = Simulator(sc.diagram)
+    init = sc.extra.get("initial_plant_state")
+    if init is not None:  # a MultibodyPlant starting away from its default state
+        plant, mi, q0, v0 = init
+        pctx = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+        plant.SetPositions(pctx, mi, q0)
+        plant.SetVelocities(pctx, mi, v0)
     sc.controller.solve_times.clear()
     if record and sc.visualizer is not None:
         sc.visualizer.StartRecording()

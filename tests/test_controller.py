@@ -163,3 +163,17 @@ def test_contact_height_heuristic_moves_the_planner_surface():
     phi = model.evaluate(q0).phi
     assert a[0] == 0.0
     assert a[1] == pytest.approx(-phi[1], abs=1e-9) and a[1] < -0.05
+
+
+@pytest.mark.parametrize("plant", ["lcp", "drake"])
+def test_hopper_in_place_tracks_its_generated_reference(plant):
+    """CI-MPC on the trajectory-optimised hopping reference, on both plants."""
+    from cimpc_drake.diagrams import build_hopper_in_place
+
+    sc = build_hopper_in_place(plant=plant)
+    res = run_scenario(sc, 2.0)
+    assert res.success, res.failure_reason
+    s = res.summary(sc.reference, 10.0)
+    assert s["tracking"]["q_rms"] < 0.02
+    assert s["policy"]["fallbacks"] == 0 and s["policy"]["lcp_failures"] == 0
+    assert res.x[:, 1].max() > 0.9  # it really hops (apex of the reference: 1.036 m)

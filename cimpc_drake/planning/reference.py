@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -116,14 +117,17 @@ class Reference:
         try:
             data = np.load(path, allow_pickle=False)
             fields = {k: data[k] for k in ("robot", "h", "q", "u", "gamma", "beta", "stride", "metadata")}
-        except (OSError, ValueError, KeyError, EOFError) as exc:
-            raise ValueError(f"{path}: not a readable reference file ({exc})") from None
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+            raise ValueError(f"{path}: not a readable reference file (truncated or corrupt? {exc})") from None
         name = str(fields["robot"])
         if robot is not None and name != robot:
             raise ValueError(f"{path}: made for robot {name!r}, not {robot!r}")
         stride = fields["stride"]
-        return cls(name, float(fields["h"]), fields["q"], fields["u"], fields["gamma"], fields["beta"],
-                   stride=None if stride.size == 0 else stride, metadata=json.loads(str(fields["metadata"])))
+        try:
+            return cls(name, float(fields["h"]), fields["q"], fields["u"], fields["gamma"], fields["beta"],
+                       stride=None if stride.size == 0 else stride, metadata=json.loads(str(fields["metadata"])))
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"{path}: invalid reference data: {exc}") from None
 
     def digest(self) -> str:
         """A short hash of the trajectory data."""

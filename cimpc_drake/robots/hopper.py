@@ -54,3 +54,18 @@ SPEC = RobotSpec(
     position_names=("base_x", "base_z", "base_pitch", "leg_extension"),
     description="planar one-legged hopper (3.3 kg), body torque and leg force",
 )
+
+
+# ---------------------------------------------------------------- controller defaults
+TIME_STEP = 0.01  # s: the paper's hopper setting (Table IV): H = 10, 5 simulator sub-steps
+SUBSTEPS = 5
+
+#: CI-MPC settings (fields of cimpc_drake.systems.CiMpcConfig); the original
+#: implementation's hopper weights: configuration only, inputs on impulses.
+CONTROLLER = dict(
+    horizon=10, iterations=5, kappa=2e-4,
+    q_weights=[0.01, 0.3, 0.1, 0.3],
+    v_weights=[0.0, 0.0, 0.0, 0.0],
+    u_weights=[1e-3, 1.0],
+    terminal=1.0,
+)

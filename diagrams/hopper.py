@@ -1,0 +1,99 @@
+"""Hopper scenarios: the planar hopper tracking a generated hopping reference on flat ground.
+
+``hopper-in-place`` uses the shipped ``hopper_in_place`` reference; the same
+builder runs ``hopper_forward`` once that reference is generated.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.geometry import MeshcatVisualizer
+from pydrake.systems.framework import DiagramBuilder
+
+from cimpc_drake.contact.model import PlantContactModel
+from cimpc_drake.contact.plant import add_robot_plant
+from cimpc_drake.robots import get_robot
+from cimpc_drake.robots import hopper as hopper_defaults
+from cimpc_drake.systems import AddContactForceReporter, AddLcpSimulator, AddRobotInputs
+from cimpc_drake.systems.cimpc_controller import AddCiMpcController, CiMpcConfig
+
+from .common import AddStateVisualizer, Scenario, add_logger
+
+DRAKE_TIME_STEP = 1e-3  # s
+
+
+def build_hopper_in_place(*, plant: str = "lcp", meshcat=None, config=None) -> Scenario:
+    """The hopper hopping in place (0.5 m hops, 0.92 s period) under CI-MPC."""
+    return build_hopper(plant=plant, meshcat=meshcat, config=config, reference="hopper_in_place",
+                        name="hopper-in-place")
+
+
+def build_hopper(*, plant: str = "lcp", meshcat=None, config=None, reference: str = "hopper_forward",
+                 substeps: int = hopper_defaults.SUBSTEPS, name: str = "hopper-forward") -> Scenario:
+    """Build a hopper diagram tracking the shipped reference ``reference``.
+
+    Args:
+        plant: ``"lcp"`` (LcpSimulator at h / substeps) or ``"drake"`` (MultibodyPlant, SAP, 1 ms).
+        meshcat: a Meshcat instance (None: no visualiser).
+        config: :class:`~cimpc_drake.systems.cimpc_controller.CiMpcConfig` (default: the robot's).
+        reference: name of a shipped reference (``cimpc reference list``).
+        substeps: simulator steps per controller update (LCP plant).
+    """
+    if plant not in ("lcp", "drake"):
+        raise ValueError(f"plant must be 'lcp' or 'drake', got {plant!r}")
+    from cimpc_drake.planning.motions import load_reference
+
+    spec = get_robot("hopper")
+    ref = load_reference(reference)
+    if ref.robot != "hopper":
+        raise ValueError(f"reference {reference!r} was made for {ref.robot!r}, not the hopper")
+    cfg = config or CiMpcConfig(**hopper_defaults.CONTROLLER)
+    h = ref.h
+    model = PlantContactModel.from_spec(spec)
+    b = DiagramBuilder()
+    ctrl = AddCiMpcController(b, model, ref, cfg)
+    q0 = ref.q[1]
+    v0 = (ref.q[1] - ref.q[0]) / h
+    sim_h = h / substeps
+    vis = None
+    if plant == "lcp":
+        sim = AddLcpSimulator(b, model, sim_h, q0=q0, v0=v0)
+        b.Connect(sim.state_port, ctrl.state_port)
+        b.Connect(ctrl.control_port, sim.u_port)
+        state_port, force_port = sim.state_port, sim.contact_forces_port
+        if meshcat is not None:
+            vis, _ = AddStateVisualizer(b, spec, spec.terrain(), sim.state_port, meshcat, planar=True)
+    else:
+        mbp, scene_graph, mi = add_robot_plant(b, spec, time_step=DRAKE_TIME_STEP)
+        inputs = AddRobotInputs(b, mbp, spec, mi)
+        b.Connect(mbp.get_state_output_port(mi), ctrl.state_port)
+        b.Connect(ctrl.control_port, inputs.u_port)
+        state_port = mbp.get_state_output_port(mi)
+        force_port = AddContactForceReporter(b, mbp, scene_graph, spec.contact_names).get_output_port()
+        if meshcat is not None:
+            vis = MeshcatVisualizer.AddToBuilder(b, scene_graph, meshcat)
+            meshcat.Set2dRenderMode(xmin=-1.0, xmax=3.0, ymin=-0.2, ymax=1.2)
+        sim = (mbp, mi, q0, v0)
+    slog = add_logger(b, state_port, sim_h if plant == "lcp" else 0.005)
+    dlog = add_logger(b, ctrl.diagnostics_port, h)
+    flog = add_logger(b, force_port, sim_h if plant == "lcp" else 0.005)
+    diagram = b.Build()
+
+    def success(res):
+        q = res.x[:, :4]
+        if np.any(np.abs(q[:, 2]) >= 0.5):
+            return False, "fell: |theta| >= 0.5 rad"
+        if np.any(q[:, 1] <= 0.2):
+            return False, "fell: body height <= 0.2 m"
+        s = res.summary(ref, h * 1e3)
+        prog, ref_prog = s["tracking"]["x_progress_m"], s["tracking"]["reference_x_progress_m"]
+        if ref_prog > 0 and abs(prog - ref_prog) > 0.2 * abs(ref_prog):
+            return False, f"forward progress {prog:.3f} m vs reference {ref_prog:.3f} m (> 20 % off)"
+        if s["tracking"]["q_rms"] > 0.05:
+            return False, f"q_rms {s['tracking']['q_rms']:.3f} > 0.05"
+        return True, ""
+
+    extra = {}
+    if plant == "drake":
+        extra["initial_plant_state"] = sim
+    return Scenario(name, plant, diagram, ctrl, slog, dlog, flog, vis, meshcat, ref, success, extra=extra)
