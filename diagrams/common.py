@@ -157,3 +157,65 @@ def add_logger(builder, port, period: float):
     log = builder.AddSystem(VectorLogSink(port.size(), period))
     builder.Connect(port, log.get_input_port())
     return log
+
+
+@dataclass
+class SimulatedRobot:
+    """The plant side of a scenario: the ports a controller and the loggers connect to."""
+
+    kind: str  # "lcp" or "drake"
+    state_port: object  # plant-style (q, v)
+    force_port: object  # normal forces first (nc), per contact
+    command_port: object  # inputs as forces/torques, in the robot's input order
+    step: float  # simulator time step (s)
+    visualizer: object | None
+    initial_state: tuple | None  # (plant, model_instance, q0, v0) for a MultibodyPlant
+    impulse_port: object | None = None  # LcpSimulator: generalised impulse input
+    force_input_port: object | None = None  # MultibodyPlant: applied generalised force input
+
+
+def AddSimulatedRobot(builder, spec, model, plant: str, *, step: float, q0, v0=None, meshcat=None,
+                      render_box=(-1.5, 1.5, -0.2, 1.6), drake_time_step: float = 1e-3) -> SimulatedRobot:
+    """Add the robot's simulator to ``builder``: the LcpSimulator on ``model`` at ``step``, or
+    Drake's MultibodyPlant (point contact, SAP, ``drake_time_step``) from the same model file,
+    with a Meshcat visualiser when ``meshcat`` is given (2-D view for planar robots)."""
+    from cimpc_drake.contact.plant import add_robot_plant
+    from cimpc_drake.systems import AddContactForceReporter, AddLcpSimulator, AddRobotInputs
+
+    if plant not in ("lcp", "drake"):
+        raise ValueError(f"plant must be 'lcp' or 'drake', got {plant!r}")
+    q0 = np.asarray(q0, dtype=float)
+    v0 = np.zeros_like(q0) if v0 is None else np.asarray(v0, dtype=float)
+    vis = None
+    if plant == "lcp":
+        sim = AddLcpSimulator(builder, model, step, q0=q0, v0=v0)
+        if meshcat is not None:
+            vis, _ = AddStateVisualizer(builder, spec, spec.terrain(), sim.state_port, meshcat, planar=spec.planar)
+        robot = SimulatedRobot("lcp", sim.state_port, sim.contact_forces_port, sim.u_port, step, vis, None,
+                               impulse_port=sim.impulse_port)
+    else:
+        mbp, scene_graph, mi = add_robot_plant(builder, spec, time_step=drake_time_step)
+        inputs = AddRobotInputs(builder, mbp, spec, mi)
+        forces = AddContactForceReporter(builder, mbp, scene_graph, spec.contact_names)
+        if meshcat is not None:
+            vis = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat)
+        robot = SimulatedRobot("drake", mbp.get_state_output_port(mi), forces.get_output_port(), inputs.u_port,
+                               step, vis, (mbp, mi, q0, v0),
+                               force_input_port=mbp.get_applied_generalized_force_input_port())
+    if meshcat is not None and spec.planar:
+        x0, x1, z0, z1 = render_box
+        meshcat.Set2dRenderMode(xmin=x0, xmax=x1, ymin=z0, ymax=z1)
+    return robot
+
+
+def AddPushes(builder, robot: SimulatedRobot, nq: int, times, impulses) -> ImpulseSchedule:
+    """Generalised impulses ``impulses`` (k, nq) at ``times``, each landing in one simulator step
+    (the LcpSimulator's impulse input, or a force impulse / step on the MultibodyPlant)."""
+    impulses = np.asarray(impulses, dtype=float)
+    if robot.kind == "lcp":
+        sched = builder.AddSystem(ImpulseSchedule(nq, times, impulses, robot.step))
+        builder.Connect(sched.get_output_port(), robot.impulse_port)
+    else:
+        sched = builder.AddSystem(ImpulseSchedule(nq, times, impulses / robot.step, robot.step))
+        builder.Connect(sched.get_output_port(), robot.force_input_port)
+    return sched

@@ -7,17 +7,14 @@ builder runs ``hopper_forward`` once that reference is generated.
 from __future__ import annotations
 
 import numpy as np
-from pydrake.geometry import MeshcatVisualizer
 from pydrake.systems.framework import DiagramBuilder
 
 from cimpc_drake.contact.model import PlantContactModel
-from cimpc_drake.contact.plant import add_robot_plant
 from cimpc_drake.robots import get_robot
 from cimpc_drake.robots import hopper as hopper_defaults
-from cimpc_drake.systems import AddContactForceReporter, AddLcpSimulator, AddRobotInputs
 from cimpc_drake.systems.cimpc_controller import AddCiMpcController, CiMpcConfig
 
-from .common import AddStateVisualizer, Scenario, add_logger
+from .common import AddSimulatedRobot, Scenario, add_logger
 
 DRAKE_TIME_STEP = 1e-3  # s
 
@@ -39,8 +36,6 @@ def build_hopper(*, plant: str = "lcp", meshcat=None, config=None, reference: st
         reference: name of a shipped reference (``cimpc reference list``).
         substeps: simulator steps per controller update (LCP plant).
     """
-    if plant not in ("lcp", "drake"):
-        raise ValueError(f"plant must be 'lcp' or 'drake', got {plant!r}")
     from cimpc_drake.planning.motions import load_reference
 
     spec = get_robot("hopper")
@@ -52,31 +47,15 @@ def build_hopper(*, plant: str = "lcp", meshcat=None, config=None, reference: st
     model = PlantContactModel.from_spec(spec)
     b = DiagramBuilder()
     ctrl = AddCiMpcController(b, model, ref, cfg)
-    q0 = ref.q[1]
-    v0 = (ref.q[1] - ref.q[0]) / h
     sim_h = h / substeps
-    vis = None
-    if plant == "lcp":
-        sim = AddLcpSimulator(b, model, sim_h, q0=q0, v0=v0)
-        b.Connect(sim.state_port, ctrl.state_port)
-        b.Connect(ctrl.control_port, sim.u_port)
-        state_port, force_port = sim.state_port, sim.contact_forces_port
-        if meshcat is not None:
-            vis, _ = AddStateVisualizer(b, spec, spec.terrain(), sim.state_port, meshcat, planar=True)
-    else:
-        mbp, scene_graph, mi = add_robot_plant(b, spec, time_step=DRAKE_TIME_STEP)
-        inputs = AddRobotInputs(b, mbp, spec, mi)
-        b.Connect(mbp.get_state_output_port(mi), ctrl.state_port)
-        b.Connect(ctrl.control_port, inputs.u_port)
-        state_port = mbp.get_state_output_port(mi)
-        force_port = AddContactForceReporter(b, mbp, scene_graph, spec.contact_names).get_output_port()
-        if meshcat is not None:
-            vis = MeshcatVisualizer.AddToBuilder(b, scene_graph, meshcat)
-            meshcat.Set2dRenderMode(xmin=-1.0, xmax=3.0, ymin=-0.2, ymax=1.2)
-        sim = (mbp, mi, q0, v0)
-    slog = add_logger(b, state_port, sim_h if plant == "lcp" else 0.005)
+    robot = AddSimulatedRobot(b, spec, model, plant, step=sim_h, q0=ref.q[1], v0=(ref.q[1] - ref.q[0]) / h,
+                              meshcat=meshcat, render_box=(-1.0, 3.0, -0.2, 1.4), drake_time_step=DRAKE_TIME_STEP)
+    b.Connect(robot.state_port, ctrl.state_port)
+    b.Connect(ctrl.control_port, robot.command_port)
+    log_h = sim_h if plant == "lcp" else 0.005
+    slog = add_logger(b, robot.state_port, log_h)
     dlog = add_logger(b, ctrl.diagnostics_port, h)
-    flog = add_logger(b, force_port, sim_h if plant == "lcp" else 0.005)
+    flog = add_logger(b, robot.force_port, log_h)
     diagram = b.Build()
 
     def success(res):
@@ -93,7 +72,5 @@ def build_hopper(*, plant: str = "lcp", meshcat=None, config=None, reference: st
             return False, f"q_rms {s['tracking']['q_rms']:.3f} > 0.05"
         return True, ""
 
-    extra = {}
-    if plant == "drake":
-        extra["initial_plant_state"] = sim
-    return Scenario(name, plant, diagram, ctrl, slog, dlog, flog, vis, meshcat, ref, success, extra=extra)
+    return Scenario(name, plant, diagram, ctrl, slog, dlog, flog, robot.visualizer, meshcat, ref, success,
+                    extra={"initial_plant_state": robot.initial_state})

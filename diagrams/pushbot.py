@@ -10,17 +10,13 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 
-from pydrake.geometry import MeshcatVisualizer
-
 from cimpc_drake.contact.model import PlantContactModel
-from cimpc_drake.contact.plant import add_robot_plant
 from cimpc_drake.planning import Reference
 from cimpc_drake.robots import get_robot
 from cimpc_drake.robots import pushbot as pushbot_defaults
-from cimpc_drake.systems import AddContactForceReporter, AddLcpSimulator, AddRobotInputs
 from cimpc_drake.systems.cimpc_controller import AddCiMpcController, CiMpcConfig
 
-from .common import AddStateVisualizer, ImpulseSchedule, Scenario, add_logger
+from .common import AddPushes, AddSimulatedRobot, Scenario, add_logger
 
 # pushes on the pole: generalised impulses on theta (N·m·s) at these times (s)
 PUSH_TIMES = (0.4, 3.4, 6.4, 9.4)
@@ -43,8 +39,6 @@ def build_pushbot_push(*, plant: str = "lcp", meshcat=None, config=None, push_ti
             reach (the contrast experiment: without contact in the model the
             policy cannot use the walls).
     """
-    if plant not in ("lcp", "drake"):
-        raise ValueError(f"plant must be 'lcp' or 'drake', got {plant!r}")
     spec = get_robot("pushbot")
     cfg = config or CiMpcConfig(**pushbot_defaults.CONTROLLER)
     h = pushbot_defaults.TIME_STEP
@@ -58,35 +52,17 @@ def build_pushbot_push(*, plant: str = "lcp", meshcat=None, config=None, push_ti
     ref = Reference.constant("pushbot", spec.q_nominal, T, h, model.nu, model.nc, model.friction_directions)
     b = DiagramBuilder()
     ctrl = AddCiMpcController(b, planner, ref, cfg)
+    sim_h = h / substeps
+    robot = AddSimulatedRobot(b, spec, model, plant, step=sim_h, q0=spec.q_nominal, meshcat=meshcat,
+                              drake_time_step=DRAKE_TIME_STEP)
+    b.Connect(robot.state_port, ctrl.state_port)
+    b.Connect(ctrl.control_port, robot.command_port)
     pushes = np.zeros((len(push_times), model.nq))
     pushes[:, 0] = push_impulses
-    sim_h = h / substeps
-    vis = None
-    if plant == "lcp":
-        sim = AddLcpSimulator(b, model, sim_h, q0=np.array(spec.q_nominal))
-        sched = b.AddSystem(ImpulseSchedule(model.nq, push_times, pushes, sim_h))
-        b.Connect(sched.get_output_port(), sim.impulse_port)
-        b.Connect(sim.state_port, ctrl.state_port)
-        b.Connect(ctrl.control_port, sim.u_port)
-        state_port, force_port = sim.state_port, sim.contact_forces_port
-        if meshcat is not None:
-            vis, _ = AddStateVisualizer(b, spec, spec.terrain(), sim.state_port, meshcat, planar=True)
-    else:  # Drake's MultibodyPlant: point contact, SAP, 1 ms; the command is held between updates
-        mbp, scene_graph, mi = add_robot_plant(b, spec, time_step=DRAKE_TIME_STEP)
-        inputs = AddRobotInputs(b, mbp, spec, mi)
-        b.Connect(mbp.get_state_output_port(mi), ctrl.state_port)
-        b.Connect(ctrl.control_port, inputs.u_port)
-        # an impulse j becomes the generalised force j / width over one simulator sub-step
-        sched = b.AddSystem(ImpulseSchedule(model.nq, push_times, pushes / sim_h, sim_h))
-        b.Connect(sched.get_output_port(), mbp.get_applied_generalized_force_input_port())
-        state_port = mbp.get_state_output_port(mi)
-        force_port = AddContactForceReporter(b, mbp, scene_graph, spec.contact_names).get_output_port()
-        if meshcat is not None:
-            vis = MeshcatVisualizer.AddToBuilder(b, scene_graph, meshcat)
-            meshcat.Set2dRenderMode(xmin=-1.5, xmax=1.5, ymin=-0.2, ymax=1.6)
-    slog = add_logger(b, state_port, sim_h)
+    AddPushes(b, robot, model.nq, push_times, pushes)
+    slog = add_logger(b, robot.state_port, sim_h)
     dlog = add_logger(b, ctrl.diagnostics_port, h)
-    flog = add_logger(b, force_port, sim_h)
+    flog = add_logger(b, robot.force_port, sim_h)
     diagram = b.Build()
 
     def success(res):
@@ -103,5 +79,5 @@ def build_pushbot_push(*, plant: str = "lcp", meshcat=None, config=None, push_ti
             return False, "the arm never touched a wall"
         return True, ""
 
-    return Scenario("pushbot-push", plant, diagram, ctrl, slog, dlog, flog, vis, meshcat, ref, success,
-                    extra={"push_times": push_times, "wall_force_index": (0, 2)})
+    return Scenario("pushbot-push", plant, diagram, ctrl, slog, dlog, flog, robot.visualizer, meshcat, ref,
+                    success, extra={"push_times": push_times, "initial_plant_state": robot.initial_state})
