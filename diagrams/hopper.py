@@ -25,6 +25,12 @@ def build_hopper_in_place(*, plant: str = "lcp", meshcat=None, config=None) -> S
                         name="hopper-in-place")
 
 
+def build_hopper_forward(*, plant: str = "lcp", meshcat=None, config=None) -> Scenario:
+    """The hopper hopping forward (0.1 m per 0.92 s hop) under CI-MPC."""
+    return build_hopper(plant=plant, meshcat=meshcat, config=config, reference="hopper_forward",
+                        name="hopper-forward")
+
+
 def build_hopper(*, plant: str = "lcp", meshcat=None, config=None, reference: str = "hopper_forward",
                  substeps: int = hopper_defaults.SUBSTEPS, name: str = "hopper-forward") -> Scenario:
     """Build a hopper diagram tracking the shipped reference ``reference``.

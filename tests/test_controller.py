@@ -121,13 +121,26 @@ def test_lcp_non_convergence_is_reported():
 
 
 @pytest.mark.slow
-def test_pushbot_push_scenario_recovers_using_the_wall():
-    sc = build_pushbot_push()
+@pytest.mark.parametrize("plant", ["lcp", "drake"])
+def test_pushbot_push_scenario_recovers_using_the_wall(plant):
+    """After every push the pole is back within 0.05 rad within 2 s, touching a wall on the way."""
+    sc = build_pushbot_push(plant=plant)
     res = run_scenario(sc, 12.0)
     assert res.success, res.failure_reason
     s = res.summary(sc.reference, 40.0)
     assert s["policy"]["solve_ms"]["p95"] < 40.0
     assert s["policy"]["fallbacks"] == 0
+    assert res.forces[:, :2].max() > 1.0  # newtons on a wall
+
+
+@pytest.mark.slow
+def test_pushbot_without_contact_in_the_planner_does_not_recover():
+    """The contrast run: the same pushes, the planner's walls out of reach — the weak pole
+    motor cannot bring the pole back, so the contact in the model is what saves it."""
+    sc = build_pushbot_push(planner_contact=False)
+    res = run_scenario(sc, 12.0)
+    assert not res.success
+    assert "upright" in res.failure_reason or "fell" in res.failure_reason
 
 
 def test_config_validation():
@@ -163,6 +176,18 @@ def test_contact_height_heuristic_moves_the_planner_surface():
     phi = model.evaluate(q0).phi
     assert a[0] == 0.0
     assert a[1] == pytest.approx(-phi[1], abs=1e-9) and a[1] < -0.05
+
+
+@pytest.mark.parametrize("plant", ["lcp", "drake"])
+def test_hopper_forward_hops_forward_like_its_reference(plant):
+    """hopper-forward: no fall, forward progress within 20 % of the reference's, q_rms <= 0.05."""
+    from cimpc_drake.diagrams import build_hopper_forward
+
+    sc = build_hopper_forward(plant=plant)
+    res = run_scenario(sc, 3.0)
+    assert res.success, res.failure_reason
+    s = res.summary(sc.reference, 10.0)
+    assert s["tracking"]["x_progress_m"] > 0.25  # about 0.1 m per 0.92 s hop
 
 
 @pytest.mark.parametrize("plant", ["lcp", "drake"])

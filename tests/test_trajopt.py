@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from cimpc_drake.planning import Reference, motions
+from cimpc_drake.contact.dynamics import _momentum_residual
 from cimpc_drake.planning.trajopt import (Stage, TrajectoryOptimizer, _StepConstraint, check_reference,
                                           make_model, replay)
 
@@ -20,6 +21,26 @@ def hopper_model():
 
 def test_something_is_shipped():
     assert "hopper_in_place" in SHIPPED
+    assert "hopper_forward" in SHIPPED
+
+
+def test_step_rows_are_the_simulator_residual(hopper_model):
+    """The optimiser's dynamics rows are eq. 11 exactly as the simulator and the checker
+    evaluate it (both momenta with M(q⁺)); the M⁺v⁺ − M v form leaves a defect of
+    (M(q⁺) − M(q)) v in the x and pitch rows of a moving, tilting hopper."""
+    m = motions.get_motion("hopper_forward")
+    st = _StepConstraint(hopper_model, m.h, 1e-6)
+    rng = np.random.default_rng(0)
+    nq, nu, nc, nd = 4, 2, 1, 2
+    q0 = np.array([0.0, 0.5, 0.0, 0.5])
+    for _ in range(5):
+        qm = q0 + 0.05 * rng.standard_normal(nq)
+        q = qm + np.array([0.01, 0.02, 0.02, 0.03]) * rng.standard_normal(nq)
+        qp = q + np.array([0.01, 0.02, 0.02, 0.03]) * rng.standard_normal(nq)
+        u, gam, beta = rng.standard_normal(nu), rng.random(nc), rng.random(nd)
+        x = np.concatenate([qm, q, qp, u, gam, beta, np.zeros(nc), np.zeros(nc), np.zeros(nd)])
+        want = _momentum_residual(hopper_model, qm, q, qp, u, np.concatenate([gam, beta]), m.h, nd // nc)
+        np.testing.assert_allclose(st.value(x)[:nq], want, rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("name", SHIPPED)

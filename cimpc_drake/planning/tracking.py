@@ -71,12 +71,17 @@ class TrackingCost:
     Each is a vector (one value per coordinate, every knot) or an (H, n) array
     (a schedule over the horizon, e.g. growing towards its end).  ``terminal``
     multiplies the configuration and velocity weights of the last knot.
+    ``u_max`` bounds |u_t| (impulses) through the penalty
+    ½ w Σ max(0, |u| − u_max)² (w = ``u_limit_weight``); its Gauss-Newton
+    Hessian adds w on the diagonal of the inputs beyond their bound.
     """
 
     q: tuple
     v: tuple
     u: tuple
     terminal: float = 1.0
+    u_max: tuple | None = None  # (nu,) bounds on |u| as impulses (force × h); None: unbounded
+    u_limit_weight: float = 1e4  # weight of the quadratic penalty beyond u_max
 
 
 @dataclass(frozen=True)
@@ -175,6 +180,14 @@ class TrackingOptimizer:
         if not (np.isfinite(cost.terminal) and cost.terminal > 0):
             raise ValueError("cost.terminal must be positive")
         self.terminal = float(cost.terminal)
+        self.u_max = None
+        if cost.u_max is not None:
+            self.u_max = np.asarray(cost.u_max, dtype=float)
+            if self.u_max.shape != (nu,) or not np.all(self.u_max > 0):
+                raise ValueError(f"cost.u_max must be positive with shape ({nu},)")
+            if not (np.isfinite(cost.u_limit_weight) and cost.u_limit_weight > 0):
+                raise ValueError("cost.u_limit_weight must be positive")
+        self.u_limit_weight = float(cost.u_limit_weight)
         self.lcp_options = LcpSolverOptions.relaxed(options.kappa, max_iterations=options.lcp_max_iterations,
                                                     warm_start_floor=options.lcp_warm_start_floor)
         self._build_cost()
@@ -264,16 +277,20 @@ class TrackingOptimizer:
         self._K = order
         self._W_data = Wd.data
         self._W_diag = (Wd.row == Wd.col)
+        self._W_diag_index = Wd.row[self._W_diag]
         self._C_shape = (nk, nz)
         self._crow, self._ccol = crow, ccol
         self.nk = nk
 
-    def _kkt_values(self, A1, A2, Bu, rho: float, delta: float) -> np.ndarray:
+    def _kkt_values(self, A1, A2, Bu, rho: float, delta: float, extra_diag=None) -> np.ndarray:
         nq = self.nq
         eye = np.broadcast_to(np.eye(nq), (self.H, nq, nq))
         # element order of each block: (row i, col j) with i major — matches block()
         cdata = np.concatenate([(-Bu).ravel(), eye.ravel(), (-A2[1:]).ravel(), (-A1[2:]).ravel()])
         wdata = self._W_data + rho * self._W_diag
+        if extra_diag is not None:
+            wdata = wdata.copy()
+            wdata[self._W_diag] += extra_diag[self._W_diag_index]
         data = np.concatenate([wdata, cdata, cdata, np.full(self.nk, -delta)])
         return data[self._perm]
 
@@ -294,7 +311,24 @@ class TrackingOptimizer:
 
     def _cost(self, z, r):
         e = self.S @ z - r
-        return 0.5 * float(e @ e), self.St @ e
+        J, g = 0.5 * float(e @ e), self.St @ e
+        if self.u_max is not None:
+            u = self._unpack(z)[0]
+            over = np.maximum(np.abs(u) - self.u_max, 0.0)
+            J += 0.5 * self.u_limit_weight * float(np.sum(over**2))
+            gu = self.u_limit_weight * over * np.sign(u)
+            g = g.copy()
+            g.reshape(self.H, self.nu + self.nq)[:, : self.nu] += gu
+        return J, g
+
+    def _limit_hessian(self, z) -> np.ndarray | None:
+        """Diagonal Gauss-Newton Hessian of the input-bound penalty (over the decision vector)."""
+        if self.u_max is None:
+            return None
+        u = self._unpack(z)[0]
+        d = np.zeros((self.H, self.nu + self.nq))
+        d[:, : self.nu] = self.u_limit_weight * (np.abs(u) > self.u_max)
+        return d.ravel()
 
     # -- the optimiser --------------------------------------------------------
     def initial_guess(self, t0: int, q_prev, q) -> Plan:
@@ -363,7 +397,7 @@ class TrackingOptimizer:
                 it -= 1
                 break
             K = self._K
-            K.data = self._kkt_values(out.dq_prev, out.dq, out.du, rho, opt.dual_reg)
+            K.data = self._kkt_values(out.dq_prev, out.dq, out.du, rho, opt.dual_reg, self._limit_hessian(z))
             rhs = -np.concatenate([g, k])
             try:
                 sol = self._factor_solve(K, rhs)

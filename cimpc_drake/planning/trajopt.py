@@ -4,7 +4,7 @@ The discretisation is exactly the one of :mod:`cimpc_drake.contact.dynamics`
 in its nonlinear form (eq. 11): for every step t = 0 .. T−1, mapping
 (q_t, q_{t+1}, u_t) to q_{t+2}, with impulses u, γ, β over the step,
 
-    d_t  = [M(q_{t+2})(q_{t+2} − q_{t+1}) − M(q_{t+1})(q_{t+1} − q_t)]/h
+    d_t  = M(q_{t+2})(q_{t+2} − 2 q_{t+1} + q_t)/h
            + h C(q_{t+2}, v_{t+2}) − Jn(q_{t+2})ᵀ γ_t − P(q_{t+2})ᵀ β_t − B(q_{t+2}) u_t = 0
     s_φ  = φ(q_{t+2})                                   γ ∘ s_φ = 0
     η    = P(q_{t+2}) (q_{t+2} − q_{t+1})/h + E ψ_t      β ∘ η  = 0
@@ -282,14 +282,15 @@ class _StepConstraint:
         o = self.offsets
         return [x[o[i]:o[i + 1]] for i in range(len(self.sizes))]
 
-    def _rows(self, qm, q, qp, u, gam, beta, psi, sphi, eta, Mq=None, terms=None):
+    def _rows(self, qm, q, qp, u, gam, beta, psi, sphi, eta, terms=None):
         h, model = self.h, self.model
         t = model.evaluate(qp, (qp - q) / h) if terms is None else terms
-        Mq = model.evaluate(q).M if Mq is None else Mq
-        dyn = (t.M @ (qp - q) - Mq @ (q - qm)) / h + h * t.C - t.Jn.T @ gam - t.P.T @ beta - t.B @ u
+        # eq. 5' / 11 exactly as dynamics._momentum_residual: both momenta with M(q⁺)
+        # (the M⁺v⁺ − M v form differs by (M(q⁺) − M(q)) v: x/pitch rows of a moving hopper)
+        dyn = t.M @ (qp - 2.0 * q + qm) / h + h * t.C - t.Jn.T @ gam - t.P.T @ beta - t.B @ u
         gap = t.phi - sphi
         tan = t.P @ (qp - q) / h + self.E @ psi - eta
-        return np.concatenate([dyn, gap, tan]), t, Mq
+        return np.concatenate([dyn, gap, tan]), t
 
     def value(self, x):
         return self._rows(*self.split(np.asarray(x, dtype=float)))[0]
@@ -297,7 +298,7 @@ class _StepConstraint:
     def value_and_jacobian(self, x):
         x = np.asarray(x, dtype=float)
         qm, q, qp, u, gam, beta, psi, sphi, eta = parts = self.split(x)
-        val, t, Mq = self._rows(*parts)
+        val, t = self._rows(*parts)
         model, h, eps = self.model, self.h, self.eps
         nq, nc = model.nq, model.nc
         nd = beta.shape[0]
@@ -305,25 +306,22 @@ class _StepConstraint:
         J = np.zeros((self.nrow, self.nvar))
         rd, rg, rt = slice(0, nq), slice(nq, nq + nc), slice(nq + nc, self.nrow)
         # q⁻: exact
-        J[rd, o[0]:o[1]] = Mq / h
-        # q: M(q) and C(q⁺, (q⁺ − q)/h) by central differences; tangential row exact
+        J[rd, o[0]:o[1]] = t.M / h
+        # q: −2 M(q⁺)/h exact, C(q⁺, (q⁺ − q)/h) by central differences; tangential row exact
         for i in range(nq):
             e = np.zeros(nq)
             e[i] = eps
-            cols = []
-            for s in (1.0, -1.0):
-                qs = q + s * e
-                Ms = model.evaluate(qs).M
-                Cs = model.evaluate(qp, (qp - qs) / h).C
-                cols.append((t.M @ (qp - qs) - Ms @ (qs - qm)) / h + h * Cs)
-            J[rd, o[1] + i] = (cols[0] - cols[1]) / (2 * eps)
+            Cp = model.evaluate(qp, (qp - q - e) / h).C
+            Cm = model.evaluate(qp, (qp - q + e) / h).C
+            J[rd, o[1] + i] = h * (Cp - Cm) / (2 * eps)
+        J[rd, o[1]:o[2]] -= 2.0 * t.M / h
         J[rt, o[1]:o[2]] = -t.P / h
         # q⁺: every term by central differences; the gap row exact (N)
         for i in range(nq):
             e = np.zeros(nq)
             e[i] = eps
-            vp = self._rows(qm, q, qp + e, u, gam, beta, psi, sphi, eta, Mq=Mq)[0]
-            vm = self._rows(qm, q, qp - e, u, gam, beta, psi, sphi, eta, Mq=Mq)[0]
+            vp = self._rows(qm, q, qp + e, u, gam, beta, psi, sphi, eta)[0]
+            vm = self._rows(qm, q, qp - e, u, gam, beta, psi, sphi, eta)[0]
             J[:, o[2] + i] = (vp - vm) / (2 * eps)
         J[rg, o[2]:o[3]] = t.N
         # impulses and slacks: exact
@@ -596,6 +594,10 @@ class TrajectoryOptimizer:
         resid = check_reference(ref, self.model, name=m.name)
         ok = (resid["dynamics_defect"] <= 1e-6 and resid["complementarity"] <= 1e-4
               and resid["friction_cone"] <= 1e-6 and resid["periodicity"] <= 1e-4)
+        # the last solver status may be a non-success (SNOPT 41: no further improvement
+        # possible at tolerance 1e-9) for a result that meets every acceptance tolerance
+        ref = replace(ref, metadata={**ref.metadata, "acceptance_met": bool(ok),
+                                     "residuals": {k: v for k, v in resid.items() if k != "name"}})
         return TrajOptResult(ref, ok, statuses, iterations, wall, resid)
 
     def to_reference(self, x: dict, *, success: bool, status, iterations, wall_time: float) -> Reference:
@@ -612,7 +614,7 @@ class TrajectoryOptimizer:
             "model_hash": model_hash(self.spec),
             "options": m.options.to_dict(),
             "solver_status": status,
-            "solver_iterations": iterations,
+            "solver_iterations": iterations,  # IPOPT: iterations; SNOPT: function evaluations
             "solver_success": success,
             "wall_time_s": round(wall_time, 3),
             "forward_index": m.forward_index,

@@ -61,11 +61,14 @@ TIME_STEP = 0.04  # s, the paper's pushbot setting (Table IV): H = 40, 2 simulat
 #: module stays below the systems layer.
 _H = 40
 CONTROLLER = dict(
-    horizon=_H, iterations=10, kappa=1e-4,  # 10 Gauss-Newton iterations, as the paper for this robot
+    horizon=_H, iterations=6, kappa=1e-4,
     # configuration weights growing along the horizon: deviations now are cheap,
     # being upright at the end of the horizon is not
     q_weights=[[12.0 * (t / _H) ** 2, 12.0 * (t / _H) ** 2] for t in range(1, _H + 1)],
     v_weights=[1.0, 0.01],
     u_weights=[100.0, 1.0],  # on impulses: the pole torque is expensive, the arm cheap
     terminal=1.0,
+    # a weak pole motor (N m) and a strong arm (N): the torque alone cannot hold the pole
+    # beyond 0.3 rad, so recovering from the larger pushes needs a wall
+    input_limits=[3.0, 1000.0],
 )

@@ -59,6 +59,9 @@ class CiMpcConfig:
             coordinate (nq, nq, nu) or one row per knot (H rows: a schedule).
         terminal: multiplier of the last knot's q and v weights.
         residual_tol: constraint tolerance of the optimiser.
+        input_limits: (nu,) bounds on |u| as forces/torques; the planner keeps
+            its inputs inside them (penalty) and the command is clipped to them.
+            None: unbounded.
         impact_threshold: normal impulse (N·s over one period) above which a
             contact counts as an impact for the contact-height heuristic
             (eq. 38); None disables it (the reference code uses 0.02-0.1).
@@ -73,10 +76,12 @@ class CiMpcConfig:
     terminal: float = 1.0
     residual_tol: float = 3e-4
     impact_threshold: float | None = None
+    input_limits: list | None = None
 
-    def cost(self) -> TrackingCost:
+    def cost(self, h: float) -> TrackingCost:
+        u_max = None if self.input_limits is None else tuple(np.asarray(self.input_limits, float) * h)
         return TrackingCost(q=np.asarray(self.q_weights, float), v=np.asarray(self.v_weights, float),
-                            u=np.asarray(self.u_weights, float), terminal=self.terminal)
+                            u=np.asarray(self.u_weights, float), terminal=self.terminal, u_max=u_max)
 
     def options(self) -> TrackingOptions:
         return TrackingOptions(horizon=self.horizon, iterations=self.iterations, kappa=self.kappa,
@@ -105,7 +110,8 @@ class CiMpcController(LeafSystem):
         self.h = reference.h
         self.start_knot = int(start_knot)
         self.tvlcp = TimeVaryingLcp(model, reference.q, reference.h, stride=reference.stride)
-        self.optimizer = TrackingOptimizer(self.tvlcp, reference, config.cost(), config.options())
+        self.optimizer = TrackingOptimizer(self.tvlcp, reference, config.cost(reference.h), config.options())
+        self._u_limit = None if config.input_limits is None else np.asarray(config.input_limits, float)
         self.nq, self.nu = nq, nu
         self.state_port = self.DeclareVectorInputPort("state", 2 * nq)
         self.contact_forces_port = self.DeclareVectorInputPort("contact_forces", model.nc)
@@ -160,6 +166,8 @@ class CiMpcController(LeafSystem):
             else:
                 u = self.reference.u_at(knot) / self.h
             fallback = 1.0
+        if self._u_limit is not None:
+            u = np.clip(u, -self._u_limit, self._u_limit)
         dt = time.perf_counter() - t0
         self.solve_times.append(dt)
         state.get_mutable_discrete_state(self._u).SetFromVector(u)
