@@ -74,9 +74,10 @@ def build_pushbot_push(*, plant: str = "lcp", meshcat=None, config=None, push_ti
             after = (t > tp + 2.0) & (t < tp + 2.05)
             if after.any() and np.abs(th[after]).max() > 0.05 and tp + 2.0 < t[-1]:
                 return False, f"not within 0.05 rad of upright 2 s after the push at {tp} s"
-        wall = res.forces[:, :2].max() if res.forces is not None else 0.0
-        if wall <= 1e-6:
-            return False, "the arm never touched a wall"
+        for tp in push_times:  # the recovery from every push uses a wall
+            during = (t >= tp) & (t < tp + 2.0)
+            if during.any() and res.forces[during, :2].max() <= 1e-6:
+                return False, f"the arm never touched a wall while recovering from the push at {tp} s"
         return True, ""
 
     return Scenario("pushbot-push", plant, diagram, ctrl, slog, dlog, flog, robot.visualizer, meshcat, ref,
