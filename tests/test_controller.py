@@ -150,6 +150,13 @@ def test_config_validation():
     with pytest.raises(ValueError, match="q_weights"):
         AddCiMpcController(DiagramBuilder(), model, ref, CiMpcConfig(horizon=10, q_weights=[1.0],
                                                                       v_weights=[1.0, 1.0], u_weights=[1.0, 1.0]))
+    with pytest.raises(ValueError, match="input_limits"):
+        AddCiMpcController(DiagramBuilder(), model, ref, CiMpcConfig(**{**pushbot_defaults.CONTROLLER,
+                                                                        "input_limits": [1.0, -1.0]}))
+    with pytest.raises(ValueError, match="duration"):
+        run_scenario(build_pushbot_push(), -1.0)
+    with pytest.raises(ValueError, match="plant"):
+        build_pushbot_push(plant="mujoco")
 
 
 def test_contact_height_heuristic_moves_the_planner_surface():
@@ -202,3 +209,14 @@ def test_hopper_in_place_tracks_its_generated_reference(plant):
     assert s["tracking"]["q_rms"] < 0.02
     assert s["policy"]["fallbacks"] == 0 and s["policy"]["lcp_failures"] == 0
     assert res.x[:, 1].max() > 0.9  # it really hops (apex of the reference: 1.036 m)
+
+
+def test_config_round_trips_through_yaml(tmp_path):
+    from pydrake.common.yaml import yaml_dump_typed
+
+    cfg = CiMpcConfig(**pushbot_defaults.CONTROLLER)
+    path = tmp_path / "pushbot.yaml"
+    path.write_text(yaml_dump_typed(cfg))
+    assert CiMpcConfig.from_yaml(str(path)) == cfg
+    partial = CiMpcConfig.from_yaml("horizon: 12\nq_weights: [1.0, 2.0]\n")
+    assert partial.horizon == 12 and partial.kappa == CiMpcConfig().kappa

@@ -64,7 +64,7 @@ CONTROLLER = dict(
     horizon=_H, iterations=6, kappa=1e-4,
     # configuration weights growing along the horizon: deviations now are cheap,
     # being upright at the end of the horizon is not
-    q_weights=[[12.0 * (t / _H) ** 2, 12.0 * (t / _H) ** 2] for t in range(1, _H + 1)],
+    q_weights=[12.0, 12.0], q_ramp_power=2.0,
     v_weights=[1.0, 0.01],
     u_weights=[100.0, 1.0],  # on impulses: the pole torque is expensive, the arm cheap
     terminal=1.0,

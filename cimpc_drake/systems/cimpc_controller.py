@@ -29,10 +29,10 @@ has one, else the reference's feed-forward input — and says so in
 ``diagnostics``.
 """
 
-from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Optional
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -56,7 +56,10 @@ class CiMpcConfig:
         iterations: Gauss-Newton iterations per update.
         kappa: central-path value of the planner's LCP solves.
         q_weights, v_weights, u_weights: diagonal tracking weights, one value per
-            coordinate (nq, nq, nu) or one row per knot (H rows: a schedule).
+            coordinate (nq, nq, nu).
+        q_ramp_power: the configuration weights of knot t (1..H) are scaled by
+            (t/H)^p — deviations early in the horizon are cheap, at its end
+            they are not (0: uniform).
         terminal: multiplier of the last knot's q and v weights.
         residual_tol: constraint tolerance of the optimiser.
         input_limits: (nu,) bounds on |u| as forces/torques; the planner keeps
@@ -70,17 +73,34 @@ class CiMpcConfig:
     horizon: int = 10
     iterations: int = 5
     kappa: float = 2e-4
-    q_weights: list = field(default_factory=list)
-    v_weights: list = field(default_factory=list)
-    u_weights: list = field(default_factory=list)
+    q_weights: list[float] = field(default_factory=list)
+    v_weights: list[float] = field(default_factory=list)
+    u_weights: list[float] = field(default_factory=list)
+    q_ramp_power: float = 0.0
     terminal: float = 1.0
     residual_tol: float = 3e-4
-    impact_threshold: float | None = None
-    input_limits: list | None = None
+    impact_threshold: Optional[float] = None
+    input_limits: Optional[list[float]] = None
+
+    @classmethod
+    def from_yaml(cls, source: str) -> "CiMpcConfig":
+        """Load from a YAML file path or YAML text (pydrake's ``yaml_load_typed``); fields
+        left out keep their defaults."""
+        import os
+
+        from pydrake.common.yaml import yaml_load_typed
+
+        if os.path.isfile(source):
+            return yaml_load_typed(schema=cls, filename=source)
+        return yaml_load_typed(schema=cls, data=source)
 
     def cost(self, h: float) -> TrackingCost:
         u_max = None if self.input_limits is None else tuple(np.asarray(self.input_limits, float) * h)
-        return TrackingCost(q=np.asarray(self.q_weights, float), v=np.asarray(self.v_weights, float),
+        q = np.asarray(self.q_weights, float)
+        if self.q_ramp_power:
+            ramp = (np.arange(1, self.horizon + 1) / self.horizon) ** self.q_ramp_power
+            q = ramp[:, None] * q[None, :]
+        return TrackingCost(q=q, v=np.asarray(self.v_weights, float),
                             u=np.asarray(self.u_weights, float), terminal=self.terminal, u_max=u_max)
 
     def options(self) -> TrackingOptions:
@@ -104,8 +124,12 @@ class CiMpcController(LeafSystem):
         for name, w, n in (("q_weights", config.q_weights, nq), ("v_weights", config.v_weights, nq),
                            ("u_weights", config.u_weights, nu)):
             shape = np.shape(w)
-            if shape not in ((n,), (config.horizon, n)):
-                raise ValueError(f"config.{name} must have shape ({n},) or ({config.horizon}, {n}), got {shape}")
+            if shape != (n,):
+                raise ValueError(f"config.{name} must have {n} entries, got shape {shape}")
+        if config.input_limits is not None:
+            lim = np.asarray(config.input_limits, dtype=float)
+            if lim.shape != (nu,) or not np.all(lim > 0):
+                raise ValueError(f"config.input_limits must be {nu} positive numbers, got {config.input_limits!r}")
         self.model, self.reference, self.config = model, reference, config
         self.h = reference.h
         self.start_knot = int(start_knot)
