@@ -106,13 +106,10 @@ class StructuredKkt:
 
     kind = "structured"
 
-    def __init__(self, mats: LcpMatrices, _pre: tuple | None = None):
+    def __init__(self, mats: LcpMatrices):
         self.n, self.m = mats.n, mats.m
-        if _pre is not None:
-            self.Einv, self.GEinv, self.EinvF, self.S0 = _pre
-            return
         E, F, G, H = mats.E, mats.F, mats.G, mats.H
-        B, n, m = mats.batch_size, self.n, self.m
+        B, n = mats.batch_size, self.n
         if n:
             cond = np.linalg.cond(E)
             bad = ~np.isfinite(cond) | (cond > 1e14)

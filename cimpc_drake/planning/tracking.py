@@ -229,7 +229,7 @@ class TrackingOptimizer:
 
     def _targets(self, t0: int, q0: np.ndarray) -> np.ndarray:
         """r of the cost for a horizon starting at absolute knot t0 from q_0."""
-        nq, H, h = self.nq, self.H, self.h
+        H, h = self.H, self.h
         j = t0 + 2 + np.arange(H)  # absolute configuration indices of q_1 .. q_H
         qbar = self.ref.q_at(j)
         qbar_prev = self.ref.q_at(j - 1)
