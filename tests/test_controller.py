@@ -220,3 +220,16 @@ def test_config_round_trips_through_yaml(tmp_path):
     assert CiMpcConfig.from_yaml(str(path)) == cfg
     partial = CiMpcConfig.from_yaml("horizon: 12\nq_weights: [1.0, 2.0]\n")
     assert partial.horizon == 12 and partial.kappa == CiMpcConfig().kappa
+
+
+@pytest.mark.parametrize("plant", ["lcp", "drake"])
+def test_quadruped_forward_walks_like_its_reference(plant):
+    """The planar quadruped on its generated gait: no fall, progress and tracking as the reference."""
+    from cimpc_drake.diagrams import build_quadruped_forward
+
+    sc = build_quadruped_forward(plant=plant)
+    res = run_scenario(sc, 2.0)
+    assert res.success, res.failure_reason
+    s = res.summary(sc.reference, sc.reference.h * 1e3)
+    assert s["tracking"]["x_progress_m"] > 0.3  # 0.185 m per 0.94 s cycle
+    assert s["policy"]["fallbacks"] == 0

@@ -131,3 +131,36 @@ def test_cli_reference_check(tmp_path, capsys):
     assert main(["reference", "check", "nope"]) == 2
     assert "unknown reference" in capsys.readouterr().err
     assert main(["reference", "list"]) == 0
+
+
+def test_pushbot_upright_regenerates_exactly():
+    """The constant motion needs no solve (empty stage schedule) and reproduces the shipped file."""
+    from cimpc_drake.planning.trajopt import optimize
+
+    m = motions.get_motion("pushbot_upright")
+    res = optimize(m, progress=False)
+    assert res.success and res.reference.metadata["kind"] == "constant"
+    assert res.residuals["dynamics_defect"] == 0.0 and res.residuals["periodicity"] == 0.0
+    if motions.reference_path("pushbot_upright").is_file():
+        np.testing.assert_array_equal(res.reference.q, motions.load_reference("pushbot_upright").q)
+
+
+def test_quadruped_gait_guess_is_periodic_and_follows_the_schedule():
+    """The hand-written trot: periodic with the stride, feet on the ground in stance and
+    lifted mid-swing, and the least-squares impulses explain it (the only violated
+    conditions before the solve are the complementarity ones)."""
+    m = motions.get_motion("quadruped_gait")
+    opt = TrajectoryOptimizer(m)
+    g = opt.initial_guess()
+    q = g["q"]
+    s = np.asarray(m.stride, float)
+    assert np.abs(q[m.T] - q[0] - s).max() < 1e-12 and np.abs(q[m.T + 1] - q[1] - s).max() < 1e-12
+    for w in m.waypoints:
+        phis = [opt.model.evaluate(q[k]).phi[w.index] for k in range(w.knots[0], w.knots[1] + 1)]
+        if w.upper == 0.0:  # stance: the foot stands on the ground
+            assert max(abs(p) for p in phis) <= 1e-9
+        else:  # swing: the guess's arc clears the bound mid-swing (the solve enforces it throughout)
+            assert max(phis) >= w.lower
+    ref = opt.to_reference(g, success=False, status=[], iterations=[], wall_time=0.0)
+    r = check_reference(ref, opt.model)
+    assert r["dynamics_defect"] <= 1e-6 and r["periodicity"] <= 1e-12

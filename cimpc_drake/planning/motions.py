@@ -98,10 +98,142 @@ def _hopper_motion(name: str, stride: float, description: str) -> MotionSpec:
     )
 
 
+def _constant_guess(spec, model, motion):
+    """The nominal configuration held over the horizon."""
+    return np.tile(np.asarray(spec.q_nominal, dtype=float), (motion.T + 2, 1))
+
+
+def _pushbot_upright() -> MotionSpec:
+    """Pushbot upright, arm centred, no contact (Reference.constant style): an
+    equilibrium, so no optimisation (an empty stage schedule; the impulses are the
+    least-squares fit of the guess, all zero)."""
+    from cimpc_drake.robots import get_robot
+
+    q0 = np.array(get_robot("pushbot").q_nominal, dtype=float)
+    return MotionSpec(
+        name="pushbot_upright",
+        robot="pushbot",
+        T=50,
+        h=0.04,
+        guess=_constant_guess,
+        q_start=np.tile(q0, (2, 1)),
+        stride=np.zeros(q0.shape[0]),
+        w_effort=1.0,
+        terrain_name="walls",
+        forward_index=0,
+        options=TrajOptOptions(stages=()),
+        description="pushbot upright, arm centred, no contact (constant, 2 s)",
+    )
+
+
+# ----------------------------------------------------------------------------- planar quadruped gait
+_QUAD_T = 60
+_QUAD_H = 0.015625
+_QUAD_STRIDE = 0.185
+_QUAD_CLEARANCE = 0.04  # m, apex of the swing arc in the guess
+# swing phases (configuration knots, first .. last): pair A = feet 1, 3 (rear and front),
+# pair B = feet 2, 4 -- a trot of the planar model (one rear and one front foot always down),
+# the contact pattern of the published gait.
+_QUAD_SWING = {0: (33, 57), 2: (33, 57), 1: (3, 27), 3: (3, 27)}
+
+
+def _leg_ik(dx: float, dz: float, pitch: float, thigh: float, calf: float):
+    """(hip, knee) of a planar leg placing the foot at (dx, dz) from the hip (world axes),
+    knee pointing backwards (knee < 0). Absolute link angles are pitch + hip (thigh) and
+    pitch + hip + knee (calf); a link at absolute angle a points along (−sin a, −cos a)."""
+    r = math.hypot(dx, dz)
+    r = min(r, 0.999 * (thigh + calf))
+    c = (r**2 - thigh**2 - calf**2) / (2 * thigh * calf)
+    knee = -math.acos(max(-1.0, min(1.0, c)))
+    # direction of the foot from the hip (absolute angle), corrected for unequal links
+    alpha = math.atan2(-dx, -dz)
+    off = math.atan2(calf * math.sin(knee), thigh + calf * math.cos(knee))
+    return alpha - off - pitch, knee
+
+
+def quadruped_gait_guess(spec, model, motion: MotionSpec, *, swing=None, clearance: float = _QUAD_CLEARANCE,
+                         height: float | None = None):
+    """A trot at constant body speed: level torso at constant height moving ``stride`` per
+    cycle; each foot stands still on the ground in stance (mid-stance under its hip) and
+    swings ``stride`` forward in a low sine arc; joint angles by leg inverse kinematics."""
+    from cimpc_drake.robots import quadruped as qd
+
+    swing = _QUAD_SWING if swing is None else swing
+    T, h = motion.T, motion.h
+    stride = float(np.asarray(motion.stride)[motion.forward_index])
+    q0 = np.array(spec.q_nominal, dtype=float)
+    z = q0[1] if height is None else height
+    v = stride / (T * h)
+    hip_off = (0.0, 0.0, 0.366, 0.366)  # legs 1, 2 at the rear hip, 3, 4 at the front hip
+    q = np.tile(q0, (T + 2, 1))
+    for j in range(T + 2):
+        xb = q0[0] + v * j * h
+        q[j, 0], q[j, 1], q[j, 2] = xb, z, 0.0
+        for leg in range(4):
+            a, b = swing[leg]
+            # mid-stance (knot) of the stance before the swing, under the hip
+            mid = (b - T + a) / 2.0
+            x_foot0 = q0[0] + hip_off[leg] + v * mid * h
+            if j <= a:
+                s, lift = 0.0, 0.0
+            elif j >= b:
+                s, lift = 1.0, 0.0
+            else:
+                tau = (j - a) / (b - a)
+                s = tau - math.sin(2 * math.pi * tau) / (2 * math.pi)  # zero-velocity ends
+                lift = clearance * math.sin(math.pi * tau) ** 2
+            fx = x_foot0 + stride * s
+            fz = qd.CONTACT_RADIUS + lift  # sphere centre
+            dx, dz = fx - (xb + hip_off[leg]), fz - z
+            q[j, 3 + 2 * leg], q[j, 4 + 2 * leg] = _leg_ik(dx, dz, 0.0, qd.THIGH_LENGTH, qd.CALF_LENGTH)
+    return q
+
+
+def _quadruped_gait() -> MotionSpec:
+    from cimpc_drake.robots import get_robot
+
+    spec = get_robot("quadruped")
+    nq = len(spec.q_nominal)
+    T = _QUAD_T
+    stride = np.zeros(nq)
+    stride[0] = _QUAD_STRIDE
+    wps = []
+    for leg, (a, b) in _QUAD_SWING.items():
+        # contact schedule: on the ground (gap 0) in stance, clear of it mid-swing
+        stance = [(0, a)] + ([(b, T + 1)] if b <= T + 1 else [])
+        for k0, k1 in stance:
+            wps.append(Waypoint((k0, k1), "gap", leg, upper=0.0))
+        wps.append(Waypoint((a + 3, b - 3), "gap", leg, lower=0.01))
+    return MotionSpec(
+        name="quadruped_gait",
+        robot="quadruped",
+        T=T,
+        h=_QUAD_H,
+        guess=quadruped_gait_guess,
+        q_start=None,
+        stride=stride,
+        waypoints=tuple(wps),
+        q_lower=(-1.0, 0.2, -0.5) + (-0.8, -2.7) * 4,
+        q_upper=(1.0, 0.4, 0.5) + (2.4, -0.3) * 4,
+        u_lower=(-40.0,) * 8,
+        u_upper=(40.0,) * 8,
+        w_effort=1e-3,
+        w_smooth=1e-5,
+        terrain_name="flat",
+        forward_index=0,
+        # IPOPT on the l1-penalised problem, then a longer SNOPT polish (300 major
+        # iterations stop at a dynamics defect of 2e-6)
+        options=TrajOptOptions(stages=(Stage(10.0, None, 300), Stage(1e3, None, 1000, fix_mode=True, solver="snopt"))),
+        description=f"planar quadruped trot, {_QUAD_STRIDE} m per {T * _QUAD_H:.4g} s cycle (~0.2 m/s)",
+    )
+
+
 def _registry() -> dict[str, MotionSpec]:
     motions = [
+        _pushbot_upright(),
         _hopper_motion("hopper_in_place", 0.0, "planar hopper hopping in place, 0.92 s per hop"),
         _hopper_motion("hopper_forward", 0.1, "planar hopper hopping forward 0.1 m per 0.92 s cycle"),
+        _quadruped_gait(),
     ]
     return {m.name: m for m in motions}
 

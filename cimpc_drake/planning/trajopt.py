@@ -527,7 +527,7 @@ class TrajectoryOptimizer:
                 raise ValueError(f"solver must be 'ipopt' or 'snopt', got {st.solver or opts.solver!r}")
         statuses, iterations = [], []
         t0 = time.perf_counter()
-        solver_success = False
+        solver_success = not stages  # an empty schedule: the guess is the reference (a constant motion)
         for k, stage in enumerate(stages):
             name = stage.solver or opts.solver
             solver = IpoptSolver() if name == "ipopt" else SnoptSolver()
@@ -604,7 +604,7 @@ class TrajectoryOptimizer:
         m = self.motion
         stride = None if m.stride is None else _per(m.stride, self.nq, "stride")
         meta = {
-            "kind": "trajopt",
+            "kind": "trajopt" if m.options.stages else "constant",
             "motion": m.name,
             "description": m.description,
             "robot": m.robot,

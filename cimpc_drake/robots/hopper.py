@@ -69,3 +69,6 @@ CONTROLLER = dict(
     u_weights=[1e-3, 1.0],
     terminal=1.0,
 )
+
+#: what counts as a fall in scenarios (base height, |pitch − nominal|)
+FALL = dict(height_min=0.2, pitch_max=0.5)

@@ -75,3 +75,23 @@ SPEC = RobotSpec(
     position_names=("base_x", "base_z", "base_pitch") + JOINTS,
     description="planar quadruped with Unitree A1 proportions (12.213 kg), 8 joint torques",
 )
+
+
+# ---------------------------------------------------------------- controller defaults
+TIME_STEP = 0.015625  # s: the paper's quadruped setting (Table IV): H = 10, 5 simulator sub-steps
+SUBSTEPS = 5
+
+#: CI-MPC settings (fields of cimpc_drake.systems.CiMpcConfig): the original
+#: implementation's quadruped weight pattern (configuration only, inputs on
+#: impulses) with the configuration weights 10x larger (tuned on this model:
+#: with the original scale the policy falls within 2 s).
+CONTROLLER = dict(
+    horizon=10, iterations=5, kappa=2e-4,
+    q_weights=[1e-1, 2e-3, 2.5e-2] + [2.5e-2] * 8,
+    v_weights=[0.0] * 11,
+    u_weights=[3e-2] * 8,
+    terminal=1.0,
+)
+
+#: what counts as a fall in scenarios: torso below half its nominal height, or pitched 0.5 rad
+FALL = dict(height_min=0.5 * 0.284, pitch_max=0.5)

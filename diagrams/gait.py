@@ -1,0 +1,82 @@
+"""Gait scenarios: a robot tracking a generated periodic (or in-place) reference on flat ground.
+
+One builder for every legged robot; what differs per robot (controller
+settings, simulator sub-steps, what counts as a fall) is data in its robot
+module: ``CONTROLLER``, ``SUBSTEPS`` and ``FALL`` (minimum base height,
+maximum |pitch − nominal|).
+"""
+
+from __future__ import annotations
+
+import importlib
+
+import numpy as np
+from pydrake.systems.framework import DiagramBuilder
+
+from cimpc_drake.contact.model import PlantContactModel
+from cimpc_drake.robots import get_robot
+from cimpc_drake.systems.cimpc_controller import AddCiMpcController, CiMpcConfig
+
+from .common import AddSimulatedRobot, Scenario, add_logger
+
+DRAKE_TIME_STEP = 1e-3  # s
+
+
+def build_gait(*, robot: str, reference: str, name: str, plant: str = "lcp", meshcat=None, config=None,
+               q_rms_max: float = 0.05, render_box=(-1.0, 3.0, -0.2, 1.4)) -> Scenario:
+    """Build a diagram of ``robot`` tracking the shipped reference ``reference`` with CI-MPC.
+
+    Args:
+        robot: registry name.
+        reference: name of a shipped reference (``cimpc reference list``).
+        name: the scenario's name.
+        plant: ``"lcp"`` (LcpSimulator at h / SUBSTEPS) or ``"drake"`` (MultibodyPlant, SAP, 1 ms).
+        meshcat: a Meshcat instance (None: no visualiser).
+        config: :class:`~cimpc_drake.systems.cimpc_controller.CiMpcConfig` (default: the robot's).
+        q_rms_max: the tracking bound of the success criterion.
+    Success: no fall (base height and pitch within the robot's FALL limits), forward
+    progress within 20 % of the reference's, q_rms <= ``q_rms_max``.
+    """
+    from cimpc_drake.planning.motions import load_reference
+
+    spec = get_robot(robot)
+    defaults = importlib.import_module(f"cimpc_drake.robots.{robot}")
+    ref = load_reference(reference)
+    if ref.robot != robot:
+        raise ValueError(f"reference {reference!r} was made for {ref.robot!r}, not {robot!r}")
+    cfg = config or CiMpcConfig(**defaults.CONTROLLER)
+    h = ref.h
+    model = PlantContactModel.from_spec(spec)
+    b = DiagramBuilder()
+    ctrl = AddCiMpcController(b, model, ref, cfg)
+    sim_h = h / defaults.SUBSTEPS
+    sim = AddSimulatedRobot(b, spec, model, plant, step=sim_h, q0=ref.q[1], v0=(ref.q[1] - ref.q[0]) / h,
+                            meshcat=meshcat, render_box=render_box, drake_time_step=DRAKE_TIME_STEP)
+    b.Connect(sim.state_port, ctrl.state_port)
+    b.Connect(ctrl.control_port, sim.command_port)
+    log_h = sim_h if plant == "lcp" else 0.005
+    slog = add_logger(b, sim.state_port, log_h)
+    dlog = add_logger(b, ctrl.diagnostics_port, h)
+    flog = add_logger(b, sim.force_port, log_h)
+    diagram = b.Build()
+    iz = spec.position_names.index("base_z")
+    ip = spec.position_names.index("base_pitch")
+    z_min, pitch_max = defaults.FALL["height_min"], defaults.FALL["pitch_max"]
+    pitch0 = spec.q_nominal[ip]
+
+    def success(res):
+        q = res.x[:, : spec.nq]
+        if np.any(np.abs(q[:, ip] - pitch0) >= pitch_max):
+            return False, f"fell: |pitch - nominal| >= {pitch_max} rad"
+        if np.any(q[:, iz] <= z_min):
+            return False, f"fell: base height <= {z_min} m"
+        s = res.summary(ref, h * 1e3)
+        prog, ref_prog = s["tracking"]["x_progress_m"], s["tracking"]["reference_x_progress_m"]
+        if abs(ref_prog) > 1e-6 and abs(prog - ref_prog) > 0.2 * abs(ref_prog):
+            return False, f"forward progress {prog:.3f} m vs reference {ref_prog:.3f} m (> 20 % off)"
+        if s["tracking"]["q_rms"] > q_rms_max:
+            return False, f"q_rms {s['tracking']['q_rms']:.3f} > {q_rms_max}"
+        return True, ""
+
+    return Scenario(name, plant, diagram, ctrl, slog, dlog, flog, sim.visualizer, meshcat, ref, success,
+                    extra={"initial_plant_state": sim.initial_state})
