@@ -186,15 +186,21 @@ def test_contact_height_heuristic_moves_the_planner_surface():
 
 
 @pytest.mark.parametrize("plant", ["lcp", "drake"])
-def test_hopper_forward_hops_forward_like_its_reference(plant):
-    """hopper-forward: no fall, forward progress within 20 % of the reference's, q_rms <= 0.05."""
-    from cimpc_drake.diagrams import build_hopper_forward
+@pytest.mark.parametrize("scenario,duration,min_progress", [
+    ("hopper-forward", 3.0, 0.25),  # about 0.1 m per 0.92 s hop
+    ("quadruped-forward", 2.0, 0.3),  # 0.185 m per 0.94 s gait cycle
+])
+def test_gait_scenario_moves_forward_like_its_reference(scenario, duration, min_progress, plant):
+    """A generated forward gait under CI-MPC: no fall, forward progress within 20 % of the
+    reference's, q_rms within the scenario's bound (its success criterion), no fallbacks."""
+    from cimpc_drake.diagrams import SCENARIOS
 
-    sc = build_hopper_forward(plant=plant)
-    res = run_scenario(sc, 3.0)
+    sc = SCENARIOS[scenario](plant=plant)
+    res = run_scenario(sc, duration)
     assert res.success, res.failure_reason
-    s = res.summary(sc.reference, 10.0)
-    assert s["tracking"]["x_progress_m"] > 0.25  # about 0.1 m per 0.92 s hop
+    s = res.summary(sc.reference, sc.reference.h * 1e3)
+    assert s["tracking"]["x_progress_m"] > min_progress
+    assert s["policy"]["fallbacks"] == 0
 
 
 @pytest.mark.parametrize("plant", ["lcp", "drake"])
@@ -220,16 +226,3 @@ def test_config_round_trips_through_yaml(tmp_path):
     assert CiMpcConfig.from_yaml(str(path)) == cfg
     partial = CiMpcConfig.from_yaml("horizon: 12\nq_weights: [1.0, 2.0]\n")
     assert partial.horizon == 12 and partial.kappa == CiMpcConfig().kappa
-
-
-@pytest.mark.parametrize("plant", ["lcp", "drake"])
-def test_quadruped_forward_walks_like_its_reference(plant):
-    """The planar quadruped on its generated gait: no fall, progress and tracking as the reference."""
-    from cimpc_drake.diagrams import build_quadruped_forward
-
-    sc = build_quadruped_forward(plant=plant)
-    res = run_scenario(sc, 2.0)
-    assert res.success, res.failure_reason
-    s = res.summary(sc.reference, sc.reference.h * 1e3)
-    assert s["tracking"]["x_progress_m"] > 0.3  # 0.185 m per 0.94 s cycle
-    assert s["policy"]["fallbacks"] == 0
