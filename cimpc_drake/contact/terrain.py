@@ -82,6 +82,16 @@ def _finite_tuple(name: str, values: Any, *, min_len: int = 0) -> tuple[float, .
     return out
 
 
+def _check_spacing(name: str, values: tuple[float, ...], w: float) -> None:
+    """``values`` must increase by at least the smoothing width ``w``."""
+    for i in range(1, len(values)):
+        if values[i] - values[i - 1] < w:
+            raise ValueError(
+                f"{name} must increase by at least smoothing = {w} "
+                f"({name}[{i - 1}] = {values[i - 1]}, {name}[{i}] = {values[i]})"
+            )
+
+
 def _points(p: Any) -> np.ndarray:
     p = np.asarray(p, dtype=float)
     if p.ndim == 0 or p.shape[-1] != 3:
@@ -263,12 +273,7 @@ class PiecewiseLinearGround(HeightField):
                 f"slopes must have len(breakpoints) + 1 = {len(bps) + 1} entries, got {len(slopes)}"
             )
         w = _positive("smoothing", self.smoothing)
-        for i in range(1, len(bps)):
-            if bps[i] - bps[i - 1] < w:
-                raise ValueError(
-                    f"breakpoints must increase by at least smoothing = {w} "
-                    f"(breakpoints[{i - 1}] = {bps[i - 1]}, breakpoints[{i}] = {bps[i]})"
-                )
+        _check_spacing("breakpoints", bps, w)
         object.__setattr__(self, "breakpoints", bps)
         object.__setattr__(self, "slopes", slopes)
         object.__setattr__(self, "z0", _finite("z0", self.z0))
@@ -334,12 +339,7 @@ class StepGround(HeightField):
         if any(j == 0.0 for j in jumps):
             raise ValueError("jumps must be non-zero")
         w = _positive("smoothing", self.smoothing)
-        for i in range(1, len(edges)):
-            if edges[i] - edges[i - 1] < w:
-                raise ValueError(
-                    f"edges must increase by at least smoothing = {w} "
-                    f"(edges[{i - 1}] = {edges[i - 1]}, edges[{i}] = {edges[i]})"
-                )
+        _check_spacing("edges", edges, w)
         object.__setattr__(self, "edges", edges)
         object.__setattr__(self, "jumps", jumps)
         object.__setattr__(self, "z0", _finite("z0", self.z0))
