@@ -25,7 +25,8 @@ import numpy as np  # noqa: E402
 from cimpc_drake.diagrams import SCENARIOS, run_scenario  # noqa: E402
 
 # robot -> (scenario, simulated seconds); robots whose scenario needs a generated reference come later
-CASES = {"pushbot": ("pushbot-push", 12.0), "hopper": ("hopper-forward", 20.0)}
+CASES = {"pushbot": ("pushbot-push", 12.0), "hopper": ("hopper-forward", 20.0),
+         "quadruped": ("quadruped-forward", 20.0)}
 
 
 def main(argv=None) -> int:
