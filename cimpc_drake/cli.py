@@ -94,7 +94,11 @@ def _run(args) -> int:
         from pydrake.geometry import Meshcat, MeshcatParams
 
         meshcat = Meshcat(MeshcatParams(host="localhost", port=0))
-    sc = SCENARIOS[args.scenario](plant=args.plant, meshcat=meshcat)
+    try:
+        sc = SCENARIOS[args.scenario](plant=args.plant, meshcat=meshcat, substeps=args.substeps)
+    except ValueError as exc:
+        print(str(exc), file=sys.stderr)
+        return 2
     res = run_scenario(sc, args.duration, record=args.record)
     summary = res.summary(sc.reference, sc.reference.h * 1e3)
     if args.plot:
@@ -168,6 +172,8 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("scenario")
     run.add_argument("--plant", choices=("lcp", "drake"), default="lcp")
     run.add_argument("--duration", type=float, default=12.0, help="simulated seconds")
+    run.add_argument("--substeps", type=int, default=None,
+                     help="LcpSimulator steps per controller period (default: the robot's)")
     run.add_argument("--record", metavar="FILE.html", help="save a static Meshcat recording")
     run.add_argument("--plot", metavar="FILE.png", help="plot tracking, contact forces, solve times")
     run.add_argument("--json", metavar="FILE", help="write the summary JSON here")

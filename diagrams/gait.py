@@ -23,7 +23,7 @@ DRAKE_TIME_STEP = 1e-3  # s
 
 
 def build_gait(*, robot: str, reference: str, name: str, plant: str = "lcp", meshcat=None, config=None,
-               q_rms_max: float = 0.05, render_box=(-1.0, 3.0, -0.2, 1.4)) -> Scenario:
+               substeps: int | None = None, q_rms_max: float = 0.05, render_box=(-1.0, 3.0, -0.2, 1.4)) -> Scenario:
     """Build a diagram of ``robot`` tracking the shipped reference ``reference`` with CI-MPC.
 
     Args:
@@ -33,6 +33,8 @@ def build_gait(*, robot: str, reference: str, name: str, plant: str = "lcp", mes
         plant: ``"lcp"`` (LcpSimulator at h / SUBSTEPS) or ``"drake"`` (MultibodyPlant, SAP, 1 ms).
         meshcat: a Meshcat instance (None: no visualiser).
         config: :class:`~cimpc_drake.systems.cimpc_controller.CiMpcConfig` (default: the robot's).
+        substeps: LcpSimulator steps per reference step (None: the robot's SUBSTEPS); the
+            paper's sampling-rate study (§V-A) runs 5 and 10.
         q_rms_max: the tracking bound of the success criterion.
     Success: no fall (base height and pitch within the robot's FALL limits), forward
     progress within 20 % of the reference's, q_rms <= ``q_rms_max``.
@@ -49,7 +51,10 @@ def build_gait(*, robot: str, reference: str, name: str, plant: str = "lcp", mes
     model = PlantContactModel.from_spec(spec)
     b = DiagramBuilder()
     ctrl = AddCiMpcController(b, model, ref, cfg)
-    sim_h = h / defaults.SUBSTEPS
+    substeps = defaults.SUBSTEPS if substeps is None else substeps
+    if not isinstance(substeps, (int, np.integer)) or isinstance(substeps, bool) or substeps < 1:
+        raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+    sim_h = h / int(substeps)
     sim = AddSimulatedRobot(b, spec, model, plant, step=sim_h, q0=ref.q[1], v0=(ref.q[1] - ref.q[0]) / h,
                             meshcat=meshcat, render_box=render_box, drake_time_step=DRAKE_TIME_STEP)
     b.Connect(sim.state_port, ctrl.state_port)

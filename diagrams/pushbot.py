@@ -25,7 +25,7 @@ DRAKE_TIME_STEP = 1e-3  # s
 
 
 def build_pushbot_push(*, plant: str = "lcp", meshcat=None, config=None, push_times=PUSH_TIMES,
-                       push_impulses=PUSH_IMPULSES, substeps: int = 2, planner_contact: bool = True) -> Scenario:
+                       push_impulses=PUSH_IMPULSES, substeps: int | None = None, planner_contact: bool = True) -> Scenario:
     """Build the pushbot push-recovery diagram.
 
     Args:
@@ -34,7 +34,7 @@ def build_pushbot_push(*, plant: str = "lcp", meshcat=None, config=None, push_ti
         meshcat: a Meshcat instance for visualisation (None: no visualiser).
         config: :class:`~cimpc_drake.systems.cimpc_controller.CiMpcConfig` (default: the robot's).
         push_times, push_impulses: the disturbances (impulses on the pole angle).
-        substeps: simulator steps per controller update.
+        substeps: simulator steps per controller update (None: the robot's SUBSTEPS).
         planner_contact: False gives the planner a model whose walls are out of
             reach (the contrast experiment: without contact in the model the
             policy cannot use the walls).
@@ -52,7 +52,10 @@ def build_pushbot_push(*, plant: str = "lcp", meshcat=None, config=None, push_ti
     ref = Reference.constant("pushbot", spec.q_nominal, T, h, model.nu, model.nc, model.friction_directions)
     b = DiagramBuilder()
     ctrl = AddCiMpcController(b, planner, ref, cfg)
-    sim_h = h / substeps
+    substeps = pushbot_defaults.SUBSTEPS if substeps is None else substeps
+    if not isinstance(substeps, (int, np.integer)) or isinstance(substeps, bool) or substeps < 1:
+        raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+    sim_h = h / int(substeps)
     robot = AddSimulatedRobot(b, spec, model, plant, step=sim_h, q0=spec.q_nominal, meshcat=meshcat,
                               drake_time_step=DRAKE_TIME_STEP)
     b.Connect(robot.state_port, ctrl.state_port)

@@ -56,6 +56,7 @@ SPEC = RobotSpec(
 
 # ---------------------------------------------------------------- controller defaults
 TIME_STEP = 0.04  # s, the paper's pushbot setting (Table IV): H = 40, 2 simulator sub-steps
+SUBSTEPS = 2
 
 #: CI-MPC settings (fields of cimpc_drake.systems.CiMpcConfig); data only, so this
 #: module stays below the systems layer.
