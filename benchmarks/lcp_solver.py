@@ -17,6 +17,9 @@ in converge mode (κ → 1e-8) and relaxed mode (κ = 1e-4), with the mean
 iteration count and, for context, the time of one Newton linear solve
 (factorise + predictor + corrector) of each KKT implementation.
 Methods are timed round-robin and the median of the repeats is reported.
+The clock is the thread's CPU time by default (``--clock cpu``: every method is
+single-threaded here, and CPU time ignores preemption by other processes on a
+busy machine); ``--clock wall`` uses perf_counter.
 
     python benchmarks/lcp_solver.py --json lcp.json [--quick]
 """
@@ -34,6 +37,8 @@ import sys  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
+
+_clock = time.thread_time  # set by --clock
 
 from cimpc_drake.lcp import DenseKkt, FactoredLcp, LcpSolverOptions, StructuredKkt  # noqa: E402
 from cimpc_drake.lcp.testing import random_lcp_batch  # noqa: E402
@@ -65,13 +70,13 @@ def _round_robin(fns: dict, reps: int, min_time: float) -> dict:
     samples = {k: [] for k in fns}
     for f in fns.values():
         f()  # warm-up
-    t_start = time.perf_counter()
+    t_start = _clock()
     r = 0
-    while r < reps or (time.perf_counter() - t_start < min_time and r < 50 * reps):
+    while r < reps or (_clock() - t_start < min_time and r < 50 * reps):
         for k, f in fns.items():
-            t0 = time.perf_counter()
+            t0 = _clock()
             f()
-            samples[k].append(time.perf_counter() - t0)
+            samples[k].append(_clock() - t0)
         r += 1
     return {k: float(np.median(v)) for k, v in samples.items()}
 
@@ -136,7 +141,11 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="11x16 only, B in {1, 10}, few repeats")
     ap.add_argument("--reps", type=int, default=7, help="repeats per measurement (default 7)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu",
+                    help="cpu: thread CPU time (default; robust on a busy machine); wall: perf_counter")
     args = ap.parse_args(argv)
+    global _clock
+    _clock = time.thread_time if args.clock == "cpu" else time.perf_counter
     if args.reps < 1:
         ap.error("--reps must be >= 1")
     sizes = [(11, 16)] if args.quick else SIZES
@@ -153,7 +162,7 @@ def main(argv=None) -> int:
 
     results = {"sizes": {}, "meta": {
         "python": sys.version.split()[0], "numpy": np.__version__, "machine": platform.machine(),
-        "cpus": os.cpu_count(), "reps": reps, "units": "microseconds per LCP (median)",
+        "cpus": os.cpu_count(), "reps": reps, "clock": args.clock, "units": "microseconds per LCP (median)",
         "kappa_relaxed": 1e-4, "kappa_tol_converge": 1e-8,
     }}
     jobs = [(n, m, B) for (n, m) in sizes for B in batches]

@@ -14,8 +14,10 @@
  * linear solver 1 ("structured", eqs. 23-30): x eliminated with the
  * pre-computed E^-1, G E^-1, E^-1 F, S0 = H - G E^-1 F; one of (dy_i, dz_i)
  * eliminated per pair (the one whose partner is larger), leaving
- * (S0 diag(c) + diag(e)) u = rho - S0 p - q, an m x m LU per iteration.
- * linear solver 0 ("dense"): LU of the full N x N Newton matrix.
+ * (S0 diag(c) + diag(e)) u = rho - S0 p - q, an m x m LU per iteration
+ * (column-major, size-specialised for the robots' m).  rho = G E^-1 r1 - r2 and
+ * -E^-1 r1 are scaled with the residual between iterations instead of recomputed.
+ * linear solver 0 ("dense"): LU of the full N x N Newton matrix (row-major).
  *
  * All arrays are C-contiguous doubles.
  */
@@ -35,8 +37,84 @@ enum {
     O_UNDERCUT, O_MAX_BACKTRACKS, O_STEP_FRACTION, O_MIN_STEP, O_MAX_NORM, O_COUNT
 };
 
-/* LU with partial pivoting of a k x k row-major matrix, in place. Returns 0 or -1 if singular. */
-static int lu_factor(double *a, int k, int *piv) {
+
+/* dot product with four independent accumulators: a single accumulator makes every
+   multiply-add wait for the previous one (latency bound); four chains run in parallel */
+static inline double dot(const double *restrict a, const double *restrict b, int k) {
+    double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+    int c = 0;
+    for (; c + 4 <= k; c += 4) {
+        s0 += a[c] * b[c];
+        s1 += a[c + 1] * b[c + 1];
+        s2 += a[c + 2] * b[c + 2];
+        s3 += a[c + 3] * b[c + 3];
+    }
+    for (; c < k; ++c) s0 += a[c] * b[c];
+    return (s0 + s1) + (s2 + s3);
+}
+
+/* LU with partial pivoting of a k x k matrix stored COLUMN-major (a[c * k + r]), in place:
+ * P K = L U with L unit lower (below the diagonal) and U upper; dinv receives the
+ * reciprocals of U's diagonal (the solves multiply instead of divide).  Column-major
+ * storage makes the pivot search, the elimination and both triangular solves run over
+ * contiguous columns (axpy form: no dependent dot-product chains).
+ * Returns 0, or -1 if singular. */
+static inline __attribute__((always_inline)) int lu_factor(double *restrict a, int k, int *restrict piv,
+                                                           double *restrict dinv) {
+    for (int j = 0; j < k; ++j) {
+        double *restrict cj = a + (size_t)j * k;
+        int p = j;
+        double best = fabs(cj[j]);
+        for (int i = j + 1; i < k; ++i) {
+            double v = fabs(cj[i]);
+            if (v > best) { best = v; p = i; }
+        }
+        piv[j] = p;
+        if (!(best > 0.0) || !isfinite(best)) return -1;
+        if (p != j)
+            for (int c = 0; c < k; ++c) {
+                double *col = a + (size_t)c * k;
+                double t = col[j]; col[j] = col[p]; col[p] = t;
+            }
+        double inv = 1.0 / cj[j];
+        dinv[j] = inv;
+        for (int i = j + 1; i < k; ++i) cj[i] *= inv;
+        for (int c = j + 1; c < k; ++c) {
+            double *restrict cc = a + (size_t)c * k;
+            double u = cc[j];
+            if (u != 0.0)  /* the dense Newton matrix has many zeros */
+                for (int i = j + 1; i < k; ++i) cc[i] -= u * cj[i];
+        }
+    }
+    return 0;
+}
+
+/* x <- K^-1 x with the factors of lu_factor */
+static inline __attribute__((always_inline)) void lu_solve(const double *restrict a, int k,
+                                                           const int *restrict piv,
+                                                           const double *restrict dinv, double *restrict x) {
+    for (int j = 0; j < k; ++j) {
+        int p = piv[j];
+        if (p != j) { double t = x[j]; x[j] = x[p]; x[p] = t; }
+    }
+    for (int j = 0; j < k - 1; ++j) {
+        const double xj = x[j];
+        const double *restrict cj = a + (size_t)j * k;
+        if (xj != 0.0)
+            for (int i = j + 1; i < k; ++i) x[i] -= xj * cj[i];
+    }
+    for (int j = k - 1; j >= 0; --j) {
+        const double xj = x[j] * dinv[j];
+        x[j] = xj;
+        const double *restrict cj = a + (size_t)j * k;
+        for (int i = 0; i < j; ++i) x[i] -= xj * cj[i];
+    }
+}
+
+/* The same factorisation for a ROW-major matrix (a[r * k + c]), used by the dense
+ * reference solver: at its sizes (N = n + 2m) this layout measured faster than the
+ * column-major one (its zero multipliers skip whole row updates). */
+static inline __attribute__((always_inline)) int lu_factor_rm(double *restrict a, int k, int *restrict piv, double *restrict dinv) {
     for (int j = 0; j < k; ++j) {
         int p = j;
         double best = fabs(a[j * k + j]);
@@ -51,39 +129,72 @@ static int lu_factor(double *a, int k, int *piv) {
             for (int c = 0; c < k; ++c) { double t = rj[c]; rj[c] = rp[c]; rp[c] = t; }
         }
         double inv = 1.0 / a[j * k + j];
+        dinv[j] = inv;
         const double *rowj = a + j * k;
         for (int i = j + 1; i < k; ++i) {
             double *rowi = a + i * k;
             double l = rowi[j] * inv;
             rowi[j] = l;
-            if (l != 0.0)
+            if (l != 0.0)  /* the dense Newton matrix has many zero multipliers */
                 for (int c = j + 1; c < k; ++c) rowi[c] -= l * rowj[c];
         }
     }
     return 0;
 }
 
-static void lu_solve(const double *a, int k, const int *piv, double *x) {
+static inline __attribute__((always_inline)) void lu_solve_rm(const double *restrict a, int k, const int *restrict piv, const double *restrict dinv,
+                     double *restrict x) {
     for (int j = 0; j < k; ++j) {
         int p = piv[j];
         if (p != j) { double t = x[j]; x[j] = x[p]; x[p] = t; }
     }
     for (int i = 1; i < k; ++i) {
-        const double *row = a + i * k;
-        double s = x[i];
-        for (int c = 0; c < i; ++c) s -= row[c] * x[c];
-        x[i] = s;
+        x[i] -= dot(a + i * k, x, i);
     }
     for (int i = k - 1; i >= 0; --i) {
         const double *row = a + i * k;
-        double s = x[i];
-        for (int c = i + 1; c < k; ++c) s -= row[c] * x[c];
-        x[i] = s / row[i];
+        x[i] = (x[i] - dot(row + i + 1, x + i + 1, k - i - 1)) * dinv[i];
     }
 }
 
-/* solve for nc right-hand sides stored as the rows-major k x nc matrix X */
-static void lu_solve_multi(const double *a, int k, const int *piv, double *X, int nc) {
+/* size-specialised copies for the contact-LCP sizes (the loop bounds become constants,
+   so the compiler unrolls and schedules them); other sizes take the generic path */
+#define CIMPC_SIZES(X) X(4) X(6) X(8) X(16) X(24)                  /* m of the robots' LCPs */
+#define CIMPC_DENSE_SIZES(X) X(12) X(18) X(19) X(41) X(43) X(66)  /* their N = n + 2m */
+#define LU_F(K) static int lu_factor_##K(double *a, int *p, double *d) { return lu_factor(a, K, p, d); }
+#define LU_S(K) static void lu_solve_##K(const double *a, const int *p, const double *d, double *x) { lu_solve(a, K, p, d, x); }
+CIMPC_SIZES(LU_F)
+CIMPC_SIZES(LU_S)
+static int lu_factor_any(double *a, int k, int *p, double *d) { return lu_factor(a, k, p, d); }
+static void lu_solve_any(const double *a, int k, const int *p, const double *d, double *x) { lu_solve(a, k, p, d, x); }
+#define LU_FR(K) static int lu_factor_rm_##K(double *a, int *p, double *d) { return lu_factor_rm(a, K, p, d); }
+#define LU_SR(K) static void lu_solve_rm_##K(const double *a, const int *p, const double *d, double *x) { lu_solve_rm(a, K, p, d, x); }
+CIMPC_DENSE_SIZES(LU_FR)
+CIMPC_DENSE_SIZES(LU_SR)
+static int lu_factor_rm_any(double *a, int k, int *p, double *d) { return lu_factor_rm(a, k, p, d); }
+static void lu_solve_rm_any(const double *a, int k, const int *p, const double *d, double *x) { lu_solve_rm(a, k, p, d, x); }
+#define CASE_FR(K) case K: return lu_factor_rm_##K(a, p, d);
+#define CASE_SR(K) case K: lu_solve_rm_##K(a, p, d, x); return;
+static int lu_factor_rm_n(double *a, int k, int *p, double *d) {
+    switch (k) { CIMPC_DENSE_SIZES(CASE_FR) default: return lu_factor_rm_any(a, k, p, d); }
+}
+static void lu_solve_rm_n(const double *a, int k, const int *p, const double *d, double *x) {
+    switch (k) { CIMPC_DENSE_SIZES(CASE_SR) default: lu_solve_rm_any(a, k, p, d, x); }
+}
+#define CASE_F(K) case K: return lu_factor_##K(a, p, d);
+#define CASE_S(K) case K: lu_solve_##K(a, p, d, x); return;
+static int lu_factor_n(double *a, int k, int *p, double *d) {
+    switch (k) { CIMPC_SIZES(CASE_F) default: return lu_factor_any(a, k, p, d); }
+}
+static void lu_solve_n(const double *a, int k, const int *p, const double *d, double *x) {
+    switch (k) { CIMPC_SIZES(CASE_S) default: lu_solve_any(a, k, p, d, x); }
+}
+
+/* solve for nc right-hand sides stored as the row-major k x nc matrix X with the factors of
+ * lu_factor (rs = 1, cs = k: column-major) or lu_factor_rm (rs = k, cs = 1): entry (i, j)
+ * of the factors is a[i * rs + j * cs] */
+static void lu_solve_multi(const double *a, int k, size_t rs, size_t cs, const int *piv, const double *dinv,
+                           double *X, int nc) {
     for (int j = 0; j < k; ++j) {
         int p = piv[j];
         if (p != j) {
@@ -91,25 +202,25 @@ static void lu_solve_multi(const double *a, int k, const int *piv, double *X, in
             for (int c = 0; c < nc; ++c) { double t = xj[c]; xj[c] = xp[c]; xp[c] = t; }
         }
     }
-    for (int i = 1; i < k; ++i) {
-        double *xi = X + (size_t)i * nc;
-        for (int r = 0; r < i; ++r) {
-            double l = a[i * k + r];
+    for (int j = 0; j < k; ++j) {
+        const double *xj = X + (size_t)j * nc;
+        for (int i = j + 1; i < k; ++i) {
+            double l = a[i * rs + j * cs];
             if (l == 0.0) continue;
-            const double *xr = X + (size_t)r * nc;
-            for (int c = 0; c < nc; ++c) xi[c] -= l * xr[c];
+            double *xi = X + (size_t)i * nc;
+            for (int c = 0; c < nc; ++c) xi[c] -= l * xj[c];
         }
     }
-    for (int i = k - 1; i >= 0; --i) {
-        double *xi = X + (size_t)i * nc;
-        for (int r = i + 1; r < k; ++r) {
-            double u = a[i * k + r];
+    for (int j = k - 1; j >= 0; --j) {
+        double *xj = X + (size_t)j * nc;
+        double inv = dinv[j];
+        for (int c = 0; c < nc; ++c) xj[c] *= inv;
+        for (int i = 0; i < j; ++i) {
+            double u = a[i * rs + j * cs];
             if (u == 0.0) continue;
-            const double *xr = X + (size_t)r * nc;
-            for (int c = 0; c < nc; ++c) xi[c] -= u * xr[c];
+            double *xi = X + (size_t)i * nc;
+            for (int c = 0; c < nc; ++c) xi[c] -= u * xj[c];
         }
-        double inv = 1.0 / a[i * k + i];
-        for (int c = 0; c < nc; ++c) xi[c] *= inv;
     }
 }
 
@@ -130,22 +241,21 @@ static void matmul_sub(const double *M, int rows, int inner, const double *X, in
 /* out = M v (+ add), M rows x cols */
 static void matvec(const double *M, int rows, int cols, const double *v, double *out) {
     for (int i = 0; i < rows; ++i) {
-        const double *r = M + (size_t)i * cols;
-        double s = 0.0;
-        for (int c = 0; c < cols; ++c) s += r[c] * v[c];
-        out[i] = s;
+        out[i] = dot(M + (size_t)i * cols, v, cols);
     }
 }
 
 typedef struct {
     int n, m, N, structured;
     /* per-problem data pointers */
-    const double *A, *b, *Einv, *GEinv, *EinvF, *S0;
+    const double *A, *f, *h, *Einv, *GEinv, *EinvF, *S0;
     /* workspace */
-    double *K;            /* factorised matrix: m*m (structured) or N*N (dense) */
+    double *K;            /* factorised matrix: m*m column-major (structured) or N*N row-major (dense) */
+    double *S0T;          /* transpose of S0 (structured), made at bind() */
     int *piv;
+    int *zidx, nz;        /* pairs that keep dz (y_i < z_i), from factor() */
     double *c, *e, *iy, *iz, *rho, *ex, *rhs;
-    double *dya, *dza, *d, *wn, *rn, *r, *a3, *tmp, *tmp2;
+    double *dya, *dza, *d, *wn, *rn, *r, *a3, *tmp, *tmp2, *dinv;
 } ctx_t;
 
 static double comp_violation(const double *y, const double *z, int m, int relaxed, double kappa) {
@@ -162,15 +272,12 @@ static double comp_violation(const double *y, const double *z, int m, int relaxe
 static double residual(const ctx_t *cx, const double *w, double *r) {
     const int n = cx->n, m = cx->m, nr = n + m, N = cx->N;
     for (int i = 0; i < nr; ++i) {
-        const double *row = cx->A + (size_t)i * N;
-        double s = 0.0;
-        for (int c = 0; c < nr; ++c) s += row[c] * w[c];
-        r[i] = s;
+        r[i] = dot(cx->A + (size_t)i * N, w, nr);
     }
     for (int i = 0; i < m; ++i) r[n + i] += w[nr + i];
     double v = 0.0;
     for (int i = 0; i < nr; ++i) {
-        r[i] += cx->b[i];
+        r[i] += i < n ? cx->f[i] : cx->h[i - n];
         double a = fabs(r[i]);
         if (!(a <= v)) v = isnan(a) ? INFINITY : a;
     }
@@ -181,23 +288,27 @@ static double residual(const ctx_t *cx, const double *w, double *r) {
 static int factor(ctx_t *cx, const double *y, const double *z) {
     int m = cx->m, n = cx->n, N = cx->N;
     if (cx->structured) {
+        cx->nz = 0;
         for (int i = 0; i < m; ++i) {
             int keep_y = y[i] >= z[i];
+            if (!keep_y) cx->zidx[cx->nz++] = i;
             double t = keep_y ? z[i] / y[i] : y[i] / z[i];
             cx->c[i] = keep_y ? 1.0 : -t;
             cx->e[i] = keep_y ? -t : 1.0;
             cx->iy[i] = keep_y ? 1.0 / y[i] : 0.0;
             cx->iz[i] = keep_y ? 0.0 : 1.0 / z[i];
         }
-        for (int i = 0; i < m; ++i) {
-            const double *s0 = cx->S0 + i * m;
-            double *k = cx->K + i * m;
-            for (int j = 0; j < m; ++j) k[j] = s0[j] * cx->c[j];
-            k[i] += cx->e[i];
+        /* K = S0 diag(c) + diag(e), column-major: column j is c_j S0[:, j] (S0T row j) */
+        for (int j = 0; j < m; ++j) {
+            const double *s0 = cx->S0T + (size_t)j * m;
+            double *k = cx->K + (size_t)j * m;
+            const double cj = cx->c[j];
+            for (int i = 0; i < m; ++i) k[i] = s0[i] * cj;
+            k[j] += cx->e[j];
         }
-        return lu_factor(cx->K, m, cx->piv);
+        return lu_factor_n(cx->K, m, cx->piv, cx->dinv);
     }
-    /* dense: rows of A, then [0, diag(z), diag(y)] */
+    /* dense (row-major): rows of A, then [0, diag(z), diag(y)] */
     memcpy(cx->K, cx->A, sizeof(double) * (size_t)(n + m) * N);
     double *C = cx->K + (size_t)(n + m) * N;
     memset(C, 0, sizeof(double) * (size_t)m * N);
@@ -205,7 +316,7 @@ static int factor(ctx_t *cx, const double *y, const double *z) {
         C[(size_t)i * N + n + i] = z[i];
         C[(size_t)i * N + n + m + i] = y[i];
     }
-    return lu_factor(cx->K, N, cx->piv);
+    return lu_factor_rm_n(cx->K, N, cx->piv, cx->dinv);
 }
 
 /* cache the parts of the right-hand side shared by predictor and corrector */
@@ -229,24 +340,26 @@ static void step(ctx_t *cx, const double *r, const double *a3, int want_x, doubl
     int n = cx->n, m = cx->m, N = cx->N;
     if (cx->structured) {
         double *p = cx->tmp, *u = cx->rhs;
-        for (int i = 0; i < m; ++i) p[i] = a3[i] * cx->iz[i];
         for (int i = 0; i < m; ++i) {
-            const double *s0 = cx->S0 + i * m;
-            double s = 0.0;
-            for (int j = 0; j < m; ++j) s += s0[j] * p[j];
-            u[i] = cx->rho[i] - s - a3[i] * cx->iy[i];
+            p[i] = a3[i] * cx->iz[i];
+            u[i] = cx->rho[i] - a3[i] * cx->iy[i];
         }
-        lu_solve(cx->K, m, cx->piv, u);
+        /* u -= S0 p: p is zero where y_i >= z_i (dy_i kept), so only the columns of the
+           pairs that keep dz_i contribute (contiguous columns of S0^T) */
+        for (int q = 0; q < cx->nz; ++q) {
+            const int j = cx->zidx[q];
+            const double pj = p[j];
+            const double *restrict col = cx->S0T + (size_t)j * m;
+            for (int i = 0; i < m; ++i) u[i] -= pj * col[i];
+        }
+        lu_solve_n(cx->K, m, cx->piv, cx->dinv, u);
         for (int i = 0; i < m; ++i) {
             dy[i] = p[i] + cx->c[i] * u[i];
             dz[i] = a3[i] * cx->iy[i] + cx->e[i] * u[i];
         }
         if (want_x && n) {
             for (int i = 0; i < n; ++i) {
-                const double *row = cx->EinvF + i * m;
-                double s = 0.0;
-                for (int j = 0; j < m; ++j) s += row[j] * dy[j];
-                dx[i] = cx->ex[i] - s;
+                dx[i] = cx->ex[i] - dot(cx->EinvF + i * m, dy, m);
             }
         }
         return;
@@ -254,7 +367,7 @@ static void step(ctx_t *cx, const double *r, const double *a3, int want_x, doubl
     double *x = cx->rhs;
     for (int i = 0; i < n + m; ++i) x[i] = -r[i];
     for (int i = 0; i < m; ++i) x[n + m + i] = a3[i];
-    lu_solve(cx->K, N, cx->piv, x);
+    lu_solve_rm_n(cx->K, N, cx->piv, cx->dinv, x);
     if (want_x) memcpy(dx, x, sizeof(double) * n);
     memcpy(dy, x + n, sizeof(double) * m);
     memcpy(dz, x + n + m, sizeof(double) * m);
@@ -273,6 +386,7 @@ static void solve_one(ctx_t *cx, double *w, const double *o, int64_t *status, in
     double *dya = cx->dya, *dza = cx->dza;
 
     double eqv = residual(cx, w, r);
+    int prepared = 0; /* rho, ex are up to date for the current r */
     double cv = comp_violation(w + n, w + n + m, m, relaxed, kappa_target);
     *status = ST_ITERATION_LIMIT;
     *iters = 0;
@@ -284,7 +398,7 @@ static void solve_one(ctx_t *cx, double *w, const double *o, int64_t *status, in
         int bad = factor(cx, y, z) != 0;
         double alpha = 0.0;
         if (!bad) {
-            prepare(cx, r);
+            if (!prepared) prepare(cx, r);
             for (int i = 0; i < m; ++i) a3[i] = kappa_target - y[i] * z[i];
             step(cx, r, a3, 0, NULL, dya, dza);
             double s = 1.0;
@@ -324,11 +438,12 @@ static void solve_one(ctx_t *cx, double *w, const double *o, int64_t *status, in
         if (bad) { for (int i = 0; i < N; ++i) d[i] = 0.0; alpha = 0.0; }
         /* the equality rows are linear and the Newton step solves them: A d = -r, so
            r(w + a d) = (1 - a) r up to rounding; the exact residual is recomputed
-           whenever this estimate says the tolerance is near */
+           whenever this estimate says the iterate has converged */
         double *ad = cx->tmp2;
         if (bad) { for (int i = 0; i < n + m; ++i) ad[i] = 0.0; }
         else { for (int i = 0; i < n + m; ++i) ad[i] = -r[i]; }
         double eq_new = eqv, cv_new = cv;
+        int exact = 0;
         for (int k = 0; k <= max_bt; ++k) {
             for (int i = 0; i < N; ++i) wn[i] = w[i] + alpha * d[i];
             eq_new = 0.0;
@@ -337,14 +452,26 @@ static void solve_one(ctx_t *cx, double *w, const double *o, int64_t *status, in
                 double a = fabs(rn[i]);
                 if (!(a <= eq_new)) eq_new = isnan(a) ? INFINITY : a;
             }
-            if (eq_new <= 10.0 * rtol) eq_new = residual(cx, wn, rn);
             cv_new = comp_violation(wn + n, wn + n + m, m, relaxed, kappa_target);
+            /* confirm with the exact residual only when the estimate says "converged" */
+            exact = eq_new <= 10.0 * rtol && cv_new <= comp_tol;
+            if (exact) eq_new = residual(cx, wn, rn);
             int ok = (eq_new < eqv) || (cv_new < cv);
             if (k == max_bt || ok) break;
             alpha *= 0.5;
         }
         memcpy(w, wn, sizeof(double) * N);
         memcpy(r, rn, sizeof(double) * (n + m));
+        /* rho and ex are linear in r: while r is the (1 - alpha) scaling of the previous
+           residual they scale with it; an exactly recomputed residual needs prepare() */
+        if (cx->structured && !exact && !bad) {
+            const double s = 1.0 - alpha;
+            for (int i = 0; i < m; ++i) cx->rho[i] *= s;
+            for (int i = 0; i < n; ++i) cx->ex[i] *= s;
+            prepared = 1;
+        } else {
+            prepared = 0;
+        }
         eqv = eq_new;
         cv = cv_new;
         *iters += 1;
@@ -366,39 +493,48 @@ static void solve_one(ctx_t *cx, double *w, const double *o, int64_t *status, in
 static int make_ctx(ctx_t *cx, int n, int m, int structured, double **buf, int **piv) {
     const int N = n + 2 * m;
     const int k = structured ? m : N;
-    size_t nd = (size_t)k * k + 14 * (size_t)N + 8 * (size_t)m + 16;
+    const size_t kt = structured ? (size_t)m * m : 0;  /* S0T */
+    size_t nd = (size_t)k * k + kt + 15 * (size_t)N + 8 * (size_t)m + 16;
     *buf = (double *)malloc(sizeof(double) * nd);
-    *piv = (int *)malloc(sizeof(int) * (size_t)(k + 1));
+    *piv = (int *)malloc(sizeof(int) * (size_t)(k + m + 1));
     if (!*buf || !*piv) { free(*buf); free(*piv); return -1; }
     cx->n = n; cx->m = m; cx->N = N; cx->structured = structured;
     double *p = *buf;
     cx->K = p; p += (size_t)k * k;
+    cx->S0T = structured ? p : NULL;
+    p += kt;
     cx->c = p; p += m; cx->e = p; p += m; cx->iy = p; p += m; cx->iz = p; p += m;
     cx->rho = p; p += m; cx->dya = p; p += m; cx->dza = p; p += m; cx->a3 = p; p += m;
     cx->ex = p; p += N; cx->rhs = p; p += N; cx->d = p; p += N; cx->wn = p; p += N;
     cx->rn = p; p += N; cx->r = p; p += N; cx->tmp = p; p += N; cx->tmp2 = p; p += N;
+    cx->dinv = p; p += N;
     cx->piv = *piv;
+    cx->zidx = *piv + k;
+    cx->nz = 0;
     return 0;
 }
 
-static void bind(ctx_t *cx, int i, const double *A, const double *b, const double *Einv,
+static void bind(ctx_t *cx, int i, const double *A, const double *f, const double *h, const double *Einv,
                  const double *GEinv, const double *EinvF, const double *S0) {
     const int n = cx->n, m = cx->m, N = cx->N;
     const size_t nr = (size_t)(n + m);
     cx->A = A + (size_t)i * nr * N;
-    cx->b = b ? b + (size_t)i * nr : NULL;
+    cx->f = f ? f + (size_t)i * n : NULL;
+    cx->h = h ? h + (size_t)i * m : NULL;
     if (cx->structured) {
         cx->Einv = Einv + (size_t)i * n * n;
         cx->GEinv = GEinv + (size_t)i * m * n;
         cx->EinvF = EinvF + (size_t)i * n * m;
         cx->S0 = S0 + (size_t)i * m * m;
+        for (int r = 0; r < m; ++r)
+            for (int c = 0; c < m; ++c) cx->S0T[(size_t)c * m + r] = cx->S0[(size_t)r * m + c];
     }
 }
 
 /* Implicit derivatives (eq. 17): for each problem, factorise at its (y, z) in w and solve
  * the Newton system for the k right-hand-side columns (a1; a2; a3) (a3 may be NULL = 0).
  * a1: (B, n, k), a2: (B, m, k), a3: (B, m, k), out: (B, N, k); ok[i] = 0 if singular. */
-int cimpc_ipm_sensitivity(int B, int n, int m, int structured, const double *A,
+static int ipm_sensitivity(int B, int n, int m, int structured, const double *A,
                           const double *Einv, const double *GEinv, const double *EinvF,
                           const double *S0, const double *w, int k, const double *a1,
                           const double *a2, const double *a3, double *out, int64_t *ok) {
@@ -410,7 +546,7 @@ int cimpc_ipm_sensitivity(int B, int n, int m, int structured, const double *A,
     double *P = (double *)malloc(sizeof(double) * ((size_t)m * k + 1));
     if (!P) { free(buf); free(piv); return -1; }
     for (int i = 0; i < B; ++i) {
-        bind(&cx, i, A, NULL, Einv, GEinv, EinvF, S0);
+        bind(&cx, i, A, NULL, NULL, Einv, GEinv, EinvF, S0);
         const double *wi = w + (size_t)i * N;
         const double *A1 = a1 + (size_t)i * n * k, *A2 = a2 + (size_t)i * m * k;
         const double *A3 = a3 ? a3 + (size_t)i * m * k : NULL;
@@ -426,7 +562,7 @@ int cimpc_ipm_sensitivity(int B, int n, int m, int structured, const double *A,
             memcpy(DY, A2, sizeof(double) * (size_t)m * k);
             if (A3) memcpy(DZ, A3, sizeof(double) * (size_t)m * k);
             else memset(DZ, 0, sizeof(double) * (size_t)m * k);
-            lu_solve_multi(cx.K, N, cx.piv, oi, k);
+            lu_solve_multi(cx.K, N, N, 1, cx.piv, cx.dinv, oi, k);
         } else {
             /* U (in DY) = A2 - GEinv A1 - S0 P - A3 iy,  P = A3 iz */
             memcpy(DY, A2, sizeof(double) * (size_t)m * k);
@@ -438,7 +574,7 @@ int cimpc_ipm_sensitivity(int B, int n, int m, int structured, const double *A,
                 for (int r = 0; r < m; ++r)
                     for (int c = 0; c < k; ++c) DY[(size_t)r * k + c] -= A3[(size_t)r * k + c] * cx.iy[r];
             }
-            lu_solve_multi(cx.K, m, cx.piv, DY, k);
+            lu_solve_multi(cx.K, m, 1, m, cx.piv, cx.dinv, DY, k);
             /* DZ = A3 iy + e U, DY = P + c U */
             for (int r = 0; r < m; ++r) {
                 double *dz = DZ + (size_t)r * k, *dy = DY + (size_t)r * k;
@@ -467,7 +603,7 @@ int cimpc_ipm_sensitivity(int B, int n, int m, int structured, const double *A,
 
 /* Entry point (ctypes).  Einv, GEinv, EinvF, S0 may be NULL for the dense solver.
  * Returns 0, or -1 if the workspace could not be allocated. */
-int cimpc_ipm_solve(int B, int n, int m, int structured, const double *A, const double *b,
+static int ipm_solve(int B, int n, int m, int structured, const double *A, const double *f, const double *h,
                     const double *Einv, const double *GEinv, const double *EinvF, const double *S0,
                     double *w, int64_t *status, int64_t *iters, const double *opts, double *res) {
     const int N = n + 2 * m;
@@ -476,7 +612,7 @@ int cimpc_ipm_solve(int B, int n, int m, int structured, const double *A, const 
     int *piv;
     if (make_ctx(&cx, n, m, structured, &buf, &piv)) return -1;
     for (int i = 0; i < B; ++i) {
-        bind(&cx, i, A, b, Einv, GEinv, EinvF, S0);
+        bind(&cx, i, A, f, h, Einv, GEinv, EinvF, S0);
         double *wi = w + (size_t)i * N, *ri = res + 4 * (size_t)i;
         solve_one(&cx, wi, opts, status + i, iters + i, ri);
         /* summary: [residual, max y∘z, mean y∘z, max |y∘z − κ|] */
@@ -495,8 +631,95 @@ int cimpc_ipm_solve(int B, int n, int m, int structured, const double *A, const 
     return 0;
 }
 
-/* A module object so that the shared library is importable (and locatable) as a Python extension. */
+/* ---------------------------------------------------------------- Python entry points
+ * Arrays arrive through the buffer protocol (C-contiguous, 8-byte items; the caller,
+ * kernel.py, guarantees the dtypes and shapes); None stands for an absent array. */
+typedef struct { Py_buffer v[16]; int count; } bufs_t;
+
+static void release(bufs_t *b) {
+    for (int i = 0; i < b->count; ++i) PyBuffer_Release(&b->v[i]);
+    b->count = 0;
+}
+
+/* pointer of o's buffer (NULL for None); returns -1 with a Python error set on failure */
+static int getbuf(bufs_t *b, PyObject *o, int writable, void **out) {
+    if (o == Py_None) { *out = NULL; return 0; }
+    Py_buffer *v = &b->v[b->count];
+    if (PyObject_GetBuffer(o, v, PyBUF_C_CONTIGUOUS | (writable ? PyBUF_WRITABLE : 0)) != 0) return -1;
+    b->count += 1;
+    if (v->itemsize != 8) {
+        PyErr_SetString(PyExc_TypeError, "_ipm_kernel: arrays must have 8-byte items");
+        return -1;
+    }
+    *out = v->buf;
+    return 0;
+}
+
+static int all_finite(const double *a, size_t k) {
+    double s = 0.0;
+    for (size_t i = 0; i < k; ++i) s += a[i] * 0.0;  /* NaN for any NaN or Inf entry */
+    return s == 0.0;
+}
+
+/* solve(structured, B, n, m, A, f, h, Einv, GEinv, EinvF, S0, w, status, iters, opts, res) -> code
+ * code: 0 done; 1 done, some iterate not finite; 2 f not finite; 3 h not finite (nothing solved). */
+static PyObject *py_solve(PyObject *self, PyObject *args) {
+    int structured, B, n, m;
+    PyObject *o[12];
+    if (!PyArg_ParseTuple(args, "iiiiOOOOOOOOOOOO", &structured, &B, &n, &m, &o[0], &o[1], &o[2], &o[3],
+                          &o[4], &o[5], &o[6], &o[7], &o[8], &o[9], &o[10], &o[11]))
+        return NULL;
+    bufs_t b = {.count = 0};
+    void *p[12];
+    static const int writable[12] = {0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 0, 1};
+    for (int i = 0; i < 12; ++i)
+        if (getbuf(&b, o[i], writable[i], &p[i])) { release(&b); return NULL; }
+    const int N = n + 2 * m;
+    long code = 0;
+    int rc = 0;
+    Py_BEGIN_ALLOW_THREADS
+    if (!all_finite((const double *)p[1], (size_t)B * n)) code = 2;
+    else if (!all_finite((const double *)p[2], (size_t)B * m)) code = 3;
+    else {
+        rc = ipm_solve(B, n, m, structured, p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9],
+                       p[10], p[11]);
+        if (!all_finite((const double *)p[7], (size_t)B * N)) code = 1;
+    }
+    Py_END_ALLOW_THREADS
+    release(&b);
+    if (rc != 0) return PyErr_NoMemory();
+    return PyLong_FromLong(code);
+}
+
+/* sensitivity(structured, B, n, m, A, Einv, GEinv, EinvF, S0, w, k, a1, a2, a3, out, ok) -> None */
+static PyObject *py_sensitivity(PyObject *self, PyObject *args) {
+    int structured, B, n, m, k;
+    PyObject *o[11];
+    if (!PyArg_ParseTuple(args, "iiiiOOOOOOiOOOOO", &structured, &B, &n, &m, &o[0], &o[1], &o[2], &o[3],
+                          &o[4], &o[5], &k, &o[6], &o[7], &o[8], &o[9], &o[10]))
+        return NULL;
+    bufs_t b = {.count = 0};
+    void *p[11];
+    static const int writable[11] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 1};
+    for (int i = 0; i < 11; ++i)
+        if (getbuf(&b, o[i], writable[i], &p[i])) { release(&b); return NULL; }
+    int rc;
+    Py_BEGIN_ALLOW_THREADS
+    rc = ipm_sensitivity(B, n, m, structured, p[0], p[1], p[2], p[3], p[4], p[5], k, p[6], p[7], p[8], p[9],
+                         p[10]);
+    Py_END_ALLOW_THREADS
+    release(&b);
+    if (rc != 0) return PyErr_NoMemory();
+    Py_RETURN_NONE;
+}
+
+static PyMethodDef kernel_methods[] = {
+    {"solve", py_solve, METH_VARARGS, "Run the interior-point iteration on a batch in place (see kernel.py)."},
+    {"sensitivity", py_sensitivity, METH_VARARGS, "Newton solves at given points (see kernel.py)."},
+    {NULL, NULL, 0, NULL},
+};
+
 static struct PyModuleDef kernel_module = {PyModuleDef_HEAD_INIT, "_ipm_kernel",
-                                           "Compiled interior-point LCP loop (used through ctypes).", -1, NULL};
+                                           "Compiled interior-point LCP loop.", -1, kernel_methods};
 
 PyMODINIT_FUNC PyInit__ipm_kernel(void) { return PyModule_Create(&kernel_module); }

@@ -316,7 +316,7 @@ class FactoredLcp:
         if self.backend == "compiled":
             k = self._kkt
             self._pre = (k.Einv, k.GEinv, k.EinvF, k.S0) if linear_solver == "structured" else None
-            self._ptrs = _kernel.pointers(A, self._pre)
+            self._consts = _kernel.check_arrays((A,) + (self._pre or (None,) * 4))
 
     def take(self, index) -> "FactoredLcp":
         """The sub-batch ``index`` (int array or slice), sharing nothing mutable and
@@ -335,7 +335,7 @@ class FactoredLcp:
             if out.linear_solver == "structured":
                 out._pre = tuple(np.ascontiguousarray(a) for a in (k.Einv, k.GEinv, k.EinvF, k.S0))
                 k.Einv, k.GEinv, k.EinvF, k.S0 = out._pre
-            out._ptrs = _kernel.pointers(out._A, out._pre)
+            out._consts = _kernel.check_arrays((out._A,) + (out._pre or (None,) * 4))
         return out
 
     @property
@@ -376,8 +376,13 @@ class FactoredLcp:
             raise TypeError(f"options must be LcpSolverOptions, got {type(options).__name__}")
         B, n, m = self.batch_size, self.n, self.m
         bt = self.batched
-        f = check_vector_batch("f", f, B, n, bt)
-        h = check_vector_batch("h", h, B, m, bt)
+        compiled = self.backend == "compiled" and trace is None
+        # the compiled kernel checks finiteness itself (before solving), so well-formed
+        # float64 arrays skip the Python-side check
+        fk = _as_kernel_vector(f, B, n, bt) if compiled else None
+        hk = _as_kernel_vector(h, B, m, bt) if compiled else None
+        f = check_vector_batch("f", f, B, n, bt) if fk is None else fk
+        h = check_vector_batch("h", h, B, m, bt) if hk is None else hk
         w0 = np.empty((B, n + 2 * m))
         if warm_start is None:
             w0[:, :n] = 0.0
@@ -389,16 +394,19 @@ class FactoredLcp:
             w0[:, :n] = check_vector_batch("warm_start x", xs, B, n, bt)
             w0[:, n : n + m] = np.maximum(check_vector_batch("warm_start y", ys, B, m, bt), options.warm_start_floor)
             w0[:, n + m :] = np.maximum(check_vector_batch("warm_start z", zs, B, m, bt), options.warm_start_floor)
-        if self.backend == "compiled" and trace is None:
+        if compiled:
             return self._run_compiled(f, h, options, w0)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             return self._run(f, h, options, w0, trace)
 
     def _run_compiled(self, f, h, opt: LcpSolverOptions, w0: np.ndarray) -> LcpResult:
-        b = np.concatenate([f, h], axis=1)
-        status, iters, summ = _kernel.run(self.linear_solver == "structured", self._ptrs, b, w0,
-                                          opt._kernel_vector)
-        if not np.isfinite(w0.sum()):
+        code, status, iters, summ = _kernel.run(self.linear_solver == "structured", self._consts, f, h, w0,
+                                                opt._kernel_vector)
+        if code == _kernel.NONFINITE_F:
+            raise ValueError("f contains NaN or Inf")
+        if code == _kernel.NONFINITE_H:
+            raise ValueError("h contains NaN or Inf")
+        if code == _kernel.NONFINITE_ITERATE:
             nonfinite = ~np.isfinite(w0).all(axis=1)
             w0[nonfinite] = np.nan_to_num(w0[nonfinite], nan=0.0, posinf=0.0, neginf=0.0)
             status[nonfinite] = LcpStatus.NUMERICAL_FAILURE
@@ -539,6 +547,16 @@ class FactoredLcp:
             x[0], y[0], z[0], LcpStatus(int(status[0])), int(iters[0]), float(res[0]),
             float(comp[0]), float(cen[0]), float(kap[0]), False, opt, self,
         )
+
+
+def _as_kernel_vector(a, B: int, size: int, batched: bool):
+    """``a`` as a (B, size) C-contiguous float64 array without copying, or None when it
+    needs the general validation (finiteness is checked by the kernel)."""
+    if type(a) is not np.ndarray or a.dtype != np.float64 or not a.flags.c_contiguous:
+        return None
+    if batched:
+        return a if a.shape == (B, size) else None
+    return a.reshape(1, size) if a.shape == (size,) else None
 
 
 def _compact(keep, *arrays_and_kkt):
