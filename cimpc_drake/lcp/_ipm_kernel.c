@@ -5,8 +5,9 @@
  * predictor-corrector, fraction to the boundary, backtracking on the
  * residual norms, per-problem convergence), written as a plain loop over
  * the problems of a batch so that the small dense linear algebra of contact
- * LCPs is not dominated by per-call interpreter overhead.  Loaded with
- * ctypes; the numpy implementation stays the reference and the fallback.
+ * LCPs is not dominated by per-call interpreter overhead.  A CPython
+ * extension (arrays through the buffer protocol, the GIL released while it
+ * runs); the numpy implementation stays the reference and the fallback.
  *
  * Problem (paper eq. 13): E x + F y + f = 0, G x + H y + z + h = 0,
  * y o z = 0, y, z >= 0; w = (x, y, z), N = n + 2m.
@@ -601,7 +602,7 @@ static int ipm_sensitivity(int B, int n, int m, int structured, const double *A,
     return 0;
 }
 
-/* Entry point (ctypes).  Einv, GEinv, EinvF, S0 may be NULL for the dense solver.
+/* The batch loop.  Einv, GEinv, EinvF, S0 may be NULL for the dense solver.
  * Returns 0, or -1 if the workspace could not be allocated. */
 static int ipm_solve(int B, int n, int m, int structured, const double *A, const double *f, const double *h,
                     const double *Einv, const double *GEinv, const double *EinvF, const double *S0,
