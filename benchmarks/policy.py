@@ -6,7 +6,8 @@ wall-clock time of every controller update (warm-started Gauss-Newton through
 the batched time-varying LCP):
 
     {"<robot>": {"scenario", "horizon", "period_ms", "updates",
-                 "solve_ms": {"mean", "p50", "p95", "max"}, "p95_over_period"}}
+                 "solve_ms": {"mean", "p50", "p95", "max"}, "p95_over_period",
+                 "split_mean_ms": {"lcp_solve", "derivatives", "kkt", "overhead", "update"}}}
 
     python benchmarks/policy.py --json policy.json
 """
@@ -26,30 +27,51 @@ from cimpc_drake.diagrams import SCENARIOS, run_scenario  # noqa: E402
 
 # robot -> (scenario, simulated seconds); robots whose scenario needs a generated reference come later
 CASES = {"pushbot": ("pushbot-push", 12.0), "hopper": ("hopper-forward", 20.0),
-         "quadruped": ("quadruped-forward", 20.0)}
+         "quadruped": ("quadruped-forward", 20.0), "hopper3d": ("hopper3d-forward", 10.0)}
+
+
+def _split_ms(timings: list[dict]) -> dict:
+    """Mean milliseconds per update by part: the batched LCP solves, the implicit
+    derivatives, the Gauss-Newton KKT assembly and factorisation, and the rest of the
+    update (cost and data assembly, line search bookkeeping, the controller's own work)."""
+    parts = ("lcp_solve", "derivatives", "kkt")
+    if not timings:
+        return {}
+    mean = {k: 1e3 * float(np.mean([t.get(k, 0.0) for t in timings])) for k in parts + ("update",)}
+    mean["overhead"] = mean["update"] - sum(mean[k] for k in parts)
+    return {k: mean[k] for k in parts + ("overhead", "update")}
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--json", metavar="PATH")
+    ap.add_argument("--robots", metavar="NAMES", help=f"comma-separated subset of {', '.join(CASES)}")
     args = ap.parse_args(argv)
+    robots = list(CASES) if not args.robots else args.robots.split(",")
+    unknown = [r for r in robots if r not in CASES]
+    if unknown:
+        ap.error(f"unknown robot(s) {', '.join(unknown)}; known: {', '.join(CASES)}")
     out = {}
-    for robot, (scenario, duration) in CASES.items():
+    for robot in robots:
+        scenario, duration = CASES[robot]
         sc = SCENARIOS[scenario]()
         res = run_scenario(sc, duration)
         s = res.solve_ms
         period = sc.reference.h * 1e3
+        split = _split_ms(sc.controller.timings)
         out[robot] = {
             "scenario": scenario, "horizon": sc.controller.optimizer.H, "period_ms": period,
             "updates": int(len(s)),
             "solve_ms": {"mean": float(s.mean()), "p50": float(np.percentile(s, 50)),
                          "p95": float(np.percentile(s, 95)), "max": float(s.max())},
             "p95_over_period": float(np.percentile(s, 95) / period),
+            "split_mean_ms": split,
             "scenario_success": bool(res.success),
         }
         r = out[robot]
-        print(f"{robot:10s} H={r['horizon']} period {period:.0f} ms  solve mean {r['solve_ms']['mean']:.1f} "
-              f"p95 {r['solve_ms']['p95']:.1f} max {r['solve_ms']['max']:.1f} ms  p95/period {r['p95_over_period']:.2f}")
+        print(f"{robot:10s} H={r['horizon']} period {period:.1f} ms  solve mean {r['solve_ms']['mean']:.2f} "
+              f"p95 {r['solve_ms']['p95']:.2f} max {r['solve_ms']['max']:.2f} ms  p95/period {r['p95_over_period']:.2f}"
+              "  split: " + ", ".join(f"{k} {v:.2f}" for k, v in split.items()))
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(out, fh, indent=2)

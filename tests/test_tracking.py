@@ -39,7 +39,7 @@ def test_constraint_jacobian_matches_finite_differences(pushbot):
     out, k = opt._evaluate(3, qm1, q0, z, None)
     K = opt._K.copy()
     K.data = opt._kkt_values(out.dq_prev, out.dq, out.du, 0.0, 0.0)
-    C = sp.csc_matrix(K)[opt.nz :, : opt.nz].toarray()
+    C = sp.csc_matrix(K)[: opt.nz, opt.nz :].toarray().T  # K stores its upper triangle
     eps = 1e-6
     fd = np.empty_like(C)
     for j in range(opt.nz):

@@ -21,7 +21,9 @@ x-periodic terrain).
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
+
 
 import numpy as np
 
@@ -44,6 +46,8 @@ class HorizonStep:
             sliding speeds.
         status, iterations: per-knot solver status and iteration counts.
         result: the underlying batched :class:`~cimpc_drake.lcp.LcpResult`.
+        knot_index: the wrapped knot indices of the evaluation (for
+            :meth:`TimeVaryingLcp.differentiate`).
     """
 
     q_next: np.ndarray
@@ -56,6 +60,7 @@ class HorizonStep:
     status: np.ndarray
     iterations: np.ndarray
     result: object
+    knot_index: np.ndarray | None = None
 
 
 class TimeVaryingLcp:
@@ -151,7 +156,7 @@ class TimeVaryingLcp:
         return self._window
 
     def evaluate(self, knots, q_prev, q, u, *, offsets=None, options: LcpSolverOptions | None = None,
-                 warm_start=None, derivatives: bool = True) -> HorizonStep:
+                 warm_start=None, derivatives: bool = True, timing: dict | None = None) -> HorizonStep:
         """LCP_t for each knot in ``knots`` (H,), in one batched solve (eq. 21).
 
         Args:
@@ -162,6 +167,8 @@ class TimeVaryingLcp:
             options: solver options (default: relaxed, κ = 1e-4).
             warm_start: (x, y, z) of a previous solve of the same knots.
             derivatives: compute the Jacobians.
+            timing: optional dict; seconds of the batched LCP solve and of the implicit
+                derivatives are added to its ``"lcp_solve"`` and ``"derivatives"`` entries.
         """
         idx, periods = self.knot_index(knots)
         Hn = idx.shape[0]
@@ -191,12 +198,29 @@ class TimeVaryingLcp:
         if warm_start is not None and shift is not None:
             x, y, z = warm_start
             warm_start = (np.asarray(x) - shift, y, z)
+        t_solve = time.perf_counter()
         res = lcp.solve(f, hv, options=opts, warm_start=warm_start)
-        dqp = dqq = dqu = None
-        if derivatives:
-            dx, _, _ = res.sensitivity(self.Df[idx], self.Dh[idx])
-            dqp, dqq, dqu = dx[:, :, :nq], dx[:, :, nq : 2 * nq], dx[:, :, 2 * nq :]
+        if timing is not None:
+            timing["lcp_solve"] = timing.get("lcp_solve", 0.0) + (time.perf_counter() - t_solve)
         q_next = res.x + shift if shift is not None else res.x.copy()
         lay = self.layout
-        return HorizonStep(q_next, dqp, dqq, dqu, res.y[:, lay.gamma], res.y[:, lay.beta],
-                           res.y[:, lay.psi], res.status, res.iterations, res)
+        step = HorizonStep(q_next, None, None, None, res.y[:, lay.gamma], res.y[:, lay.beta],
+                           res.y[:, lay.psi], res.status, res.iterations, res, idx)
+        return self.differentiate(step, timing=timing) if derivatives else step
+
+    def differentiate(self, step: HorizonStep, *, timing: dict | None = None) -> HorizonStep:
+        """``step`` with its Jacobians (eqs. 15-17 through the chain rule of eq. 19), from the
+        factorisation point of its LCP solve; a no-op when they are there already.  Lets a
+        caller evaluate trial points without derivatives and differentiate only the
+        accepted one."""
+        if step.dq is not None:
+            return step
+        if step.knot_index is None:
+            raise ValueError("differentiate: the step has no knot_index (not made by evaluate)")
+        t0 = time.perf_counter()
+        idx, nq = step.knot_index, self.nq
+        dx, _, _ = step.result.sensitivity(self.Df[idx], self.Dh[idx])
+        step.dq_prev, step.dq, step.du = dx[:, :, :nq], dx[:, :, nq : 2 * nq], dx[:, :, 2 * nq :]
+        if timing is not None:
+            timing["derivatives"] = timing.get("derivatives", 0.0) + (time.perf_counter() - t0)
+        return step

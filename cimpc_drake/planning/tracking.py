@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import copy
 import enum
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -135,6 +136,10 @@ class Plan:
         q: (H + 2, nq): q_{−1}, q_0 (the state it was planned from), q_1 … q_H.
         u: (H, nu) input impulses; gamma (H, nc), beta (H, nc·d) contact impulses.
         status, iterations, violation (‖k‖∞), cost, merit, lcp_failures (knots).
+        timing: seconds spent in :meth:`TrackingOptimizer.solve` by part: ``lcp_solve``
+            (batched LCP solves, eq. 21), ``derivatives`` (implicit differentiation,
+            eqs. 15-17), ``kkt`` (assembling and factorising the Gauss-Newton KKT system,
+            eqs. 35-37) and ``total``.
     """
 
     t0: int
@@ -148,6 +153,7 @@ class Plan:
     cost: float = np.inf
     merit: float = np.inf
     lcp_failures: int = 0
+    timing: dict = field(default_factory=dict)
     _lcp_warm: tuple | None = field(default=None, repr=False)
 
     def __deepcopy__(self, memo):  # Drake copies abstract state: keep it cheap
@@ -169,6 +175,7 @@ class TrackingOptimizer:
     """
 
     def __init__(self, tvlcp, reference, cost: TrackingCost, options: TrackingOptions):
+        self._timing: dict | None = None  # the current solve's timing (see Plan.timing)
         self.tv, self.ref, self.options = tvlcp, reference, options
         nq, nu, H = tvlcp.nq, tvlcp.nu, options.horizon
         self.nq, self.nu, self.H, self.h = nq, nu, H, tvlcp.h
@@ -243,7 +250,8 @@ class TrackingOptimizer:
         return np.concatenate([rq.ravel(), rv.ravel(), ru.ravel()])
 
     def _build_kkt_pattern(self) -> None:
-        """COO indices of K = [[W + ρI, Cᵀ], [C, −δI]] (no duplicates) and the CSC order."""
+        """COO indices of the upper triangle of K = [[W + ρI, Cᵀ], [C, −δI]] (no duplicates)
+        and the CSC order; the LDLᵀ factorisation reads the upper triangle only."""
         nq, nu, H = self.nq, self.nu, self.H
         s = nu + nq
         nz, nk = self.nz, H * nq
@@ -269,15 +277,16 @@ class TrackingOptimizer:
             cb.append(c)
         self._c_sizes = [len(r) for r in rb]
         crow, ccol = np.concatenate(rb), np.concatenate(cb)
-        rows = np.concatenate([Wd.row, nz + crow, ccol, nz + np.arange(nk)])
-        cols = np.concatenate([Wd.col, ccol, nz + crow, nz + np.arange(nk)])
+        upper = Wd.row <= Wd.col
+        rows = np.concatenate([Wd.row[upper], ccol, nz + np.arange(nk)])
+        cols = np.concatenate([Wd.col[upper], nz + crow, nz + np.arange(nk)])
         n = nz + nk
         order = sp.coo_matrix((np.arange(1, len(rows) + 1, dtype=float), (rows, cols)), shape=(n, n)).tocsc()
         self._perm = order.data.astype(np.int64) - 1
         self._K = order
-        self._W_data = Wd.data
-        self._W_diag = (Wd.row == Wd.col)
-        self._W_diag_index = Wd.row[self._W_diag]
+        self._W_data = Wd.data[upper]
+        self._W_diag = (Wd.row == Wd.col)[upper]
+        self._W_diag_index = Wd.row[upper][self._W_diag]
         self._C_shape = (nk, nz)
         self._crow, self._ccol = crow, ccol
         self.nk = nk
@@ -291,7 +300,7 @@ class TrackingOptimizer:
         if extra_diag is not None:
             wdata = wdata.copy()
             wdata[self._W_diag] += extra_diag[self._W_diag_index]
-        data = np.concatenate([wdata, cdata, cdata, np.full(self.nk, -delta)])
+        data = np.concatenate([wdata, cdata, np.full(self.nk, -delta)])
         return data[self._perm]
 
     # -- evaluation -----------------------------------------------------------
@@ -305,7 +314,7 @@ class TrackingOptimizer:
         Q = np.vstack([qm1[None], q0[None], qf])
         knots = t0 + np.arange(self.H)
         out = self.tv.evaluate(knots, Q[:-2], Q[1:-1], u, options=self.lcp_options, warm_start=warm,
-                               derivatives=derivatives, offsets=offsets)
+                               derivatives=derivatives, offsets=offsets, timing=self._timing)
         k = qf - out.q_next
         return out, k.ravel()
 
@@ -366,6 +375,8 @@ class TrackingOptimizer:
         Returns:
             the best :class:`Plan` found within the iteration budget (never NaN).
         """
+        t_start = time.perf_counter()
+        self._timing = timing = {"lcp_solve": 0.0, "derivatives": 0.0, "kkt": 0.0}
         opt = self.options
         nq = self.nq
         qm1 = np.asarray(q_prev, dtype=float)
@@ -383,7 +394,7 @@ class TrackingOptimizer:
                 raise ValueError(f"contact_offsets must be finite with shape ({self.tv.nc},)")
             if np.any(a):
                 offs = np.broadcast_to(a, (self.H, self.tv.nc))
-        out, k = self._evaluate(t0, qm1, q0, z, warm._lcp_warm, offsets=offs)
+        out, k = self._evaluate(t0, qm1, q0, z, warm._lcp_warm, derivatives=False, offsets=offs)
         J, g = self._cost(z, r)
         mu = 10.0
         merit = J + mu * np.abs(k).sum()
@@ -396,6 +407,8 @@ class TrackingOptimizer:
                 status = PlanStatus.CONVERGED
                 it -= 1
                 break
+            out = self.tv.differentiate(out, timing=timing)  # only accepted points are differentiated
+            t_kkt = time.perf_counter()
             K = self._K
             K.data = self._kkt_values(out.dq_prev, out.dq, out.du, rho, opt.dual_reg, self._limit_hessian(z))
             rhs = -np.concatenate([g, k])
@@ -403,6 +416,7 @@ class TrackingOptimizer:
                 sol = self._factor_solve(K, rhs)
             except Exception:  # noqa: BLE001 - any factorisation failure is a Newton failure
                 sol = None
+            timing["kkt"] += time.perf_counter() - t_kkt
             if sol is None or not np.all(np.isfinite(sol)):
                 status = PlanStatus.NEWTON_FAILURE
                 break
@@ -414,7 +428,7 @@ class TrackingOptimizer:
             for _ in range(opt.max_halvings + 1):
                 zt = z + alpha * dz
                 out_t, k_t = self._evaluate(t0, qm1, q0, zt, (out.result.x, out.result.y, out.result.z),
-                                            offsets=offs)
+                                            derivatives=False, offsets=offs)
                 J_t, g_t = self._cost(zt, r)
                 m_t = J_t + mu * np.abs(k_t).sum()
                 if np.isfinite(m_t) and m_t <= merit + 1e-4 * alpha * min(D, 0.0):
@@ -439,17 +453,20 @@ class TrackingOptimizer:
         if lcp_fail and status in (PlanStatus.CONVERGED, PlanStatus.ITERATION_LIMIT):
             status = PlanStatus.LCP_FAILURE
         res = out.result
+        timing["total"] = time.perf_counter() - t_start
         return Plan(t0, np.vstack([qm1[None], q0[None], qf]), u.copy(), out.gamma.copy(), out.beta.copy(),
                     status=status, iterations=it, violation=float(np.abs(k).max()), cost=J, merit=float(merit),
-                    lcp_failures=lcp_fail, _lcp_warm=(res.x.copy(), res.y.copy(), res.z.copy()))
+                    lcp_failures=lcp_fail, timing=timing, _lcp_warm=(res.x.copy(), res.y.copy(), res.z.copy()))
 
     def _factor_solve(self, K, rhs):
+        """Solve K x = rhs with K given by its upper triangle (sparse LDLᵀ, §IV-D)."""
         if _qdldl is not None:
             if self._solver is None:
-                self._solver = _qdldl.Solver(K)
+                self._solver = _qdldl.Solver(K, upper=True)
             else:
-                self._solver.update(K)
+                self._solver.update(K, upper=True)
             return self._solver.solve(rhs)
         from scipy.sparse.linalg import splu
 
-        return splu(K.tocsc()).solve(rhs)
+        full = K + sp.triu(K, 1).T
+        return splu(full.tocsc()).solve(rhs)

@@ -152,6 +152,7 @@ class CiMpcController(LeafSystem):
             prerequisites_of_calc={self.abstract_state_ticket(self._plan)})
         self.DeclarePeriodicUnrestrictedUpdateEvent(self.h, 0.0, self.Update)
         self.solve_times: list[float] = []  # wall-clock seconds per update (for summaries)
+        self.timings: list[dict] = []  # per update: Plan.timing (seconds by part) plus "update"
 
     def knot_at(self, t: float) -> int:
         return self.start_knot + int(round(t / self.h))
@@ -194,6 +195,7 @@ class CiMpcController(LeafSystem):
             u = np.clip(u, -self._u_limit, self._u_limit)
         dt = time.perf_counter() - t0
         self.solve_times.append(dt)
+        self.timings.append({**(plan.timing if plan is not None else {}), "update": dt})
         state.get_mutable_discrete_state(self._u).SetFromVector(u)
         diag = [dt * 1e3, plan.iterations if plan else 0, int(plan.status) if plan else int(PlanStatus.NEWTON_FAILURE),
                 plan.lcp_failures if plan else 0, fallback, knot, plan.violation if plan else np.inf, float(fault)]
