@@ -148,10 +148,12 @@ class TimeVaryingLcp:
             return np.minimum(k, self.T - 1), np.zeros_like(k)
         return k % self.T, k // self.T
 
-    def _sub(self, idx: np.ndarray) -> FactoredLcp:
+    def _sub(self, idx: np.ndarray) -> tuple:
+        """The sub-batch of the knots ``idx`` and their data (f0, Df, h0, Dh), cached: every
+        evaluation of one horizon (Gauss-Newton iterations, line search) shares the knots."""
         key = idx.tobytes()
         if key != self._window_key:
-            self._window = self.lcp.take(idx)
+            self._window = (self.lcp.take(idx), self.f0[idx], self.Df[idx], self.h0[idx], self.Dh[idx])
             self._window_key = key
         return self._window
 
@@ -179,22 +181,24 @@ class TimeVaryingLcp:
         for name, a, cols in (("q_prev", q_prev, nq), ("q", q, nq), ("u", u, nu)):
             if a.shape != (Hn, cols):
                 raise ValueError(f"{name} must have shape ({Hn}, {cols}), got {a.shape}")
-            if not np.all(np.isfinite(a)):
-                raise ValueError(f"{name} contains NaN or Inf")
+        theta = np.concatenate([q_prev, q, u], axis=1)
+        if not np.isfinite(theta.sum()):  # one check; name the culprit only on failure
+            for name, a in (("q_prev", q_prev), ("q", q), ("u", u)):
+                if not np.all(np.isfinite(a)):
+                    raise ValueError(f"{name} contains NaN or Inf")
         shift = None
         if self.stride is not None and np.any(periods):
             shift = periods[:, None] * self.stride[None, :]
-            q_prev, q = q_prev - shift, q - shift
-        theta = np.concatenate([q_prev, q, u], axis=1)
-        f = self.f0[idx] + np.einsum("hij,hj->hi", self.Df[idx], theta)
-        hv = self.h0[idx] + np.einsum("hij,hj->hi", self.Dh[idx], theta)
+            theta[:, : 2 * nq] -= np.concatenate([shift, shift], axis=1)
+        lcp, f0, Df, h0, Dh = self._sub(idx)
+        f = f0 + np.matmul(Df, theta[:, :, None])[:, :, 0]
+        hv = h0 + np.matmul(Dh, theta[:, :, None])[:, :, 0]
         if offsets is not None:
             a = np.asarray(offsets, dtype=float)
             if a.shape != (Hn, self.nc) or not np.all(np.isfinite(a)):
                 raise ValueError(f"offsets must be finite with shape ({Hn}, {self.nc})")
             hv[:, self.layout.gamma] -= a
         opts = options if options is not None else LcpSolverOptions.relaxed(1e-4)
-        lcp = self._sub(idx)
         if warm_start is not None and shift is not None:
             x, y, z = warm_start
             warm_start = (np.asarray(x) - shift, y, z)
@@ -219,7 +223,11 @@ class TimeVaryingLcp:
             raise ValueError("differentiate: the step has no knot_index (not made by evaluate)")
         t0 = time.perf_counter()
         idx, nq = step.knot_index, self.nq
-        dx, _, _ = step.result.sensitivity(self.Df[idx], self.Dh[idx])
+        if idx.tobytes() == self._window_key:
+            _, _, Df, _, Dh = self._window
+        else:
+            Df, Dh = self.Df[idx], self.Dh[idx]
+        dx, _, _ = step.result.sensitivity(Df, Dh)
         step.dq_prev, step.dq, step.du = dx[:, :, :nq], dx[:, :, nq : 2 * nq], dx[:, :, 2 * nq :]
         if timing is not None:
             timing["derivatives"] = timing.get("derivatives", 0.0) + (time.perf_counter() - t0)

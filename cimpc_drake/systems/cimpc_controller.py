@@ -152,13 +152,15 @@ class CiMpcController(LeafSystem):
             prerequisites_of_calc={self.abstract_state_ticket(self._plan)})
         self.DeclarePeriodicUnrestrictedUpdateEvent(self.h, 0.0, self.Update)
         self.solve_times: list[float] = []  # wall-clock seconds per update (for summaries)
-        self.timings: list[dict] = []  # per update: Plan.timing (seconds by part) plus "update"
+        # per update: Plan.timing (seconds by part) plus "update" (wall clock) and
+        # "update_cpu" (this thread's CPU time: what the update costs without preemption)
+        self.timings: list[dict] = []
 
     def knot_at(self, t: float) -> int:
         return self.start_knot + int(round(t / self.h))
 
     def Update(self, context, state) -> None:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         x = self.state_port.Eval(context)
         knot = self.knot_at(context.get_time())
         prev: Plan | None = context.get_abstract_state(self._plan).get_value()
@@ -195,7 +197,8 @@ class CiMpcController(LeafSystem):
             u = np.clip(u, -self._u_limit, self._u_limit)
         dt = time.perf_counter() - t0
         self.solve_times.append(dt)
-        self.timings.append({**(plan.timing if plan is not None else {}), "update": dt})
+        self.timings.append({**(plan.timing if plan is not None else {}), "update": dt,
+                             "update_cpu": time.thread_time() - c0})
         state.get_mutable_discrete_state(self._u).SetFromVector(u)
         diag = [dt * 1e3, plan.iterations if plan else 0, int(plan.status) if plan else int(PlanStatus.NEWTON_FAILURE),
                 plan.lcp_failures if plan else 0, fallback, knot, plan.violation if plan else np.inf, float(fault)]
