@@ -7,6 +7,7 @@ the batched time-varying LCP):
 
     {"<robot>": {"scenario", "horizon", "period_ms", "updates",
                  "solve_ms": {"mean", "p50", "p95", "max"}, "p95_over_period",
+                 "cpu_ms": {"mean", "p95", "max"}, "cpu_p95_over_period",
                  "split_mean_ms": {"lcp_solve", "derivatives", "kkt", "overhead", "update"}}}
 
     python benchmarks/policy.py --json policy.json
@@ -27,7 +28,8 @@ from cimpc_drake.diagrams import SCENARIOS, run_scenario  # noqa: E402
 
 # robot -> (scenario, simulated seconds); robots whose scenario needs a generated reference come later
 CASES = {"pushbot": ("pushbot-push", 12.0), "hopper": ("hopper-forward", 20.0),
-         "quadruped": ("quadruped-forward", 20.0), "hopper3d": ("hopper3d-forward", 10.0)}
+         "quadruped": ("quadruped-forward", 20.0), "hopper3d": ("hopper3d-forward", 10.0),
+         "biped": ("biped-walk", 20.0)}
 
 
 def _split_ms(timings: list[dict]) -> dict:
@@ -59,18 +61,24 @@ def main(argv=None) -> int:
         s = res.solve_ms
         period = sc.reference.h * 1e3
         split = _split_ms(sc.controller.timings)
+        cpu = 1e3 * np.array([t["update_cpu"] for t in sc.controller.timings])
         out[robot] = {
             "scenario": scenario, "horizon": sc.controller.optimizer.H, "period_ms": period,
             "updates": int(len(s)),
             "solve_ms": {"mean": float(s.mean()), "p50": float(np.percentile(s, 50)),
                          "p95": float(np.percentile(s, 95)), "max": float(s.max())},
             "p95_over_period": float(np.percentile(s, 95) / period),
+            # the same updates in CPU time of the controller's thread (immune to preemption
+            # by other processes; equals wall time on an idle machine)
+            "cpu_ms": {"mean": float(cpu.mean()), "p95": float(np.percentile(cpu, 95)), "max": float(cpu.max())},
+            "cpu_p95_over_period": float(np.percentile(cpu, 95) / period),
             "split_mean_ms": split,
             "scenario_success": bool(res.success),
         }
         r = out[robot]
         print(f"{robot:10s} H={r['horizon']} period {period:.1f} ms  solve mean {r['solve_ms']['mean']:.2f} "
               f"p95 {r['solve_ms']['p95']:.2f} max {r['solve_ms']['max']:.2f} ms  p95/period {r['p95_over_period']:.2f}"
+              f"  (cpu mean {r['cpu_ms']['mean']:.2f} p95 {r['cpu_ms']['p95']:.2f})"
               "  split: " + ", ".join(f"{k} {v:.2f}" for k, v in split.items()))
     if args.json:
         with open(args.json, "w") as fh:

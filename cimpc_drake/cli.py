@@ -132,7 +132,7 @@ def _reference(args) -> int:
     except ValueError as exc:
         print(str(exc), file=sys.stderr)
         return 2
-    from cimpc_drake.planning.trajopt import check_reference, make_model, optimize, replay
+    from cimpc_drake.planning.trajopt import check_motion, make_model, optimize, replay
 
     if args.action == "generate":
         res = optimize(m, progress=not args.quiet)
@@ -151,9 +151,9 @@ def _reference(args) -> int:
         print(str(exc), file=sys.stderr)
         return 2
     _, model = make_model(m)
-    out = check_reference(ref, model, name=args.name)
-    if not args.no_replay:
-        out["replay"] = replay(ref, model)
+    out = check_motion(m, ref, model, name=args.name)
+    if not args.no_replay:  # a motion may limit the open-loop replay (e.g. to its first segment)
+        out["replay"] = replay(ref, model, steps=getattr(m, "replay_steps", None))
     text = json.dumps(out, indent=2)
     print(text)
     if args.json:

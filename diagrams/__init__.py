@@ -3,9 +3,12 @@
 Installed as ``cimpc_drake.diagrams``; :data:`SCENARIOS` maps names to builders.
 """
 
+from .biped import build_biped_walk
 from .common import Scenario, ScenarioResult, run_scenario
 from .gait import build_gait
 from .hopper import build_hopper_forward, build_hopper_in_place
+from .parkour import build_hopper_parkour
+from .hopper3d import build_hopper3d_forward
 from .quadruped import build_quadruped_forward
 from .pushbot import build_pushbot_push
 
@@ -13,8 +16,13 @@ SCENARIOS = {
     "pushbot-push": build_pushbot_push,
     "hopper-in-place": build_hopper_in_place,
     "hopper-forward": build_hopper_forward,
+    "hopper-parkour": build_hopper_parkour,
+    "hopper3d-forward": build_hopper3d_forward,
     "quadruped-forward": build_quadruped_forward,
+    "biped-walk": build_biped_walk,
 }
 
-__all__ = ["SCENARIOS", "Scenario", "ScenarioResult", "build_gait", "build_hopper_forward", "build_hopper_in_place",
+__all__ = ["SCENARIOS", "Scenario", "ScenarioResult", "build_biped_walk", "build_gait", "build_hopper_forward", "build_hopper_in_place",
+           "build_hopper_parkour",
+           "build_hopper3d_forward",
            "build_pushbot_push", "build_quadruped_forward", "run_scenario"]

@@ -131,6 +131,7 @@ def run_scenario(sc: Scenario, duration: float, *, record: str | None = None) ->
         plant.SetPositions(pctx, mi, q0)
         plant.SetVelocities(pctx, mi, v0)
     sc.controller.solve_times.clear()
+    sc.controller.timings.clear()
     if record and sc.visualizer is not None:
         sc.visualizer.StartRecording()
     t0 = time.perf_counter()
@@ -174,10 +175,15 @@ class SimulatedRobot:
 
 
 def AddSimulatedRobot(builder, spec, model, plant: str, *, step: float, q0, v0=None, meshcat=None,
-                      render_box=(-1.5, 1.5, -0.2, 1.6), drake_time_step: float = 1e-3) -> SimulatedRobot:
+                      render_box=(-1.5, 1.5, -0.2, 1.6), camera=None,
+                      drake_time_step: float = 1e-3, terrain=None) -> SimulatedRobot:
     """Add the robot's simulator to ``builder``: the LcpSimulator on ``model`` at ``step``, or
     Drake's MultibodyPlant (point contact, SAP, ``drake_time_step``) from the same model file,
-    with a Meshcat visualiser when ``meshcat`` is given (2-D view for planar robots)."""
+    with a Meshcat visualiser when ``meshcat`` is given: a 2-D view of ``render_box``
+    (xmin, xmax, zmin, zmax) for planar robots, else a perspective 3-D view from
+    ``camera`` = (eye, target) in world coordinates (None: :func:`default_camera` of q0).
+    ``terrain``: the Terrain of the MultibodyPlant and the Meshcat view (None: the robot's;
+    the LcpSimulator simulates ``model``, with its own terrain)."""
     from cimpc_drake.contact.plant import add_robot_plant
     from cimpc_drake.systems import AddContactForceReporter, AddLcpSimulator, AddRobotInputs
 
@@ -189,11 +195,12 @@ def AddSimulatedRobot(builder, spec, model, plant: str, *, step: float, q0, v0=N
     if plant == "lcp":
         sim = AddLcpSimulator(builder, model, step, q0=q0, v0=v0)
         if meshcat is not None:
-            vis, _ = AddStateVisualizer(builder, spec, spec.terrain(), sim.state_port, meshcat, planar=spec.planar)
+            vis, _ = AddStateVisualizer(builder, spec, spec.terrain() if terrain is None else terrain,
+                                        sim.state_port, meshcat, planar=spec.planar)
         robot = SimulatedRobot("lcp", sim.state_port, sim.contact_forces_port, sim.u_port, step, vis, None,
                                impulse_port=sim.impulse_port)
     else:
-        mbp, scene_graph, mi = add_robot_plant(builder, spec, time_step=drake_time_step)
+        mbp, scene_graph, mi = add_robot_plant(builder, spec, terrain=terrain, time_step=drake_time_step)
         inputs = AddRobotInputs(builder, mbp, spec, mi)
         forces = AddContactForceReporter(builder, mbp, scene_graph, spec.contact_names)
         if meshcat is not None:
@@ -204,7 +211,28 @@ def AddSimulatedRobot(builder, spec, model, plant: str, *, step: float, q0, v0=N
     if meshcat is not None and spec.planar:
         x0, x1, z0, z1 = render_box
         meshcat.Set2dRenderMode(xmin=x0, xmax=x1, ymin=z0, ymax=z1)
+    elif meshcat is not None:
+        Set3dView(meshcat, *(default_camera(spec, q0) if camera is None else camera))
     return robot
+
+
+def default_camera(spec, q0, distance: float = 3.0):
+    """(eye, target) of a 3-D view: looking at the base of ``q0`` from the front-left
+    (−y side, slightly ahead in +x and above), ``distance`` m away."""
+    names = spec.position_names
+    p = np.array([q0[names.index(n)] if n in names else 0.0 for n in ("base_x", "base_y", "base_z")])
+    target = p + np.array([0.5, 0.0, 0.0])
+    eye = target + distance * np.array([0.35, -0.9, 0.25])
+    return eye, target
+
+
+def Set3dView(meshcat: Meshcat, eye, target, fov: float = 45.0) -> None:
+    """A perspective camera at ``eye`` looking at ``target`` (Drake world frame, z up)."""
+    eye, target = np.asarray(eye, dtype=float), np.asarray(target, dtype=float)
+    if eye.shape != (3,) or target.shape != (3,) or np.allclose(eye, target):
+        raise ValueError(f"camera must be two distinct 3-vectors (eye, target), got {eye}, {target}")
+    meshcat.SetCamera(Meshcat.PerspectiveCamera(fov=fov))
+    meshcat.SetCameraPose(eye, target)
 
 
 def AddPushes(builder, robot: SimulatedRobot, nq: int, times, impulses) -> ImpulseSchedule:

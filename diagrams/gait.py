@@ -2,8 +2,9 @@
 
 One builder for every legged robot; what differs per robot (controller
 settings, simulator sub-steps, what counts as a fall) is data in its robot
-module: ``CONTROLLER``, ``SUBSTEPS`` and ``FALL`` (minimum base height,
-maximum |pitch − nominal|).
+module: ``CONTROLLER``, ``SUBSTEPS`` and ``FALL`` (minimum base height
+``height_min``, maximum |angle − nominal| ``pitch_max`` of each coordinate named
+in ``attitude``, default ``("base_pitch",)``; a 3-D robot falls by pitch or roll).
 """
 
 from __future__ import annotations
@@ -23,7 +24,9 @@ DRAKE_TIME_STEP = 1e-3  # s
 
 
 def build_gait(*, robot: str, reference: str, name: str, plant: str = "lcp", meshcat=None, config=None,
-               substeps: int | None = None, q_rms_max: float = 0.05, render_box=(-1.0, 3.0, -0.2, 1.4)) -> Scenario:
+               substeps: int | None = None, q_rms_max: float = 0.05, render_box=(-1.0, 3.0, -0.2, 1.4),
+               progress_tol: float = 0.2, camera=None, terrain=None, controller: str = "CONTROLLER",
+               success=None) -> Scenario:
     """Build a diagram of ``robot`` tracking the shipped reference ``reference`` with CI-MPC.
 
     Args:
@@ -36,8 +39,17 @@ def build_gait(*, robot: str, reference: str, name: str, plant: str = "lcp", mes
         substeps: LcpSimulator steps per reference step (None: the robot's SUBSTEPS); the
             paper's sampling-rate study (§V-A) runs 5 and 10.
         q_rms_max: the tracking bound of the success criterion.
-    Success: no fall (base height and pitch within the robot's FALL limits), forward
-    progress within 20 % of the reference's, q_rms <= ``q_rms_max``.
+        render_box: 2-D view (planar robots); camera: (eye, target) of the 3-D view
+            (other robots; None: the default of AddSimulatedRobot).
+        progress_tol: allowed relative deviation of the forward progress from the reference's.
+        terrain: zero-argument callable returning the Terrain seen by the planner's model,
+            the simulated plant (either kind) and the Meshcat view (None: the robot's).
+        controller: name of the CiMpcConfig data dict in the robot module (when ``config`` is None).
+        success: callable(result, reference) -> (bool, reason) replacing the default criterion.
+    With ``impact_threshold`` set in the controller settings the measured contact forces
+    feed the contact-height heuristic (eq. 38).
+    Default success: no fall (base height and attitude within the robot's FALL limits), forward
+    progress within ``progress_tol`` of the reference's, q_rms <= ``q_rms_max``.
     """
     from cimpc_drake.planning.motions import load_reference
 
@@ -46,9 +58,10 @@ def build_gait(*, robot: str, reference: str, name: str, plant: str = "lcp", mes
     ref = load_reference(reference)
     if ref.robot != robot:
         raise ValueError(f"reference {reference!r} was made for {ref.robot!r}, not {robot!r}")
-    cfg = config or CiMpcConfig(**defaults.CONTROLLER)
+    cfg = config or CiMpcConfig(**getattr(defaults, controller))
     h = ref.h
-    model = PlantContactModel.from_spec(spec)
+    terr = None if terrain is None else terrain()
+    model = PlantContactModel.from_spec(spec, terrain=terr)
     b = DiagramBuilder()
     ctrl = AddCiMpcController(b, model, ref, cfg)
     substeps = defaults.SUBSTEPS if substeps is None else substeps
@@ -56,32 +69,49 @@ def build_gait(*, robot: str, reference: str, name: str, plant: str = "lcp", mes
         raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
     sim_h = h / int(substeps)
     sim = AddSimulatedRobot(b, spec, model, plant, step=sim_h, q0=ref.q[1], v0=(ref.q[1] - ref.q[0]) / h,
-                            meshcat=meshcat, render_box=render_box, drake_time_step=DRAKE_TIME_STEP)
+                            meshcat=meshcat, render_box=render_box, camera=camera,
+                            drake_time_step=DRAKE_TIME_STEP, terrain=terr)
     b.Connect(sim.state_port, ctrl.state_port)
+    if cfg.impact_threshold is not None:  # measured normal forces (the first nc entries) drive eq. 38
+        from pydrake.systems.primitives import MatrixGain
+
+        normal = b.AddSystem(MatrixGain(np.eye(model.nc, sim.force_port.size())))
+        b.Connect(sim.force_port, normal.get_input_port())
+        b.Connect(normal.get_output_port(), ctrl.contact_forces_port)
     b.Connect(ctrl.control_port, sim.command_port)
     log_h = sim_h if plant == "lcp" else 0.005
     slog = add_logger(b, sim.state_port, log_h)
     dlog = add_logger(b, ctrl.diagnostics_port, h)
     flog = add_logger(b, sim.force_port, log_h)
     diagram = b.Build()
+    if not (np.isfinite(progress_tol) and progress_tol > 0):
+        raise ValueError(f"progress_tol must be positive, got {progress_tol!r}")
     iz = spec.position_names.index("base_z")
-    ip = spec.position_names.index("base_pitch")
+    attitude = tuple(defaults.FALL.get("attitude", ("base_pitch",)))
+    unknown = [a for a in attitude if a not in spec.position_names]
+    if unknown or not attitude:
+        raise ValueError(f"FALL attitude of {robot!r} must name coordinates of {spec.position_names}, got {attitude}")
+    ia = [spec.position_names.index(a) for a in attitude]
     z_min, pitch_max = defaults.FALL["height_min"], defaults.FALL["pitch_max"]
-    pitch0 = spec.q_nominal[ip]
+    att0 = np.asarray(spec.q_nominal, dtype=float)[ia]
 
-    def success(res):
+    def default_success(res):
         q = res.x[:, : spec.nq]
-        if np.any(np.abs(q[:, ip] - pitch0) >= pitch_max):
-            return False, f"fell: |pitch - nominal| >= {pitch_max} rad"
+        dev = np.abs(q[:, ia] - att0)
+        if np.any(dev >= pitch_max):
+            worst = attitude[int(np.argmax(dev.max(axis=0)))].removeprefix("base_")
+            return False, f"fell: |{worst} - nominal| >= {pitch_max} rad"
         if np.any(q[:, iz] <= z_min):
             return False, f"fell: base height <= {z_min} m"
         s = res.summary(ref, h * 1e3)
         prog, ref_prog = s["tracking"]["x_progress_m"], s["tracking"]["reference_x_progress_m"]
-        if abs(ref_prog) > 1e-6 and abs(prog - ref_prog) > 0.2 * abs(ref_prog):
-            return False, f"forward progress {prog:.3f} m vs reference {ref_prog:.3f} m (> 20 % off)"
+        if abs(ref_prog) > 1e-6 and abs(prog - ref_prog) > progress_tol * abs(ref_prog):
+            return False, (f"forward progress {prog:.3f} m vs reference {ref_prog:.3f} m "
+                           f"(> {100 * progress_tol:g} % off)")
         if s["tracking"]["q_rms"] > q_rms_max:
             return False, f"q_rms {s['tracking']['q_rms']:.3f} > {q_rms_max}"
         return True, ""
 
-    return Scenario(name, plant, diagram, ctrl, slog, dlog, flog, sim.visualizer, meshcat, ref, success,
+    judge = default_success if success is None else (lambda res: success(res, ref))
+    return Scenario(name, plant, diagram, ctrl, slog, dlog, flog, sim.visualizer, meshcat, ref, judge,
                     extra={"initial_plant_state": sim.initial_state})

@@ -188,11 +188,13 @@ def test_contact_height_heuristic_moves_the_planner_surface():
 @pytest.mark.parametrize("plant", ["lcp", "drake"])
 @pytest.mark.parametrize("scenario,duration,min_progress", [
     ("hopper-forward", 3.0, 0.25),  # about 0.1 m per 0.92 s hop
+    ("hopper3d-forward", 3.0, 0.25),  # 3-D hopper, 0.1 m per 0.92 s hop along x
     ("quadruped-forward", 2.0, 0.3),  # 0.185 m per 0.94 s gait cycle
+    ("biped-walk", 2.0, 0.3),  # 0.224 m per 1.12 s gait cycle (0.2 m/s)
 ])
 def test_gait_scenario_moves_forward_like_its_reference(scenario, duration, min_progress, plant):
-    """A generated forward gait under CI-MPC: no fall, forward progress within 20 % of the
-    reference's, q_rms within the scenario's bound (its success criterion), no fallbacks."""
+    """A generated forward gait under CI-MPC: no fall, forward progress within the scenario's
+    tolerance (20 %, 25 % for the 3-D hopper) of the reference's, q_rms within the scenario's bound (its success criterion), no fallbacks."""
     from cimpc_drake.diagrams import SCENARIOS
 
     sc = SCENARIOS[scenario](plant=plant)

@@ -326,6 +326,12 @@ def _check_h(h) -> None:
         raise ValueError(f"h must be a positive time step, got {h!r}")
 
 
+#: complementarity of the re-solve when the active-set polish finds no exact solution
+_TIGHT_KAPPA = 1e-11
+_TIGHT_OPTIONS = LcpSolverOptions(kappa_tol=_TIGHT_KAPPA, residual_tol=1e-11, max_iterations=100,
+                                  warm_start_floor=1e-12)
+
+
 def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float = 1e-6,
                    tol: float = 1e-10, max_fixed_point: int = 30, warm=None,
                    polish_active_set: bool = True,
@@ -353,7 +359,8 @@ def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float 
         polish_active_set: after each converged LCP solve, solve the LCP exactly
             on the identified active set (:func:`cimpc_drake.lcp.polish`) when
             that gives a non-negative solution: exact complementarity, no
-            penetration or stored barrier energy from the relaxation κ.
+            penetration or stored barrier energy from the relaxation κ.  When it
+            does not, the interior point is continued to complementarity 1e-11.
     """
     nq, nu = model.nq, model.nu
     q_prev = _check_vec("q_prev", q_prev, nq)
@@ -393,6 +400,13 @@ def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float 
             xp, yp, zp, ok = polish(lcp.E, lcp.F, lcp.G, lcp.H, f, hv, y, z, basic_y=basic, fixed_y=fixed)
             if ok:
                 x, y, z = xp, yp, zp
+            elif kappa > _TIGHT_KAPPA:
+                # no exact active-set solution (a degenerate or mis-identified set): drive the
+                # interior point itself further along the central path instead
+                tight = fl.solve(f, hv, options=_TIGHT_OPTIONS, warm_start=(x, y, z))
+                total_it += tight.iterations
+                if tight.status == LcpStatus.CONVERGED:
+                    x, y, z = tight.x, tight.y, tight.z
         dq = np.abs(x - q_lin).max()
         q_lin, y_lin = x, y
         ws = (x, np.maximum(y, 1e-6), np.maximum(z, 1e-6))

@@ -58,11 +58,20 @@ def hop_guess(spec, model, motion: MotionSpec, *, push_steps: int, land_steps: i
     return q
 
 
-def _hopper_guess(push, land, stride=0.0):
+def _hopper_guess(push, land, stride=0.0, **indices):
+    """hop_guess with fixed phases; ``indices``: its leg/height/forward coordinate indices."""
     def guess(spec, model, motion):
-        return hop_guess(spec, model, motion, push_steps=push, land_steps=land, stride=stride)
+        return hop_guess(spec, model, motion, push_steps=push, land_steps=land, stride=stride, **indices)
 
     return guess
+
+
+def _hop_waypoints(T: int, push: int, land: int) -> tuple[Waypoint, ...]:
+    """A flight phase over the middle of the cycle with a 0.2 m apex clearance (foot = contact 0)."""
+    return (
+        Waypoint((push + 8, T - land - 8), "gap", 0, lower=0.02),
+        Waypoint((push + 1 + (T - push - land) // 2,) * 2, "gap", 0, lower=0.2),
+    )
 
 
 def _hopper_motion(name: str, stride: float, description: str) -> MotionSpec:
@@ -80,11 +89,7 @@ def _hopper_motion(name: str, stride: float, description: str) -> MotionSpec:
         guess=_hopper_guess(push, land, stride),
         q_start=np.tile(q0, (2, 1)),
         stride=(stride, 0.0, 0.0, 0.0),
-        # a flight phase over the middle of the cycle with a 0.2 m apex clearance
-        waypoints=(
-            Waypoint((push + 8, T - land - 8), "gap", 0, lower=0.02),
-            Waypoint((push + 1 + (T - push - land) // 2,) * 2, "gap", 0, lower=0.2),
-        ),
+        waypoints=_hop_waypoints(T, push, land),
         q_lower=(-1.0, 0.2, -0.6, 0.3),
         q_upper=(1.0, 2.0, 0.6, 0.9),
         u_lower=(-50.0, -300.0),
@@ -95,6 +100,43 @@ def _hopper_motion(name: str, stride: float, description: str) -> MotionSpec:
         forward_index=0,
         options=TrajOptOptions(),
         description=description,
+    )
+
+
+def _hopper3d_forward() -> MotionSpec:
+    """The 3-D hopper hopping forward along x: the planar hopper's schedule (T = 92,
+    h = 0.01 s, Table IV; push 12, land 24 steps, same flight waypoints) on the
+    7-dof model with 4 friction directions; y, yaw and roll are free and periodic."""
+    from cimpc_drake.robots import get_robot
+
+    spec = get_robot("hopper3d")
+    names = spec.position_names
+    q0 = np.array(spec.q_nominal)
+    T, push, land, stride = 92, 12, 24, 0.1
+    s = np.zeros(len(q0))
+    s[names.index("base_x")] = stride
+    idx = dict(leg_index=names.index("leg_extension"), height_index=names.index("base_z"),
+               forward_index=names.index("base_x"))
+    return MotionSpec(
+        name="hopper3d_forward",
+        robot="hopper3d",
+        T=T,
+        h=0.01,
+        guess=_hopper_guess(push, land, stride, **idx),
+        q_start=np.tile(q0, (2, 1)),
+        stride=s,
+        waypoints=_hop_waypoints(T, push, land),
+        #        x     y     z    yaw   pitch  roll   r
+        q_lower=(-1.0, -0.5, 0.2, -0.6, -0.6, -0.6, 0.3),
+        q_upper=(1.0, 0.5, 2.0, 0.6, 0.6, 0.6, 0.9),
+        u_lower=(-50.0, -50.0, -300.0),
+        u_upper=(50.0, 50.0, 300.0),
+        w_effort=(1e-2, 1e-2, 1e-3),
+        w_smooth=1e-4,
+        terrain_name="flat",
+        forward_index=idx["forward_index"],
+        options=TrajOptOptions(),
+        description=f"3-D hopper hopping forward along x, {stride} m per {T * 0.01:.2f} s cycle",
     )
 
 
@@ -228,12 +270,23 @@ def _quadruped_gait() -> MotionSpec:
     )
 
 
+def _biped_walk() -> MotionSpec:
+    from cimpc_drake.planning.biped_walk import biped_walk
+
+    return biped_walk()
+
+
 def _registry() -> dict[str, MotionSpec]:
+    from cimpc_drake.planning.parkour import hopper_parkour  # a SegmentedMotion (stitched rest-to-rest segments)
+
     motions = [
         _pushbot_upright(),
         _hopper_motion("hopper_in_place", 0.0, "planar hopper hopping in place, 0.92 s per hop"),
         _hopper_motion("hopper_forward", 0.1, "planar hopper hopping forward 0.1 m per 0.92 s cycle"),
+        _hopper3d_forward(),
         _quadruped_gait(),
+        _biped_walk(),
+        hopper_parkour(),
     ]
     return {m.name: m for m in motions}
 

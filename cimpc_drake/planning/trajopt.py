@@ -58,8 +58,8 @@ from cimpc_drake.contact.dynamics import ContactLayout, _momentum_residual, nonl
 from cimpc_drake.planning.reference import Reference
 
 __all__ = [
-    "Waypoint", "MotionSpec", "TrajOptOptions", "Stage", "TrajOptResult", "TrajectoryOptimizer",
-    "optimize", "check_reference", "replay", "inverse_dynamics_guess", "model_hash", "total_mass",
+    "Waypoint", "Mirror", "MotionSpec", "TrajOptOptions", "Stage", "TrajOptResult", "TrajectoryOptimizer",
+    "optimize", "check_reference", "check_motion", "replay", "inverse_dynamics_guess", "model_hash", "total_mass",
 ]
 
 GRAVITY = 9.81
@@ -72,7 +72,10 @@ class Waypoint:
 
     Attributes:
         knots: (first, last) configuration indices, inclusive.
-        kind: ``"q"`` (coordinate ``index`` of q) or ``"gap"`` (contact gap φ of contact ``index``).
+        kind: ``"q"`` (coordinate ``index`` of q), ``"gap"`` (contact gap φ of contact ``index``)
+            or ``"normal"`` (normal impulse γ of contact ``index`` over the step ending at the
+            knot: knots ≥ 2; a lower bound > 0 keeps a stance contact strictly loaded, not
+            touching with zero force).
         index: coordinate or contact index.
         lower, upper: bounds (±inf for none).
     """
@@ -84,8 +87,8 @@ class Waypoint:
     upper: float = math.inf
 
     def __post_init__(self):
-        if self.kind not in ("q", "gap"):
-            raise ValueError(f"waypoint kind must be 'q' or 'gap', got {self.kind!r}")
+        if self.kind not in ("q", "gap", "normal"):
+            raise ValueError(f"waypoint kind must be 'q', 'gap' or 'normal', got {self.kind!r}")
         a, b = self.knots
         if not (0 <= a <= b):
             raise ValueError(f"waypoint knots must be (first, last) with 0 <= first <= last, got {self.knots}")
@@ -140,6 +143,55 @@ class TrajOptOptions:
 
 
 @dataclass(frozen=True)
+class Mirror:
+    """A symmetric gait solved as half a cycle (a biped's leg swap): the second half is the
+    first with coordinates, inputs and contacts permuted, so the optimiser solves steps
+    0 .. T/2 − 1 with the periodicity q_{T/2+j} = q_j[q] + stride/2 (j = 0, 1) and stores the
+    full cycle (the half and its permuted copy).  Each permutation must be an involution
+    (applied twice it is the identity); the stride must be invariant under ``q``.
+
+    Attributes:
+        q: coordinate permutation (nq,): the mirrored configuration is q[q].
+        u: input permutation (nu,).
+        contacts: contact permutation (nc,) (normal and friction impulses, ψ).
+    """
+
+    q: tuple[int, ...]
+    u: tuple[int, ...]
+    contacts: tuple[int, ...]
+
+    def __post_init__(self):
+        for name in ("q", "u", "contacts"):
+            p = np.asarray(getattr(self, name))
+            if p.ndim != 1 or sorted(p.tolist()) != list(range(p.size)) or not np.array_equal(p[p], np.arange(p.size)):
+                raise ValueError(f"mirror {name} must be a permutation that is its own inverse, got {getattr(self, name)}")
+
+    def check(self, nq: int, nu: int, nc: int) -> None:
+        for name, n in (("q", nq), ("u", nu), ("contacts", nc)):
+            if len(getattr(self, name)) != n:
+                raise ValueError(f"mirror {name} must have {n} entries, got {len(getattr(self, name))}")
+
+    def full_cycle(self, x: dict, stride: np.ndarray, d: int) -> dict:
+        """The full cycle (2T steps) of a half-cycle solution ``x`` (q: (T + 2, nq), the
+        impulse blocks (T, ·)), ``stride``: the half cycle's shift."""
+        q = np.asarray(x["q"])
+        qm = q[2:, list(self.q)] + stride  # q_{T+2} .. q_{2T+1}
+        c = list(self.contacts)
+
+        def per_contact(a, k):
+            a = np.asarray(a)
+            return a.reshape(a.shape[0], -1, k)[:, c].reshape(a.shape[0], -1)
+
+        out = dict(x)
+        out["q"] = np.concatenate([q, qm])
+        out["u"] = np.concatenate([x["u"], np.asarray(x["u"])[:, list(self.u)]])
+        for key, k in (("gamma", 1), ("psi", 1), ("sphi", 1), ("spsi", 1), ("beta", d), ("eta", d)):
+            if key in x:
+                out[key] = np.concatenate([x[key], per_contact(x[key], k)])
+        return out
+
+
+@dataclass(frozen=True)
 class MotionSpec:
     """Everything that defines one reference motion (data; the registry lives in
     :mod:`cimpc_drake.planning.motions`).
@@ -150,6 +202,8 @@ class MotionSpec:
         T: number of steps; h: time step (s).
         guess: callable(spec, model, motion) → (T + 2, nq) configuration guess.
         q_start: fixed (q_0, q_1) as a (2, nq) array-like, or None (free).
+        q_goal: fixed (q_T, q_{T+1}) as a (2, nq) array-like, or None (free); equal rows
+            end the motion at rest there (a segment of a stitched motion).
         stride: configuration shift per period (nq,) for a periodic motion, or None.
         waypoints: :class:`Waypoint` bounds.
         q_lower, q_upper: per-coordinate bounds over the whole motion (None: the plant's limits).
@@ -164,6 +218,13 @@ class MotionSpec:
         forward_index: q index of the forward coordinate (for ``stride_m``).
         options: the :class:`TrajOptOptions`.
         description: one line.
+        mirror: a :class:`Mirror` to solve the motion as half a cycle (T even; the
+            guess is still the full cycle, waypoints index the first half's knots
+            0 .. T/2 + 1); None: the whole cycle.
+        replay_steps: steps of the open-loop replay check (None: one period); for motions
+            whose open-loop replay cannot follow a whole period (a long stitched motion).
+        checks: optional callable(reference, model) → dict of task-specific check
+            fields added by :func:`check_motion`.
     """
 
     name: str
@@ -172,6 +233,7 @@ class MotionSpec:
     h: float
     guess: Callable
     q_start: object = None
+    q_goal: object = None
     stride: object = None
     waypoints: tuple[Waypoint, ...] = ()
     q_lower: object = None
@@ -188,6 +250,9 @@ class MotionSpec:
     forward_index: int = 0
     options: TrajOptOptions = TrajOptOptions()
     description: str = ""
+    checks: Callable | None = None
+    mirror: Mirror | None = None
+    replay_steps: int | None = None
 
 
 @dataclass
@@ -223,6 +288,14 @@ def make_model(motion: MotionSpec):
     spec = get_robot(motion.robot)
     terrain = None if motion.terrain is None else motion.terrain()
     return spec, PlantContactModel.from_spec(spec, terrain=terrain, friction=motion.friction)
+
+
+def _rest_pair(value, nq: int, name: str) -> np.ndarray:
+    """A (2, nq) pair of configurations (ValueError naming ``name`` otherwise)."""
+    a = np.asarray(value, dtype=float)
+    if a.shape != (2, nq) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be a finite (2, {nq}) array of configurations, got shape {a.shape}")
+    return a
 
 
 def _per(value, n: int, name: str) -> np.ndarray:
@@ -370,6 +443,18 @@ class TrajectoryOptimizer:
             raise ValueError(f"h must be a positive time step, got {motion.h!r}")
         self.nq, self.nu, self.nc, self.d = model.nq, model.nu, model.nc, model.friction_directions
         self.nd = self.nc * self.d
+        self.full_motion = motion
+        if motion.mirror is not None:  # solve the first half, periodic up to the permutation
+            mr = motion.mirror
+            mr.check(self.nq, self.nu, self.nc)
+            if motion.T % 2 or motion.T < 4:
+                raise ValueError(f"T must be even (>= 4) for a mirrored motion, got {motion.T}")
+            if motion.stride is None:
+                raise ValueError("stride is required for a mirrored motion")
+            s = _per(motion.stride, self.nq, "stride")
+            if not np.allclose(s[list(mr.q)], s):
+                raise ValueError(f"stride must be invariant under the mirror's q permutation, got {s}")
+            self.motion = replace(motion, T=motion.T // 2, stride=0.5 * s)
 
     # -------------------------------------------------------------- program
     def _build(self, stage: Stage, warm: dict | None = None):
@@ -403,11 +488,15 @@ class TrajectoryOptimizer:
         if m.q_start is not None:
             qs = np.asarray(m.q_start, dtype=float).reshape(2, nq)
             prog.AddBoundingBoxConstraint(qs.reshape(-1), qs.reshape(-1), Q[:2].reshape(-1))
+        if m.q_goal is not None:
+            qg = _rest_pair(m.q_goal, nq, "q_goal")
+            prog.AddBoundingBoxConstraint(qg.reshape(-1), qg.reshape(-1), Q[T:].reshape(-1))
         if m.stride is not None:
             s = _per(m.stride, nq, "stride")
             I = np.eye(nq)
+            P = I if m.mirror is None else I[list(m.mirror.q)]  # (P q)_i = q[perm_i]
             for j in (0, 1):
-                prog.AddLinearEqualityConstraint(np.hstack([I, -I]), s, np.concatenate([Q[T + j], Q[j]]))
+                prog.AddLinearEqualityConstraint(np.hstack([I, -P]), s, np.concatenate([Q[T + j], Q[j]]))
         # dynamics, gaps, tangential rows
         self.step = step = _StepConstraint(model, h, m.options.fd_eps)
         zeros = np.zeros(step.nrow)
@@ -431,6 +520,12 @@ class TrajectoryOptimizer:
                 if not 0 <= w.index < nq:
                     raise ValueError(f"waypoint coordinate {w.index} out of range")
                 prog.AddBoundingBoxConstraint(w.lower, w.upper, Q[a:b + 1, w.index])
+            elif w.kind == "normal":
+                if not 0 <= w.index < nc:
+                    raise ValueError(f"waypoint contact {w.index} out of range")
+                if a < 2:
+                    raise ValueError(f"normal-impulse waypoint knots must be >= 2 (knot k ends step k - 2), got {w.knots}")
+                prog.AddBoundingBoxConstraint(w.lower, w.upper, V["gamma"][a - 2:b - 1, w.index])
             else:
                 if not 0 <= w.index < nc:
                     raise ValueError(f"waypoint contact {w.index} out of range")
@@ -489,7 +584,10 @@ class TrajectoryOptimizer:
         m, model = self.motion, self.model
         T, h = m.T, m.h
         if q is None:
-            q = np.asarray(m.guess(self.spec, model, m), dtype=float)
+            full = self.full_motion
+            q = np.asarray(full.guess(self.spec, model, full), dtype=float)
+            if m.mirror is not None and q.shape == (full.T + 2, self.nq):
+                q = q[:T + 2]  # a mirrored motion solves the first half of the full-cycle guess
         if q.shape != (T + 2, self.nq):
             raise ValueError(f"guess must have shape {(T + 2, self.nq)}, got {q.shape}")
         if u is None or gamma is None or beta is None:
@@ -601,7 +699,9 @@ class TrajectoryOptimizer:
         return TrajOptResult(ref, ok, statuses, iterations, wall, resid)
 
     def to_reference(self, x: dict, *, success: bool, status, iterations, wall_time: float) -> Reference:
-        m = self.motion
+        m = self.full_motion
+        if m.mirror is not None:  # the full cycle from the solved half
+            x = m.mirror.full_cycle(x, _per(self.motion.stride, self.nq, "stride"), self.d)
         stride = None if m.stride is None else _per(m.stride, self.nq, "stride")
         meta = {
             "kind": "trajopt" if m.options.stages else "constant",
@@ -620,6 +720,8 @@ class TrajectoryOptimizer:
             "forward_index": m.forward_index,
             "psi": np.asarray(x["psi"]).tolist(),
         }
+        if m.mirror is not None:
+            meta["mirror"] = asdict(m.mirror)
         return Reference(m.robot, m.h, x["q"], x["u"], x["gamma"], x["beta"], stride=stride, metadata=meta)
 
 
@@ -672,7 +774,15 @@ class _Bilinear:
 
 def optimize(motion: MotionSpec, *, guess: dict | None = None, stages=None, model=None,
              progress: bool | None = None) -> TrajOptResult:
-    """Solve ``motion`` (see :class:`TrajectoryOptimizer`)."""
+    """Solve ``motion`` (see :class:`TrajectoryOptimizer`; a
+    :class:`~cimpc_drake.planning.segmented.SegmentedMotion` is solved segment by
+    segment and stitched)."""
+    from cimpc_drake.planning.segmented import SegmentedMotion, optimize_segmented
+
+    if isinstance(motion, SegmentedMotion):
+        if guess is not None or stages is not None:
+            raise ValueError("guess and stages are per segment for a SegmentedMotion; set them in its segments")
+        return optimize_segmented(motion, model=model, progress=progress)
     if progress is not None:
         motion = replace(motion, options=replace(motion.options, progress=progress))
     return TrajectoryOptimizer(motion, model=model).solve(guess, stages=stages)
@@ -754,22 +864,40 @@ def check_reference(ref: Reference, model, *, name: str | None = None) -> dict:
     }
 
 
-def replay(ref: Reference, model, *, cycles: int = 1) -> dict:
+def replay(ref: Reference, model, *, cycles: int = 1, steps: int | None = None, follow_tol: float = 0.01) -> dict:
     """Open-loop replay of the reference's inputs in :func:`nonlinear_step` from (q_0, q_1).
 
-    Returns ``{"position_error_m": max |q_sim − q_ref| over the translational... all
-    coordinates, "final_error": at the end of the replay, "steps", "failed_steps"}``.
+    Replays ``steps`` steps (default: ``cycles`` periods).  Returns
+    ``{"position_error_m": max |q_sim − q_ref| over all coordinates, "final_error_m":
+    at the end of the replay, "steps", "failed_steps", "follow_steps": steps before the
+    error first exceeds ``follow_tol``}``.
     """
     T, h = ref.T, ref.h
+    n = cycles * T if steps is None else int(steps)
+    if n < 1:
+        raise ValueError(f"steps must be a positive integer, got {steps!r}")
     qs = [ref.q[0].copy(), ref.q[1].copy()]
     err = 0.0
     failed = 0
+    follow = None
     warm = None
-    for k in range(cycles * T):
+    for k in range(n):
         r = nonlinear_step(model, qs[-2], qs[-1], ref.u_at(k) / h, h, warm=warm)
         failed += int(not r.converged)
         warm = r
         qs.append(r.q_next)
-        err = max(err, float(np.abs(r.q_next - ref.q_at(k + 2)).max()))
-    final = float(np.abs(qs[-1] - ref.q_at(cycles * T + 1)).max())
-    return {"position_error_m": err, "final_error_m": final, "steps": cycles * T, "failed_steps": failed}
+        e = float(np.abs(r.q_next - ref.q_at(k + 2)).max())
+        if follow is None and e > follow_tol:
+            follow = k
+        err = max(err, e)
+    final = float(np.abs(qs[-1] - ref.q_at(n + 1)).max())
+    return {"position_error_m": err, "final_error_m": final, "steps": n, "failed_steps": failed,
+            "follow_steps": n if follow is None else follow}
+
+
+def check_motion(motion, ref: Reference, model, *, name: str | None = None) -> dict:
+    """:func:`check_reference` plus the motion's own task checks (``motion.checks``)."""
+    out = check_reference(ref, model, name=name if name is not None else motion.name)
+    if getattr(motion, "checks", None) is not None:
+        out.update(motion.checks(ref, model))
+    return out

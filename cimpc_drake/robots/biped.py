@@ -32,6 +32,8 @@ from cimpc_drake.robots.spec import RobotSpec
 CONTACT_RADIUS = 0.001  # m; SDFormat rejects zero-radius spheres
 TOE = 0.1725
 HEEL = 0.0525
+THIGH_LENGTH = 0.42
+CALF_LENGTH = 0.45
 JOINTS = ("hip_1", "knee_1", "ankle_1", "hip_2", "knee_2", "ankle_2")
 
 
@@ -79,3 +81,24 @@ SPEC = RobotSpec(
     position_names=("base_x", "base_z", "base_pitch") + JOINTS,
     description="planar biped, Spring Flamingo (14.2248 kg), 6 joint torques",
 )
+
+
+# ---------------------------------------------------------------- controller defaults
+TIME_STEP = 0.016  # s: the paper's biped setting (Table IV): 0.23 s horizon, 5 simulator sub-steps
+SUBSTEPS = 5
+
+#: CI-MPC settings (fields of cimpc_drake.systems.CiMpcConfig): H = 15 knots (0.24 s; the
+#: paper's 0.23 s, the original flamingo's H = 15), configuration weights only -- torso
+#: height and pitch 10x the joints and the forward position -- and inputs on impulses.
+#: Measured on biped-walk (20 s): q_rms 0.007 (LcpSimulator, 5 or 10 sub-steps) and
+#: 0.008 (MultibodyPlant), no fallbacks, solve p95 ~2.6 ms.
+CONTROLLER = dict(
+    horizon=15, iterations=5, kappa=2e-4,
+    q_weights=[1e-1, 1.0, 1.0] + [1e-1] * 6,
+    v_weights=[0.0] * 9,
+    u_weights=[3e-2] * 6,
+    terminal=1.0,
+)
+
+#: what counts as a fall in scenarios: torso below half its nominal height, or pitched 0.5 rad
+FALL = dict(height_min=0.5 * 0.772, pitch_max=0.5)

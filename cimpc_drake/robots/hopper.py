@@ -72,3 +72,25 @@ CONTROLLER = dict(
 
 #: what counts as a fall in scenarios (base height, |pitch − nominal|)
 FALL = dict(height_min=0.2, pitch_max=0.5)
+
+
+# ---------------------------------------------------------------- stair parkour (hopper_parkour)
+#: three 0.25 m stairs of 0.5 m tread, first riser at x = 0.25: the hopper starts on the
+#: ground at x = 0 and stands on the tread centres x = 0.5, 1.0, 1.5 (the top tread is endless)
+STAIR_HEIGHT = 0.25
+STAIR_DEPTH = 0.5
+STAIR_COUNT = 3
+STAIR_X0 = 0.25
+STAIR_SMOOTHING = 0.02  # m: width of the planner's C2-smoothed edges (Drake's geometry is sharp)
+
+
+def parkour_terrain() -> _terrain.Terrain:
+    """The staircase of the parkour task (``stairs``: smoothed edges for the planner, boxes for Drake)."""
+    return _terrain.stairs(STAIR_HEIGHT, STAIR_DEPTH, STAIR_COUNT, STAIR_X0, smoothing=STAIR_SMOOTHING,
+                           x_range=(-2.0, 5.0))
+
+
+#: CI-MPC settings of the parkour scenario (same weights as CONTROLLER; the pitch weight
+#: tracks the flip, the contact-height heuristic (eq. 38) re-seats the planner's ground
+#: at each landing)
+PARKOUR_CONTROLLER = dict(CONTROLLER, impact_threshold=0.05)

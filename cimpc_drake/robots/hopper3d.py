@@ -44,3 +44,23 @@ SPEC = RobotSpec(
     ),
     description="3-D one-legged hopper (3.3 kg), two body torques and leg force",
 )
+
+
+# ---------------------------------------------------------------- controller defaults
+TIME_STEP = 0.01  # s: the paper's 3-D hopper setting (Table IV): 0.2 s horizon (H = 20)
+SUBSTEPS = 5
+
+#: CI-MPC settings (fields of cimpc_drake.systems.CiMpcConfig): the planar hopper's
+#: pattern (configuration only, inputs on impulses) with the lateral coordinates
+#: (y, roll) weighted like their sagittal counterparts (x, pitch).
+#: Order: x, y, z, yaw, pitch, roll, r.
+CONTROLLER = dict(
+    horizon=20, iterations=5, kappa=2e-4,
+    q_weights=[0.01, 0.01, 0.3, 0.01, 0.1, 0.1, 0.3],
+    v_weights=[0.0] * 7,
+    u_weights=[1e-3, 1e-3, 1.0],
+    terminal=1.0,
+)
+
+#: what counts as a fall in scenarios: base height, |angle − nominal| of pitch or roll
+FALL = dict(height_min=0.2, pitch_max=0.5, attitude=("base_pitch", "base_roll"))

@@ -1,0 +1,123 @@
+"""The planar biped's (Spring Flamingo) forward walk: hand-written guess and motion spec.
+
+Registered as ``biped_walk`` in :mod:`cimpc_drake.planning.motions`.  A gait cycle
+of T steps: leg 1 swings over ``SWING[0]`` (configuration knots), leg 2 half a cycle
+later; both feet flat on the ground in stance (toe and heel in contact), double
+support between the swings.  The walk is symmetric, so the optimiser solves half a
+cycle with the leg swap :data:`LEG_SWAP` (a :class:`~cimpc_drake.planning.trajopt.Mirror`)
+and stores the full cycle.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from cimpc_drake.planning.trajopt import Mirror, MotionSpec, Stage, TrajOptOptions, Waypoint
+
+T = 70
+H = 0.016  # s (paper Table IV)
+STRIDE = 0.224  # m per cycle: 0.2 m/s
+CLEARANCE = 0.04  # m, apex of the swing arc in the guess
+HEIGHT = 0.79  # m, hip height of the guess
+#: swing phases (configuration knots, first .. last) of leg 1 and leg 2, half a cycle apart:
+#: 26 of 70 steps scheduled in swing (stance 0.63, as the published flamingo gait's 0.61-0.63;
+#: the optimised feet land two knots early: stance 0.69)
+SWING = ((4, 30), (39, 65))
+#: the leg swap: q = (x, z, theta, leg 1, leg 2), inputs (leg 1, leg 2), contacts (toe_1, heel_1, toe_2, heel_2)
+LEG_SWAP = Mirror(q=(0, 1, 2, 6, 7, 8, 3, 4, 5), u=(3, 4, 5, 0, 1, 2), contacts=(2, 3, 0, 1))
+#: The walk is open-loop unstable (the torso pitches about the hips under feed-forward
+#: torques; errors grow ~17/s), so its open-loop replay needs an exact simulator. The flat
+#: feet's toe and heel friction is redundant (only the sum is determined), so the active-set
+#: polish has no exact solution there; the simulator then continues the interior point to
+#: complementarity 1e-11: one-step error ~3e-10, the replay follows the whole cycle (1.5 mm).
+#: least normal impulse (N s per step) of every toe and heel in stance
+STANCE_IMPULSE = 0.3
+#: foot point under the hip at mid-stance (m ahead of the ankle): the middle of the flat foot
+FOOT_CENTRE = 0.06
+
+
+def biped_walk_guess(spec, model, motion: MotionSpec, *, swing=SWING, clearance: float = CLEARANCE,
+                     height: float = HEIGHT) -> np.ndarray:
+    """Walking at constant torso speed and height, torso upright: each foot flat and still on
+    the ground in stance (its middle under the hip at mid-stance) and swung ``stride`` forward,
+    flat, on a low sine arc; hip/knee angles by planar leg inverse kinematics, the ankle
+    keeping the foot level (absolute foot angle pitch + hip + knee + ankle = 0)."""
+    from cimpc_drake.planning.motions import _leg_ik
+    from cimpc_drake.robots import biped as bp
+
+    T, h = motion.T, motion.h
+    stride = float(np.asarray(motion.stride)[motion.forward_index])
+    q0 = np.array(spec.q_nominal, dtype=float)
+    v = stride / (T * h)
+    q = np.tile(q0, (T + 2, 1))
+    for j in range(T + 2):
+        xb = q0[0] + v * j * h
+        q[j, 0], q[j, 1], q[j, 2] = xb, height, 0.0
+        for leg in range(2):
+            a, b = swing[leg]
+            mid = (b - T + a) / 2.0  # mid-stance knot of the stance before the swing
+            x_ankle0 = q0[0] + v * mid * h - FOOT_CENTRE
+            if j <= a:
+                s, lift = 0.0, 0.0
+            elif j >= b:
+                s, lift = 1.0, 0.0
+            else:
+                tau = (j - a) / (b - a)
+                s = tau - math.sin(2 * math.pi * tau) / (2 * math.pi)  # zero-velocity ends
+                lift = clearance * math.sin(math.pi * tau) ** 2
+            dx = x_ankle0 + stride * s - xb
+            dz = bp.CONTACT_RADIUS + lift - height
+            hip, knee = _leg_ik(dx, dz, 0.0, bp.THIGH_LENGTH, bp.CALF_LENGTH)
+            q[j, 3 + 3 * leg], q[j, 4 + 3 * leg], q[j, 5 + 3 * leg] = hip, knee, -(hip + knee)
+    return q
+
+
+def biped_walk() -> MotionSpec:
+    """The ``biped_walk`` motion: one full gait cycle, periodic with a forward stride."""
+    from cimpc_drake.robots import get_robot
+
+    spec = get_robot("biped")
+    nq = len(spec.q_nominal)
+    stride = np.zeros(nq)
+    stride[0] = STRIDE
+    last = T // 2 + 1  # the solved half cycle's last knot (the rest is its mirror image)
+    wps = []
+    for leg, (a, b) in enumerate(SWING):
+        for c in (2 * leg, 2 * leg + 1):  # toe, heel of the leg
+            # contact schedule: on the ground (gap 0) in stance, clear of it mid-swing
+            for (k0, k1), lo, hi in (((0, a), -math.inf, 0.0), ((b, T + 1), -math.inf, 0.0),
+                                     ((a + 3, b - 3), 0.01, math.inf)):
+                if k0 <= last:
+                    wps.append(Waypoint((k0, min(k1, last)), "gap", c, lower=lo, upper=hi))
+            # ... and loaded in stance: a contact touching with zero force is a degenerate
+            # complementarity pair the simulator resolves only to its tolerance (one-step
+            # replay errors of 3e-4 in a solution with the toes resting unloaded)
+            for k0, k1 in ((2, a), (b, T + 1)):
+                if k0 <= last:
+                    wps.append(Waypoint((k0, min(k1, last)), "normal", c, lower=STANCE_IMPULSE))
+    return MotionSpec(
+        name="biped_walk",
+        robot="biped",
+        T=T,
+        h=H,
+        guess=biped_walk_guess,
+        q_start=None,
+        stride=stride,
+        waypoints=tuple(wps),
+        # torso: forward range, hip height, a small pitch; joints: the SDF limits, but knees
+        # bent by at least 0.4 rad (a nearly straight loaded knee buckles open loop: the
+        # replay of an unconstrained solution, knees at -0.02, diverges 3x per step)
+        q_lower=(-1.0, 0.6, -0.05) + (-1.0, -2.4, -0.6) * 2,
+        q_upper=(1.5, 0.81, 0.05) + (1.8, -0.4, 1.4) * 2,
+        u_lower=(-60.0,) * 6,
+        u_upper=(60.0,) * 6,
+        w_effort=1e-3,
+        w_smooth=1e-5,
+        terrain_name="flat",
+        forward_index=0,
+        mirror=LEG_SWAP,
+        options=TrajOptOptions(stages=(Stage(10.0, None, 300), Stage(1e3, None, 1000, fix_mode=True, solver="snopt"))),
+        description=f"planar biped (Spring Flamingo) walking, {STRIDE} m per {T * H:.4g} s cycle (0.2 m/s)",
+    )
