@@ -29,7 +29,7 @@ from cimpc_drake.diagrams import SCENARIOS, run_scenario  # noqa: E402
 # robot -> (scenario, simulated seconds): the paper's Table IV robots at their default horizons
 CASES = {"pushbot": ("pushbot-push", 12.0), "hopper": ("hopper-forward", 20.0),
          "quadruped": ("quadruped-forward", 20.0), "hopper3d": ("hopper3d-forward", 10.0),
-         "biped": ("biped-walk", 20.0)}
+         "biped": ("biped-walk", 20.0), "hopper_parkour": ("hopper-parkour", 5.3)}
 
 
 def _split_ms(timings: list[dict]) -> dict:

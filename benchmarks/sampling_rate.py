@@ -24,7 +24,7 @@ from cimpc_drake.diagrams import SCENARIOS, run_scenario  # noqa: E402
 
 #: scenario -> simulated seconds (the durations of the scenarios' acceptance runs)
 DURATIONS = {"pushbot-push": 12.0, "hopper-in-place": 10.0, "hopper-forward": 20.0, "quadruped-forward": 20.0,
-             "biped-walk": 20.0, "hopper3d-forward": 10.0}
+             "biped-walk": 20.0, "hopper3d-forward": 10.0, "hopper-parkour": 5.3}
 
 
 def main(argv=None) -> int:
