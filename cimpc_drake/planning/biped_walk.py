@@ -44,7 +44,7 @@ def biped_walk_guess(spec, model, motion: MotionSpec, *, swing=SWING, clearance:
     the ground in stance (its middle under the hip at mid-stance) and swung ``stride`` forward,
     flat, on a low sine arc; hip/knee angles by planar leg inverse kinematics, the ankle
     keeping the foot level (absolute foot angle pitch + hip + knee + ankle = 0)."""
-    from cimpc_drake.planning.motions import _leg_ik
+    from cimpc_drake.planning.motions import _leg_ik, swing_profile
     from cimpc_drake.robots import biped as bp
 
     T, h = motion.T, motion.h
@@ -59,14 +59,7 @@ def biped_walk_guess(spec, model, motion: MotionSpec, *, swing=SWING, clearance:
             a, b = swing[leg]
             mid = (b - T + a) / 2.0  # mid-stance knot of the stance before the swing
             x_ankle0 = q0[0] + v * mid * h - FOOT_CENTRE
-            if j <= a:
-                s, lift = 0.0, 0.0
-            elif j >= b:
-                s, lift = 1.0, 0.0
-            else:
-                tau = (j - a) / (b - a)
-                s = tau - math.sin(2 * math.pi * tau) / (2 * math.pi)  # zero-velocity ends
-                lift = clearance * math.sin(math.pi * tau) ** 2
+            s, lift = swing_profile(j, a, b, clearance)
             dx = x_ankle0 + stride * s - xb
             dz = bp.CONTACT_RADIUS + lift - height
             hip, knee = _leg_ik(dx, dz, 0.0, bp.THIGH_LENGTH, bp.CALF_LENGTH)

@@ -193,6 +193,17 @@ def _leg_ik(dx: float, dz: float, pitch: float, thigh: float, calf: float):
     return alpha - off - pitch, knee
 
 
+def swing_profile(j: int, a: int, b: int, clearance: float) -> tuple[float, float]:
+    """(progress s in [0, 1], lift) of a foot swinging over knots a .. b at knot j: a cycloid
+    in the forward direction (zero velocity at both ends) and a sin² arc of apex ``clearance``."""
+    if j <= a:
+        return 0.0, 0.0
+    if j >= b:
+        return 1.0, 0.0
+    tau = (j - a) / (b - a)
+    return tau - math.sin(2 * math.pi * tau) / (2 * math.pi), clearance * math.sin(math.pi * tau) ** 2
+
+
 def quadruped_gait_guess(spec, model, motion: MotionSpec, *, swing=None, clearance: float = _QUAD_CLEARANCE,
                          height: float | None = None):
     """A trot at constant body speed: level torso at constant height moving ``stride`` per
@@ -216,14 +227,7 @@ def quadruped_gait_guess(spec, model, motion: MotionSpec, *, swing=None, clearan
             # mid-stance (knot) of the stance before the swing, under the hip
             mid = (b - T + a) / 2.0
             x_foot0 = q0[0] + hip_off[leg] + v * mid * h
-            if j <= a:
-                s, lift = 0.0, 0.0
-            elif j >= b:
-                s, lift = 1.0, 0.0
-            else:
-                tau = (j - a) / (b - a)
-                s = tau - math.sin(2 * math.pi * tau) / (2 * math.pi)  # zero-velocity ends
-                lift = clearance * math.sin(math.pi * tau) ** 2
+            s, lift = swing_profile(j, a, b, clearance)
             fx = x_foot0 + stride * s
             fz = qd.CONTACT_RADIUS + lift  # sphere centre
             dx, dz = fx - (xb + hip_off[leg]), fz - z
