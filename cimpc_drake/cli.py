@@ -44,9 +44,10 @@ def _robots(args) -> int:
 def _list(args) -> int:
     from cimpc_drake.diagrams import SCENARIOS
 
+    width = max(len(name) for name in SCENARIOS)
     for name, fn in SCENARIOS.items():
         doc = (fn.__doc__ or "").strip().splitlines()[0]
-        print(f"{name:16s} {doc}")
+        print(f"{name:{width}s}  {doc}")
     return 0
 
 
