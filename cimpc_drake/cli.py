@@ -61,16 +61,21 @@ def _plot(res, sc, path: str) -> None:
     nq = res.x.shape[1] // 2
     knots = np.round(res.t / sc.reference.h).astype(int)
     qref = sc.reference.q_at(knots + 1)
+    from cimpc_drake.robots import get_robot
+
+    spec = get_robot(sc.reference.robot)
+    names = spec.position_names if len(spec.position_names) == nq else [f"q[{i}]" for i in range(nq)]
+    contacts = spec.contact_names
     fig, ax = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
     for i in range(nq):
-        line, = ax[0].plot(res.t, res.x[:, i], label=f"q[{i}]")
+        line, = ax[0].plot(res.t, res.x[:, i], label=names[i])
         ax[0].plot(res.t, qref[:, i], "--", color=line.get_color(), lw=0.8)
     ax[0].set_ylabel("configuration (solid) / reference (dashed)")
     ax[0].legend(ncol=min(nq, 6), fontsize=7)
     if res.forces is not None:
         nc = sc.controller.model.nc
         for c in range(nc):
-            ax[1].plot(res.t, res.forces[:, c], label=f"contact {c}")
+            ax[1].plot(res.t, res.forces[:, c], label=contacts[c] if c < len(contacts) else f"contact {c}")
         ax[1].set_ylabel("normal force (N)")
         ax[1].legend(fontsize=7)
     tu = np.arange(len(res.solve_ms)) * sc.reference.h
