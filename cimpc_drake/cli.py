@@ -159,7 +159,7 @@ def _reference(args) -> int:
     _, model = make_model(m)
     out = check_motion(m, ref, model, name=args.name)
     if not args.no_replay:  # a motion may limit the open-loop replay (e.g. to its first segment)
-        out["replay"] = replay(ref, model, steps=getattr(m, "replay_steps", None))
+        out["replay"] = replay(ref, model)
     text = json.dumps(out, indent=2)
     print(text)
     if args.json:

@@ -153,6 +153,14 @@ def run_scenario(sc: Scenario, duration: float, *, record: str | None = None) ->
     return res
 
 
+def simulator_step(h: float, substeps, default: int) -> float:
+    """The simulator's time step: ``substeps`` (None: ``default``) steps per policy period ``h``."""
+    substeps = default if substeps is None else substeps
+    if not isinstance(substeps, (int, np.integer)) or isinstance(substeps, bool) or substeps < 1:
+        raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+    return h / int(substeps)
+
+
 def add_logger(builder, port, period: float):
     log = builder.AddSystem(VectorLogSink(port.size(), period))
     builder.Connect(port, log.get_input_port())

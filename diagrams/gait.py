@@ -18,7 +18,7 @@ from cimpc_drake.contact.model import PlantContactModel
 from cimpc_drake.robots import get_robot
 from cimpc_drake.systems.cimpc_controller import AddCiMpcController, CiMpcConfig
 
-from .common import AddSimulatedRobot, Scenario, add_logger
+from .common import AddSimulatedRobot, Scenario, add_logger, simulator_step
 
 DRAKE_TIME_STEP = 1e-3  # s
 
@@ -53,6 +53,8 @@ def build_gait(*, robot: str, reference: str, name: str, plant: str = "lcp", mes
     """
     from cimpc_drake.planning.motions import load_reference
 
+    if not (np.isfinite(progress_tol) and progress_tol > 0):
+        raise ValueError(f"progress_tol must be positive, got {progress_tol!r}")
     spec = get_robot(robot)
     defaults = importlib.import_module(f"cimpc_drake.robots.{robot}")
     ref = load_reference(reference)
@@ -64,10 +66,7 @@ def build_gait(*, robot: str, reference: str, name: str, plant: str = "lcp", mes
     model = PlantContactModel.from_spec(spec, terrain=terr)
     b = DiagramBuilder()
     ctrl = AddCiMpcController(b, model, ref, cfg)
-    substeps = defaults.SUBSTEPS if substeps is None else substeps
-    if not isinstance(substeps, (int, np.integer)) or isinstance(substeps, bool) or substeps < 1:
-        raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
-    sim_h = h / int(substeps)
+    sim_h = simulator_step(h, substeps, defaults.SUBSTEPS)
     sim = AddSimulatedRobot(b, spec, model, plant, step=sim_h, q0=ref.q[1], v0=(ref.q[1] - ref.q[0]) / h,
                             meshcat=meshcat, render_box=render_box, camera=camera,
                             drake_time_step=DRAKE_TIME_STEP, terrain=terr)
@@ -84,8 +83,6 @@ def build_gait(*, robot: str, reference: str, name: str, plant: str = "lcp", mes
     dlog = add_logger(b, ctrl.diagnostics_port, h)
     flog = add_logger(b, sim.force_port, log_h)
     diagram = b.Build()
-    if not (np.isfinite(progress_tol) and progress_tol > 0):
-        raise ValueError(f"progress_tol must be positive, got {progress_tol!r}")
     iz = spec.position_names.index("base_z")
     attitude = tuple(defaults.FALL.get("attitude", ("base_pitch",)))
     unknown = [a for a in attitude if a not in spec.position_names]

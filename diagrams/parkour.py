@@ -66,10 +66,8 @@ def parkour_success(res, ref, model, *, stairs: int | None = None) -> tuple[bool
             return f"foot off the tread [{a}, {b}] (x in [{feet[:, 0].min():.3f}, {feet[:, 0].max():.3f}])"
         if np.max(gaps) > GAP_TOL:
             return f"foot {np.max(gaps):.3f} m above the tread at z = {z}"
-        if fn is not None:
-            fsel = (t >= t_end - STAND_WINDOW) & (t <= t_end + 1e-9)
-            if np.mean(fn[fsel]) < SUPPORT * weight:
-                return f"stance carries {np.mean(fn[fsel]):.1f} N < {SUPPORT} x weight"
+        if fn is not None and np.mean(fn[sel]) < SUPPORT * weight:
+            return f"stance carries {np.mean(fn[sel]):.1f} N < {SUPPORT} x weight"
         return ""
 
     ends = [int(s["first_knot"]) + int(s["T"]) for s in ref.metadata["segments"]]

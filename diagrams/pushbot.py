@@ -16,7 +16,7 @@ from cimpc_drake.robots import get_robot
 from cimpc_drake.robots import pushbot as pushbot_defaults
 from cimpc_drake.systems.cimpc_controller import AddCiMpcController, CiMpcConfig
 
-from .common import AddPushes, AddSimulatedRobot, Scenario, add_logger
+from .common import AddPushes, AddSimulatedRobot, Scenario, add_logger, simulator_step
 
 # pushes on the pole: generalised impulses on theta (N·m·s) at these times (s)
 PUSH_TIMES = (0.4, 3.4, 6.4, 9.4)
@@ -52,10 +52,7 @@ def build_pushbot_push(*, plant: str = "lcp", meshcat=None, config=None, push_ti
     ref = Reference.constant("pushbot", spec.q_nominal, T, h, model.nu, model.nc, model.friction_directions)
     b = DiagramBuilder()
     ctrl = AddCiMpcController(b, planner, ref, cfg)
-    substeps = pushbot_defaults.SUBSTEPS if substeps is None else substeps
-    if not isinstance(substeps, (int, np.integer)) or isinstance(substeps, bool) or substeps < 1:
-        raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
-    sim_h = h / int(substeps)
+    sim_h = simulator_step(h, substeps, pushbot_defaults.SUBSTEPS)
     robot = AddSimulatedRobot(b, spec, model, plant, step=sim_h, q0=spec.q_nominal, meshcat=meshcat,
                               drake_time_step=DRAKE_TIME_STEP)
     b.Connect(robot.state_port, ctrl.state_port)

@@ -58,7 +58,7 @@ def test_shipped_reference_satisfies_the_dynamics(name):
     assert r["period_s"] == pytest.approx(m.T * m.h)
     assert ref.metadata["model_hash"] and ref.metadata["robot"] == m.robot
     # the planner's dynamics are the simulator's: open-loop replay follows the reference for a cycle
-    rep = replay(ref, model, steps=getattr(m, "replay_steps", None))
+    rep = replay(ref, model)
     assert rep["position_error_m"] <= 0.01, rep
 
 

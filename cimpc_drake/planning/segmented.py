@@ -143,9 +143,6 @@ class SegmentedMotion:
     def q_start(self):
         return self.segment_start(0)
 
-    #: the open-loop replay check covers the whole stitched motion (measured: 430 steps,
-    #: 5.4e-6 m at most)
-    replay_steps = None
 
 
 def shift_reference(ref: Reference, offset) -> Reference:

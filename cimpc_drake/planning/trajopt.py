@@ -50,7 +50,7 @@ import re
 import tempfile
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -221,8 +221,6 @@ class MotionSpec:
         mirror: a :class:`Mirror` to solve the motion as half a cycle (T even; the
             guess is still the full cycle, waypoints index the first half's knots
             0 .. T/2 + 1); None: the whole cycle.
-        replay_steps: steps of the open-loop replay check (None: one period); for motions
-            whose open-loop replay cannot follow a whole period (a long stitched motion).
         checks: optional callable(reference, model) → dict of task-specific check
             fields added by :func:`check_motion`.
     """
@@ -252,7 +250,6 @@ class MotionSpec:
     description: str = ""
     checks: Callable | None = None
     mirror: Mirror | None = None
-    replay_steps: int | None = None
 
 
 @dataclass
