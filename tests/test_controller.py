@@ -128,8 +128,7 @@ def test_pushbot_push_scenario_recovers_using_the_wall(plant):
     res = run_scenario(sc, 12.0)
     assert res.success, res.failure_reason
     s = res.summary(sc.reference, 40.0)
-    assert s["policy"]["solve_ms"]["p95"] < 40.0
-    assert s["policy"]["fallbacks"] == 0
+    assert s["policy"]["fallbacks"] == 0  # solve times: benchmarks/policy.py
     assert res.forces[:, :2].max() > 1.0  # newtons on a wall
 
 
