@@ -6,6 +6,10 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import traceback
+
+from cimpc_drake.cli_args import (EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_USAGE, CliParser, UsageError, choice_of,
+                                  positive_float, positive_int, print_error, seed_int)
 
 
 def _info(args) -> int:
@@ -90,33 +94,9 @@ def _plot(res, sc, path: str) -> None:
 
 
 def _run(args) -> int:
-    from cimpc_drake.diagrams import SCENARIOS, run_scenario
+    from cimpc_drake.run_command import run
 
-    if args.scenario not in SCENARIOS:
-        print(f"unknown scenario {args.scenario!r}; known: {', '.join(SCENARIOS)}", file=sys.stderr)
-        return 2
-    meshcat = None
-    if args.record:
-        from pydrake.geometry import Meshcat, MeshcatParams
-
-        meshcat = Meshcat(MeshcatParams(host="localhost", port=0))
-    try:
-        sc = SCENARIOS[args.scenario](plant=args.plant, meshcat=meshcat, substeps=args.substeps)
-    except ValueError as exc:
-        print(str(exc), file=sys.stderr)
-        return 2
-    res = run_scenario(sc, args.duration, record=args.record)
-    summary = res.summary(sc.reference, sc.reference.h * 1e3)
-    if args.plot:
-        _plot(res, sc, args.plot)
-    text = json.dumps(summary, indent=2)
-    print(text)
-    if args.json:
-        with open(args.json, "w") as fh:
-            fh.write(text + "\n")
-    if args.record:
-        print(f"recording: {args.record}", file=sys.stderr)
-    return 0 if summary["success"] else 1
+    return run(args, plot=_plot)
 
 
 def _reference(args) -> int:
@@ -131,70 +111,98 @@ def _reference(args) -> int:
             print(f"{name:18s} {m.robot:10s} T={m.T:4d} h={m.h:g}  [{state}]  {m.description}")
         return 0
     if not args.name:
-        print(f"reference {args.action}: a reference NAME is required", file=sys.stderr)
-        return 2
-    try:
-        m = motions.get_motion(args.name)
-    except ValueError as exc:
-        print(str(exc), file=sys.stderr)
-        return 2
+        raise UsageError("name", f"reference {args.action} needs a reference NAME (see `cimpc reference list`)")
+    choice_of("name", args.name, motions.motion_names(), "reference")
+    m = motions.get_motion(args.name)
+    from cimpc_drake.outputs import Outputs
     from cimpc_drake.planning.trajopt import check_motion, make_model, optimize, replay
+    from cimpc_drake.progress import progress_enabled
 
+    outputs = Outputs(f"cimpc reference {args.action}")
     if args.action == "generate":
-        res = optimize(m, progress=not args.quiet)
-        out = args.out or motions.reference_path(args.name)
-        res.reference.save(out)
+        out = str(args.out or motions.reference_path(args.name))
+        if not out.endswith(".npz"):
+            raise UsageError("--out", f"a reference file ends in .npz, got {out}")
+        outputs.add("--out", out)
+        res = optimize(m, progress=progress_enabled(args.quiet))
+        outputs.write("--out", lambda path: res.reference.save(path))
         summary = {"name": args.name, "file": str(out), "success": res.success, "status": res.status,
                    "iterations": res.iterations, "wall_time_s": round(res.wall_time_s, 2), **res.residuals}
         print(json.dumps(summary, indent=2))
+        if outputs.failures:
+            return EXIT_INTERNAL
         return 0 if res.success else 1
     # check
     from cimpc_drake.planning.reference import Reference
 
+    outputs.add("--json", args.json)
     try:
         ref = Reference.load(args.file, robot=m.robot) if args.file else motions.load_reference(args.name)
-    except ValueError as exc:
-        print(str(exc), file=sys.stderr)
-        return 2
+    except (ValueError, OSError) as exc:
+        raise UsageError("--file" if args.file else "name", str(exc)) from None
     _, model = make_model(m)
     out = check_motion(m, ref, model, name=args.name)
     if not args.no_replay:  # a motion may limit the open-loop replay (e.g. to its first segment)
         out["replay"] = replay(ref, model)
     text = json.dumps(out, indent=2)
     print(text)
-    if args.json:
-        with open(args.json, "w") as fh:
-            fh.write(text + "\n")
-    return 0
+    outputs.write_text("--json", text + "\n")
+    return EXIT_INTERNAL if outputs.failures else 0
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="cimpc", description="Contact-implicit MPC on Drake")
+    """The ``cimpc`` command; returns its exit code (0 ok, 1 failed its criterion, 2 usage, 3 internal, 130 Ctrl-C)."""
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                        help="show the traceback of an internal error")
+    ap = CliParser(prog="cimpc", description="Contact-implicit MPC on Drake", parents=[common])
+    ap.set_defaults(debug=False)
     sub = ap.add_subparsers(dest="command", required=True)
-    sub.add_parser("info", help="versions and the LCP backend in use").set_defaults(fn=_info)
-    sub.add_parser("robots", help="list the robot registry").set_defaults(fn=_robots)
-    sub.add_parser("list", help="list the scenarios").set_defaults(fn=_list)
-    run = sub.add_parser("run", help="run a scenario in Drake's Simulator")
+    sub.add_parser("info", help="versions and the LCP backend in use", parents=[common]).set_defaults(fn=_info)
+    sub.add_parser("robots", help="list the robot registry", parents=[common]).set_defaults(fn=_robots)
+    sub.add_parser("list", help="list the scenarios", parents=[common]).set_defaults(fn=_list)
+    run = sub.add_parser("run", help="run a scenario in Drake's Simulator", parents=[common])
     run.add_argument("scenario")
-    run.add_argument("--plant", choices=("lcp", "drake"), default="lcp")
-    run.add_argument("--duration", type=float, default=12.0, help="simulated seconds")
-    run.add_argument("--substeps", type=int, default=None,
+    run.add_argument("--plant", choices=("drake", "lcp"), default="drake",
+                     help="drake: Drake's MultibodyPlant (default); lcp: the LcpSimulator on the planner's model")
+    run.add_argument("--duration", type=positive_float, default=12.0, help="simulated seconds")
+    run.add_argument("--substeps", type=positive_int, default=None,
                      help="LcpSimulator steps per controller period (default: the robot's)")
     run.add_argument("--record", metavar="FILE.html", help="save a static Meshcat recording")
     run.add_argument("--plot", metavar="FILE.png", help="plot tracking, contact forces, solve times")
     run.add_argument("--json", metavar="FILE", help="write the summary JSON here")
+    run.add_argument("--config", metavar="FILE.yaml",
+                     help="controller settings (CiMpcConfig fields) replacing the scenario's own")
+    run.add_argument("--seed", type=seed_int, default=0, help="seed of Python's and NumPy's random generators")
+    run.add_argument("--live", action="store_true",
+                     help="watch in a browser: Meshcat on localhost (URL printed), paced at real time")
+    run.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     run.set_defaults(fn=_run)
-    ref = sub.add_parser("reference", help="reference motions: list, generate, check")
+    ref = sub.add_parser("reference", help="reference motions: list, generate, check", parents=[common])
     ref.add_argument("action", choices=("list", "generate", "check"))
     ref.add_argument("name", nargs="?", help="reference name (see `cimpc reference list`)")
-    ref.add_argument("--out", metavar="FILE", help="generate: write here (default: the shipped file)")
+    ref.add_argument("--out", metavar="FILE.npz", help="generate: write here (default: the shipped file)")
     ref.add_argument("--json", metavar="FILE", help="check: also write the residuals JSON here")
     ref.add_argument("--file", metavar="FILE", help="check: a reference file instead of the shipped one")
     ref.add_argument("--no-replay", action="store_true", help="check: skip the open-loop replay")
-    ref.add_argument("--quiet", action="store_true", help="generate: no progress bar")
+    ref.add_argument("--quiet", "-q", action="store_true", help="generate: no progress bar")
     ref.set_defaults(fn=_reference)
     args = ap.parse_args(argv)
-    return args.fn(args)
+    prog = f"cimpc {args.command}"
+    try:
+        return args.fn(args)
+    except UsageError as exc:
+        print_error(prog, str(exc))
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print_error(prog, "interrupted")
+        return EXIT_INTERRUPTED
+    except Exception as exc:  # noqa: BLE001 - one line (or the traceback with --debug), exit code 3
+        if args.debug:
+            traceback.print_exc()
+        else:
+            print_error(prog, f"internal error: {type(exc).__name__}: {exc} (--debug shows the traceback)")
+        return EXIT_INTERNAL
 
 
 if __name__ == "__main__":

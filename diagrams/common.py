@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatVisualizer, SceneGraph
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import Simulator, SimulatorStatus
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import VectorLogSink
 from pydrake.systems.rendering import MultibodyPositionToGeometryPose
@@ -89,6 +89,7 @@ class ScenarioResult:
     solve_ms: np.ndarray
     success: bool = False
     failure_reason: str = ""
+    interrupted: bool = False  # a monitor ended the run before ``duration`` (sim_time_s says where)
 
     def summary(self, reference, period_ms: float) -> dict:
         s = self.solve_ms
@@ -102,6 +103,7 @@ class ScenarioResult:
             "wall_time_s": self.wall_time_s,
             "real_time_factor": self.sim_time_s / self.wall_time_s if self.wall_time_s > 0 else None,
             "success": bool(self.success), "failure_reason": self.failure_reason,
+            "interrupted": bool(self.interrupted),
             "policy": {
                 "period_ms": period_ms, "updates": int(len(s)),
                 "solve_ms": {"mean": float(np.mean(s)), "p50": float(np.percentile(s, 50)),
@@ -119,8 +121,15 @@ class ScenarioResult:
         }
 
 
-def run_scenario(sc: Scenario, duration: float, *, record: str | None = None) -> ScenarioResult:
-    """Run the Simulator for ``duration`` seconds (optionally recording Meshcat to a static HTML file)."""
+def run_scenario(sc: Scenario, duration: float, *, record: str | None = None, monitor=None,
+                 realtime_rate: float = 0.0) -> ScenarioResult:
+    """Run the Simulator for ``duration`` seconds (optionally recording Meshcat to a static HTML file).
+
+    ``monitor``: a Simulator monitor called after every step (e.g.
+    :class:`cimpc_drake.progress.SimulationProgress`); when it returns ``ReachedTermination``
+    the run ends there and the result covers what was simulated (``interrupted``, not a
+    success). ``realtime_rate``: the Simulator's target real-time rate (0: as fast as possible).
+    """
     if not (np.isfinite(duration) and duration > 0):
         raise ValueError(f"duration must be positive, got {duration!r}")
     simulator = Simulator(sc.diagram)
@@ -134,10 +143,14 @@ def run_scenario(sc: Scenario, duration: float, *, record: str | None = None) ->
     sc.controller.timings.clear()
     if record and sc.visualizer is not None:
         sc.visualizer.StartRecording()
+    if monitor is not None:
+        simulator.set_monitor(monitor)
+    simulator.set_target_realtime_rate(realtime_rate)
     t0 = time.perf_counter()
-    simulator.AdvanceTo(duration)
+    status = simulator.AdvanceTo(duration)
     wall = time.perf_counter() - t0
     ctx = simulator.get_context()
+    stopped = status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition
     slog = sc.state_log.FindLog(ctx)
     dlog = sc.diag_log.FindLog(ctx)
     flog = sc.force_log.FindLog(ctx) if sc.force_log is not None else None
@@ -146,10 +159,15 @@ def run_scenario(sc: Scenario, duration: float, *, record: str | None = None) ->
         sc.visualizer.PublishRecording()
         with open(record, "w") as fh:
             fh.write(sc.meshcat.StaticHtml())
-    res = ScenarioResult(sc.name, sc.plant_kind, duration, wall, slog.sample_times(), slog.data().T,
+    res = ScenarioResult(sc.name, sc.plant_kind, ctx.get_time() if stopped else duration, wall,
+                         slog.sample_times(), slog.data().T,
                          dlog.data().T, None if flog is None else flog.data().T,
                          np.array(sc.controller.solve_times) * 1e3)
-    res.success, res.failure_reason = sc.success(res)
+    if stopped:
+        res.interrupted, res.success = True, False
+        res.failure_reason = f"stopped at {ctx.get_time():.3f} s of {duration:g} s: {status.message()}"
+    else:
+        res.success, res.failure_reason = sc.success(res)
     return res
 
 
