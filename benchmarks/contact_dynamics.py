@@ -26,6 +26,7 @@ import numpy as np  # noqa: E402
 from cimpc_drake.contact.model import PlantContactModel  # noqa: E402
 from cimpc_drake.contact.tvlcp import TimeVaryingLcp  # noqa: E402
 from cimpc_drake.lcp import LcpSolverOptions  # noqa: E402
+from cimpc_drake.progress import progress_bar  # noqa: E402
 from cimpc_drake.robots import get_robot  # noqa: E402
 
 # horizon and time step per robot (the paper's Table IV settings)
@@ -91,9 +92,11 @@ def main(argv=None) -> int:
     ap.add_argument("--json", metavar="PATH")
     ap.add_argument("--reps", type=int, default=30)
     ap.add_argument("--robots", default=",".join(SETTINGS), help="comma-separated robot names")
+    ap.add_argument("--quiet", action="store_true", help="no progress bar (none either when stderr is not a terminal)")
     args = ap.parse_args(argv)
     res = {}
-    for name in args.robots.split(","):
+    for name in progress_bar(args.robots.split(","), desc="contact dynamics", unit="robot", quiet=args.quiet,
+                             leave=False):
         res[name] = bench_robot(name, args.reps)
         r = res[name]
         print(f"{name:10s} H={r['H']:2d} nq={r['nq']:2d} m={r['m']:2d}  offline {r['offline_ms_per_knot']:6.2f} ms/knot"

@@ -49,7 +49,11 @@ def _summary(xc, spec, drake, lcp) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", required=True, type=Path, help="output JSON path")
+    ap.add_argument("--quiet", action="store_true", help="no progress bar (none either when stderr is not a terminal)")
     args = ap.parse_args(argv)
+    from cimpc_drake.progress import progress_bar
+
+    bar = progress_bar(total=3, desc="crosscheck", unit="robot", quiet=args.quiet, leave=False)
 
     import numpy as np
 
@@ -82,6 +86,7 @@ def main(argv=None) -> int:
         "height_diff_rms": float(np.sqrt(np.mean((lcp.q[:, 1] - lcp_fine.q[:, 1]) ** 2))),
     }
     out["hopper"] = hop
+    bar.update(1)
 
     # ---------------------------------------------------------------- legged drops
     for name in ("quadruped", "biped"):
@@ -101,6 +106,8 @@ def main(argv=None) -> int:
             u[k] = u[k] if np.isfinite(u[k]) and u[k] < 1e3 else None
         entry["uniform_kp100_kd5_no_feedforward"] = u
         out[name] = entry
+        bar.update(1)
+    bar.close()
 
     out["total_wall_time"] = time.perf_counter() - t_all
     args.json.parent.mkdir(parents=True, exist_ok=True)

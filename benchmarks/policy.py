@@ -25,6 +25,7 @@ import json  # noqa: E402
 import numpy as np  # noqa: E402
 
 from cimpc_drake.diagrams import SCENARIOS, run_scenario  # noqa: E402
+from cimpc_drake.progress import SimulationProgress  # noqa: E402
 
 # robot -> (scenario, simulated seconds): the paper's Table IV robots at their default horizons
 CASES = {"pushbot": ("pushbot-push", 12.0), "hopper": ("hopper-forward", 20.0),
@@ -48,6 +49,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--json", metavar="PATH")
     ap.add_argument("--robots", metavar="NAMES", help=f"comma-separated subset of {', '.join(CASES)}")
+    ap.add_argument("--quiet", action="store_true", help="no progress bar (none either when stderr is not a terminal)")
     args = ap.parse_args(argv)
     robots = list(CASES) if not args.robots else args.robots.split(",")
     unknown = [r for r in robots if r not in CASES]
@@ -57,7 +59,9 @@ def main(argv=None) -> int:
     for robot in robots:
         scenario, duration = CASES[robot]
         sc = SCENARIOS[scenario]()
-        res = run_scenario(sc, duration)
+        with SimulationProgress(duration, solve_times=sc.controller.solve_times, desc=f"{robot} ({scenario})",
+                                quiet=args.quiet, leave=False) as bar:
+            res = run_scenario(sc, duration, monitor=bar if bar.enabled else None)
         s = res.solve_ms
         period = sc.reference.h * 1e3
         split = _split_ms(sc.controller.timings)

@@ -21,6 +21,7 @@ import argparse  # noqa: E402
 import json  # noqa: E402
 
 from cimpc_drake.diagrams import SCENARIOS, run_scenario  # noqa: E402
+from cimpc_drake.progress import SimulationProgress  # noqa: E402
 
 #: scenario -> simulated seconds (the durations of the scenarios' acceptance runs)
 DURATIONS = {"pushbot-push": 12.0, "hopper-in-place": 10.0, "hopper-forward": 20.0, "quadruped-forward": 20.0,
@@ -33,6 +34,7 @@ def main(argv=None) -> int:
     ap.add_argument("--scenarios", metavar="NAMES", help="comma-separated (default: every registered one in DURATIONS)")
     ap.add_argument("--substeps", default="5,10", help="comma-separated simulator steps per policy period")
     ap.add_argument("--duration", type=float, default=None, help="override every scenario's duration (s)")
+    ap.add_argument("--quiet", action="store_true", help="no progress bar (none either when stderr is not a terminal)")
     args = ap.parse_args(argv)
     names = args.scenarios.split(",") if args.scenarios else [n for n in DURATIONS if n in SCENARIOS]
     unknown = [n for n in names if n not in SCENARIOS]
@@ -47,7 +49,9 @@ def main(argv=None) -> int:
         duration = args.duration or DURATIONS.get(name, 10.0)
         for k in substeps:
             sc = SCENARIOS[name](plant="lcp", substeps=k)
-            res = run_scenario(sc, duration)
+            with SimulationProgress(duration, solve_times=sc.controller.solve_times, desc=f"{name} substeps {k}",
+                                    quiet=args.quiet, leave=False) as bar:
+                res = run_scenario(sc, duration, monitor=bar if bar.enabled else None)
             s = res.summary(sc.reference, sc.reference.h * 1e3)
             r = {"success": s["success"], "failure_reason": s["failure_reason"], "duration_s": duration,
                  "q_rms": s["tracking"]["q_rms"], "x_progress_m": s["tracking"]["x_progress_m"],

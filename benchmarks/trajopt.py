@@ -20,6 +20,7 @@ import numpy as np
 
 from cimpc_drake.planning import motions
 from cimpc_drake.planning.trajopt import make_model, optimize, replay
+from cimpc_drake.progress import progress_bar, progress_enabled
 
 
 def main(argv=None) -> int:
@@ -27,14 +28,15 @@ def main(argv=None) -> int:
     ap.add_argument("--json", metavar="PATH", required=True)
     ap.add_argument("--only", nargs="*", default=None, help="motion names (default: all)")
     ap.add_argument("--save", action="store_true", help="overwrite the shipped files with the results")
-    ap.add_argument("--progress", action="store_true")
+    ap.add_argument("--progress", action="store_true", help="(the default on a terminal)")
+    ap.add_argument("--quiet", action="store_true", help="no progress bars (none either when stderr is not a terminal)")
     args = ap.parse_args(argv)
     names = args.only or list(motions.motion_names())
     out = {"machine": {"cpus": os.cpu_count(), "platform": platform.platform()}, "motions": {}}
-    for name in names:
+    for name in progress_bar(names, desc="trajopt", unit="motion", quiet=args.quiet):
         m = motions.get_motion(name)
         t0 = time.perf_counter()
-        res = optimize(m, progress=args.progress)
+        res = optimize(m, progress=args.progress or progress_enabled(args.quiet))
         wall = time.perf_counter() - t0
         _, model = make_model(m)
         entry = {"wall_time_s": round(wall, 2), "success": res.success, "status": res.status,

@@ -57,13 +57,14 @@ class SimulationProgress:
         desc: the bar's label.
         quiet: no bar (it is also off when stderr is not a terminal).
         interval: minimum wall-clock seconds between bar refreshes.
+        leave: keep the finished bar on the terminal (False: erase it, e.g. inside a loop of runs).
 
     Pass it as ``Simulator.set_monitor(progress)`` (or ``run_scenario(..., monitor=progress)``);
     :meth:`request_stop` makes the next step end the run with ``ReachedTermination``.
     """
 
     def __init__(self, duration: float, *, solve_times: Sequence[float] | None = None, desc: str | None = None,
-                 quiet: bool = False, interval: float = 0.25):
+                 quiet: bool = False, interval: float = 0.25, leave: bool = True):
         duration = float(duration)
         if not (np.isfinite(duration) and duration > 0):
             raise ValueError(f"duration must be positive and finite, got {duration!r}")
@@ -75,7 +76,7 @@ class SimulationProgress:
         self._t_wall0: float | None = None
         self._t_sim0 = 0.0
         self._last_refresh = -np.inf
-        self._bar = progress_bar(total=duration, desc=desc, unit="s", quiet=quiet, leave=True,
+        self._bar = progress_bar(total=duration, desc=desc, unit="s", quiet=quiet, leave=leave,
                                  bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.2f}/{total:.2f} s simulated "
                                             "[{elapsed}<{remaining}{postfix}]")
         self.enabled = not self._bar.disable
