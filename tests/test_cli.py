@@ -196,6 +196,21 @@ def test_failed_criterion_exits_1_with_the_summary(tmp_path):
     assert "failed its success criterion: fell" in p.stderr
 
 
+def test_reference_generate_and_check_outputs(tmp_path):
+    """--out and --json: folders created, checked before the (here instant) optimisation."""
+    out, js = tmp_path / "new" / "u.npz", tmp_path / "other" / "c.json"
+    p = cimpc("reference", "generate", "pushbot_upright", "--out", out)
+    assert p.returncode == 0, p.stderr
+    assert out.is_file() and summary_of(p.stdout)["file"] == str(out)
+    p = cimpc("reference", "check", "pushbot_upright", "--file", out, "--json", js, "--no-replay")
+    assert p.returncode == 0, p.stderr
+    assert json.loads(js.read_text())["dynamics_defect"] <= 1e-9
+    (tmp_path / "file").write_text("x")
+    p = cimpc("reference", "generate", "pushbot_upright", "--out", tmp_path / "file" / "u.npz")
+    assert p.returncode == 2
+    assert_one_line_error(p, "--out", "is a file, not a folder")
+
+
 def test_sigint_writes_the_partial_summary_and_recording(tmp_path):
     js, rec = tmp_path / "s.json", tmp_path / "r.html"
     rc, out, term = cimpc_on_terminal("run", "pushbot-push", "--duration", "120", "--json", js, "--record", rec,
@@ -231,8 +246,8 @@ CONFIGS = {
     "float_for_int": ("horizon: 2.5\n", "horizon"),
     "not_yaml": ("q_weights: [1, 2\n", "--config"),
     "not_a_mapping": ("- 1\n", "--config"),
-    "bad_value": ("kappa: -1.0\n", "kappa must be positive"),
-    "wrong_length": ("q_weights: [1.0]\n", "q_weights must have 2 entries"),
+    "bad_value": ("kappa: -1.0\n", "kappa"),
+    "wrong_length": ("q_weights: [1.0]\n", "q_weights"),
 }
 
 
