@@ -94,6 +94,23 @@ class Outputs:
         self.written[option] = path
         return True
 
+    def print_stdout(self, text: str) -> bool:
+        """Print ``text`` on stdout; a closed pipe (``cimpc run ... | head``) is a failure of the
+        output ``stdout`` (the files are still written) and stdout is then discarded."""
+        try:
+            print(text, flush=True)
+        except OSError as exc:  # BrokenPipeError and friends
+            self.failures["stdout"] = f"{type(exc).__name__}: {exc}"
+            try:
+                devnull = os.open(os.devnull, os.O_WRONLY)
+                os.dup2(devnull, sys.stdout.fileno())  # no second error when Python flushes at exit
+                os.close(devnull)
+            except (OSError, ValueError):
+                pass
+            print(f"{self.prog}: error: could not write the summary to stdout: {exc}", file=sys.stderr, flush=True)
+            return False
+        return True
+
     def write_text(self, option: str, text: str) -> bool:
         """Write ``text`` to the path of ``option`` (flushed and closed before returning)."""
 

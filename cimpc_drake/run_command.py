@@ -123,7 +123,7 @@ def run(args, *, plot=None) -> int:
     summary.update({"duration_s": args.duration, "seed": args.seed, "config": args.config,
                     "controller": dataclasses.asdict(cfg) if dataclasses.is_dataclass(cfg) else None})
     text = json.dumps(summary, indent=2)
-    print(text, flush=True)
+    outputs.print_stdout(text)
     outputs.write_text("--json", text + "\n")
     if args.plot and plot is not None:
         outputs.write("--plot", lambda path: plot(res, sc, str(path)))

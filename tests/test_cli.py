@@ -332,3 +332,24 @@ def test_help_lists_the_new_options():
     for opt in ("--plant", "--config", "--seed", "--live", "--quiet", "--debug", "--record", "--plot", "--json"):
         assert opt in p.stdout
     assert "MultibodyPlant (default)" in " ".join(p.stdout.split())
+
+
+def test_run_scenario_monitor_stops_early_and_keeps_the_logs():
+    """The hook under ``cimpc run``: a monitor's request_stop ends the run after the current step."""
+    from cimpc_drake.diagrams import SCENARIOS, run_scenario
+    from cimpc_drake.progress import SimulationProgress
+
+    sc = SCENARIOS["pushbot-push"](plant="drake")
+    progress = SimulationProgress(5.0, solve_times=sc.controller.solve_times, quiet=True)
+
+    def monitor(context):
+        if context.get_time() >= 0.3:
+            progress.request_stop("enough")
+        return progress(context)
+
+    res = run_scenario(sc, 5.0, monitor=monitor)
+    assert res.interrupted and not res.success and "enough" in res.failure_reason
+    assert 0.3 <= res.sim_time_s <= 0.3 + 2e-3
+    assert res.t[-1] == pytest.approx(res.sim_time_s, abs=1e-2) and len(res.solve_ms) >= 7
+    s = res.summary(sc.reference, sc.reference.h * 1e3)
+    assert s["interrupted"] is True and s["sim_time_s"] == res.sim_time_s
