@@ -156,7 +156,6 @@ def main(argv: list[str] | None = None) -> int:
     common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                         help="show the traceback of an internal error")
     ap = CliParser(prog="cimpc", description="Contact-implicit MPC on Drake", parents=[common])
-    ap.set_defaults(debug=False)
     sub = ap.add_subparsers(dest="command", required=True)
     sub.add_parser("info", help="versions and the LCP backend in use", parents=[common]).set_defaults(fn=_info)
     sub.add_parser("robots", help="list the robot registry", parents=[common]).set_defaults(fn=_robots)
@@ -198,7 +197,7 @@ def main(argv: list[str] | None = None) -> int:
         print_error(prog, "interrupted")
         return EXIT_INTERRUPTED
     except Exception as exc:  # noqa: BLE001 - one line (or the traceback with --debug), exit code 3
-        if args.debug:
+        if getattr(args, "debug", False):  # `cimpc --debug run ...` or `cimpc run ... --debug`
             traceback.print_exc()
         else:
             print_error(prog, f"internal error: {type(exc).__name__}: {exc} (--debug shows the traceback)")

@@ -234,8 +234,9 @@ def test_internal_error_exits_3_traceback_only_with_debug():
     p = subprocess.run(base, capture_output=True, text=True, env=ENV, timeout=TIMEOUT)
     assert p.returncode == 3
     assert_one_line_error(p, "internal error: RuntimeError: solver exploded", "--debug")
-    p = subprocess.run(base + ["--debug"], capture_output=True, text=True, env=ENV, timeout=TIMEOUT)
-    assert p.returncode == 3 and "Traceback" in p.stderr and "solver exploded" in p.stderr
+    for debug in (base + ["--debug"], base[:3] + ["--debug"] + base[3:]):  # after or before the command
+        p = subprocess.run(debug, capture_output=True, text=True, env=ENV, timeout=TIMEOUT)
+        assert p.returncode == 3 and "Traceback" in p.stderr and "solver exploded" in p.stderr
 
 
 # ---------------------------------------------------------------- 3. clean errors
