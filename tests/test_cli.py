@@ -354,3 +354,22 @@ def test_run_scenario_monitor_stops_early_and_keeps_the_logs():
     assert res.t[-1] == pytest.approx(res.sim_time_s, abs=1e-2) and len(res.solve_ms) >= 7
     s = res.summary(sc.reference, sc.reference.h * 1e3)
     assert s["interrupted"] is True and s["sim_time_s"] == res.sim_time_s
+
+
+def test_output_checks_leave_files_alone_and_reject_folders_and_duplicates(tmp_path):
+    from cimpc_drake.cli_args import UsageError
+    from cimpc_drake.outputs import Outputs, check_output_path
+
+    old = tmp_path / "old.json"
+    old.write_text("keep")
+    assert check_output_path("--json", str(old)) == old and old.read_text() == "keep"
+    new = tmp_path / "x" / "y" / "new.html"
+    assert check_output_path("--record", str(new)) == new and new.parent.is_dir() and not new.exists()
+    with pytest.raises(UsageError, match="--plot: .* is a folder"):
+        check_output_path("--plot", str(tmp_path))
+    outs = Outputs()
+    outs.add("--json", str(old))
+    with pytest.raises(UsageError, match="--record: .* is also the path of --json"):
+        outs.add("--record", str(tmp_path / "." / "old.json"))
+    assert not outs.write("--json", lambda p: (_ for _ in ()).throw(OSError("disk on fire")))
+    assert "disk on fire" in outs.failures["--json"] and old.read_text() == "keep"
