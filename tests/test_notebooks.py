@@ -1,0 +1,44 @@
+"""Execute every notebook of ``notebooks/`` (a failing cell fails the test).
+
+The notebooks are stored as jupytext "percent" scripts (``notebooks/NN_name.py``: reviewable diffs, no
+outputs in git); this test builds each ``.ipynb`` with jupytext, executes it with nbclient in a fresh
+kernel in short mode (``CIMPC_NOTEBOOK_SHORT=1``) and writes the executed notebook, outputs included,
+to ``$CIMPC_ARTIFACTS/notebooks/`` (default ``<repo>/out/notebooks/``).  Open one with Jupyter, or make
+it by hand: ``jupytext --to ipynb notebooks/01_lcp_solver.py``.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+NOTEBOOKS = sorted((REPO / "notebooks").glob("[0-9][0-9]_*.py"))
+CELL_TIMEOUT_S = 300
+
+
+def test_there_are_notebooks():
+    assert len(NOTEBOOKS) >= 4, [p.name for p in NOTEBOOKS]
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
+def test_notebook_runs(path, monkeypatch):
+    jupytext = pytest.importorskip("jupytext")
+    nbclient = pytest.importorskip("nbclient")
+    nbformat = pytest.importorskip("nbformat")
+    monkeypatch.setenv("CIMPC_NOTEBOOK_SHORT", "1")  # the kernel inherits the environment
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", os.environ.get("OPENBLAS_NUM_THREADS", "1"))
+    monkeypatch.setenv("MPLBACKEND", "module://matplotlib_inline.backend_inline")
+    out = Path(os.environ.get("CIMPC_ARTIFACTS", REPO / "out")) / "notebooks"
+    out.mkdir(parents=True, exist_ok=True)
+    nb = jupytext.read(path)
+    client = nbclient.NotebookClient(nb, timeout=CELL_TIMEOUT_S, kernel_name="python3",
+                                     resources={"metadata": {"path": str(out)}})
+    try:
+        client.execute()
+    finally:
+        nbformat.write(nb, out / f"{path.stem}.ipynb")
+    errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.output_type == "error"]
+    assert not errors
