@@ -15,7 +15,7 @@
 # `PlantContactModel` evaluates, from Drake's `MultibodyPlant`, the terms of the discrete contact dynamics
 # (eqs. 4-12): mass matrix $M$, bias $C$, input map $B$, gaps $\phi$ and their Jacobians.  One time step is then
 # an LCP of form (13); the `LcpSimulator` LeafSystem steps with it, and here it is compared with Drake's own
-# `MultibodyPlant` (point contact, SAP) on a drop.
+# `MultibodyPlant` (compliant point contact) on a drop.
 #
 # `CIMPC_NOTEBOOK_SHORT=1` shortens the drop.
 
@@ -78,7 +78,7 @@ assert step.converged and step.gamma[0] > 0 and model.evaluate(step.q_next).phi[
 #
 # The same leg feedback law (a force holding the body up with a spring-damper on the leg extension) drives
 # both simulators from their (q, v) output ports: the `LcpSimulator` (rigid complementarity contact, h = 10 ms)
-# and Drake's `MultibodyPlant` (compliant point contact, SAP, 1 ms) built from the same SDF by
+# and Drake's `MultibodyPlant` (compliant point contact, its default discrete solver, 1 ms) built from the same SDF by
 # `add_robot_plant`.  The hopper is released 0.3 m above its standing height.
 
 # %%
@@ -139,7 +139,7 @@ t_d, x_d, f_d = run("drake")
 
 fig, ax = plt.subplots(1, 2, figsize=(10, 3.5))
 ax[0].plot(t_l, x_l[:, 1], label="LcpSimulator (10 ms)")
-ax[0].plot(t_d, x_d[:, 1], "--", label="MultibodyPlant (1 ms, SAP)")
+ax[0].plot(t_d, x_d[:, 1], "--", label="MultibodyPlant (1 ms)")
 ax[0].set_xlabel("time (s)"); ax[0].set_ylabel("body height z (m)"); ax[0].legend()
 ax[1].plot(t_l, f_l, label="LcpSimulator")
 ax[1].plot(t_d, f_d, "--", label="MultibodyPlant")
