@@ -169,6 +169,7 @@ def _reference(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The ``cimpc`` command: parse ``argv`` (None: ``sys.argv[1:]``) and run the sub-command; its exit code."""
     ap = argparse.ArgumentParser(prog="cimpc", description="Contact-implicit MPC on Drake")
     sub = ap.add_subparsers(dest="command", required=True)
     sub.add_parser("info", help="versions and the LCP backend in use").set_defaults(fn=_info)

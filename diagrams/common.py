@@ -78,6 +78,8 @@ class Scenario:
 
 @dataclass
 class ScenarioResult:
+    """The logs of one run (times, states, controller diagnostics, contact forces, solve times) and its verdict."""
+
     scenario: str
     plant: str
     sim_time_s: float

@@ -299,6 +299,7 @@ MOTIONS: dict[str, MotionSpec] = _registry()
 
 
 def motion_names() -> tuple[str, ...]:
+    """Names of the registered reference motions."""
     return tuple(MOTIONS)
 
 
@@ -311,6 +312,7 @@ def get_motion(name: str) -> MotionSpec:
 
 
 def references_dir() -> Path:
+    """The folder of the shipped reference files (``models/references``)."""
     from cimpc_drake.resources import models_dir
 
     return models_dir() / "references"

@@ -1,0 +1,72 @@
+"""Every public class and function of the package has a docstring (what ``pydoc`` shows).
+
+Walks every module under ``cimpc_drake`` (new modules are checked as they appear), skipping private ones
+(a ``_`` in the dotted path), and checks each public class and function defined there: the names in the
+module's ``__all__``, or without one its non-underscore classes and functions.
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import pkgutil
+
+import cimpc_drake
+
+
+# sub-packages that live outside the package folder (pyproject.toml's package-dir), walked on their own
+MAPPED = ("cimpc_drake.diagrams",)
+
+
+def public_modules() -> list[str]:
+    """Dotted names of the package's public modules."""
+    names = ["cimpc_drake"] + [m.name for m in pkgutil.walk_packages(cimpc_drake.__path__, "cimpc_drake.")]
+    for pkg in MAPPED:
+        names += [pkg] + [m.name for m in pkgutil.walk_packages(importlib.import_module(pkg).__path__, pkg + ".")]
+    names = sorted(set(names))
+    return [n for n in names if not any(p.startswith("_") for p in n.split(".")[1:])]
+
+
+def undocumented(module) -> list[str]:
+    """Public classes and functions defined in ``module`` without a docstring."""
+    names = getattr(module, "__all__", None)
+    if names is None:
+        names = [n for n in vars(module) if not n.startswith("_")]
+    out = []
+    for n in names:
+        obj = getattr(module, n, None)
+        if not (inspect.isclass(obj) or inspect.isfunction(obj)):
+            continue
+        if getattr(obj, "__module__", None) != module.__name__:
+            continue  # re-exported: checked where it is defined
+        doc = (obj.__doc__ or "").strip()
+        if not doc or (inspect.isclass(obj) and doc.startswith(f"{n}(")):  # (a dataclass's generated signature)
+            out.append(f"{module.__name__}.{n}")
+    return out
+
+
+def test_public_modules_import_and_are_documented():
+    mods = public_modules()
+    assert "cimpc_drake.systems.cimpc_controller" in mods and "cimpc_drake.diagrams" in mods
+    missing, failed = [], []
+    for name in mods:
+        try:
+            mod = importlib.import_module(name)
+        except ImportError as exc:  # an optional dependency of that module is missing
+            failed.append(f"{name}: {exc}")
+            continue
+        if not (mod.__doc__ or "").strip():
+            missing.append(f"{name} (module)")
+        missing += undocumented(mod)
+    assert not failed, failed
+    assert not missing, "no docstring: " + ", ".join(missing)
+
+
+def test_the_check_finds_a_missing_docstring():
+    import types
+
+    mod = types.ModuleType("fake_module")
+    exec("def documented():\n    'yes'\n\ndef bare():\n    pass\n\nclass Bare:\n    pass\n", mod.__dict__)
+    for obj in (mod.documented, mod.bare, mod.Bare):
+        obj.__module__ = "fake_module"
+    assert undocumented(mod) == ["fake_module.bare", "fake_module.Bare"]
