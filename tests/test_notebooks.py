@@ -9,7 +9,9 @@ it by hand: ``jupytext --to ipynb notebooks/01_lcp_solver.py``.
 
 from __future__ import annotations
 
+import json
 import os
+import sys
 from pathlib import Path
 
 import pytest
@@ -17,6 +19,26 @@ import pytest
 REPO = Path(__file__).resolve().parent.parent
 NOTEBOOKS = sorted((REPO / "notebooks").glob("[0-9][0-9]_*.py"))
 CELL_TIMEOUT_S = 300
+KERNEL = "cimpc-notebook-test"
+
+
+@pytest.fixture(scope="module")
+def kernel_name(tmp_path_factory):
+    """A kernelspec running this interpreter (so the notebooks see this environment's cimpc_drake, whatever
+    other ``python3`` kernels the machine has), found through ``JUPYTER_PATH``."""
+    root = tmp_path_factory.mktemp("jupyter")
+    spec_dir = root / "kernels" / KERNEL
+    spec_dir.mkdir(parents=True)
+    (spec_dir / "kernel.json").write_text(json.dumps({
+        "argv": [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"],
+        "display_name": "cimpc_drake tests", "language": "python"}))
+    old = os.environ.get("JUPYTER_PATH")
+    os.environ["JUPYTER_PATH"] = os.pathsep.join([str(root)] + ([old] if old else []))
+    yield KERNEL
+    if old is None:
+        os.environ.pop("JUPYTER_PATH", None)
+    else:
+        os.environ["JUPYTER_PATH"] = old
 
 
 def test_there_are_notebooks():
@@ -24,7 +46,7 @@ def test_there_are_notebooks():
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
-def test_notebook_runs(path, monkeypatch):
+def test_notebook_runs(path, monkeypatch, kernel_name):
     jupytext = pytest.importorskip("jupytext")
     nbclient = pytest.importorskip("nbclient")
     nbformat = pytest.importorskip("nbformat")
@@ -34,7 +56,7 @@ def test_notebook_runs(path, monkeypatch):
     out = Path(os.environ.get("CIMPC_ARTIFACTS", REPO / "out")) / "notebooks"
     out.mkdir(parents=True, exist_ok=True)
     nb = jupytext.read(path)
-    client = nbclient.NotebookClient(nb, timeout=CELL_TIMEOUT_S, kernel_name="python3",
+    client = nbclient.NotebookClient(nb, timeout=CELL_TIMEOUT_S, kernel_name=kernel_name,
                                      resources={"metadata": {"path": str(out)}})
     try:
         client.execute()
