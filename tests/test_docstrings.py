@@ -16,6 +16,8 @@ import cimpc_drake
 
 # sub-packages that live outside the package folder (pyproject.toml's package-dir), walked on their own
 MAPPED = ("cimpc_drake.diagrams",)
+# data-only packages (model files, no code); installed, ``cimpc_drake.models`` is found by the walk
+DATA = ("cimpc_drake.models",)
 
 
 def public_modules() -> list[str]:
@@ -24,7 +26,8 @@ def public_modules() -> list[str]:
     for pkg in MAPPED:
         names += [pkg] + [m.name for m in pkgutil.walk_packages(importlib.import_module(pkg).__path__, pkg + ".")]
     names = sorted(set(names))
-    return [n for n in names if not any(p.startswith("_") for p in n.split(".")[1:])]
+    return [n for n in names if not any(p.startswith("_") for p in n.split(".")[1:])
+            and not any(n == d or n.startswith(d + ".") for d in DATA)]
 
 
 def undocumented(module) -> list[str]:
