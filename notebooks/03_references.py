@@ -17,8 +17,8 @@
 # SNOPT.  Here: one short hop of the hopper (0.4 s, apex clearance 5 cm), optimised from a rough guess,
 # checked, replayed open loop and plotted.
 #
-# `CIMPC_NOTEBOOK_SHORT=1` uses a small iteration budget (about 15 s); the full budget is the project's
-# default schedule.
+# `CIMPC_NOTEBOOK_SHORT=1` uses a small iteration budget (about 15 s); without it the budget is the project's
+# default schedule (about a minute).
 
 # %%
 import os

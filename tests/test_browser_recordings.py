@@ -184,6 +184,7 @@ def test_recording_in_browser(browser, tmp_path, name, duration, times):
     with open(out / f"{name}.json", "w") as fh:
         json.dump({"scenario": name, "times_s": list(times), "robot_pixels": counts,
                    "centroid_moved_px": round(moved_px, 1), "pixels_changed": round(changed, 3)}, fh)
+        fh.write("\n")
     assert moved_px > 5.0 and changed > 0.2, \
         f"the robot did not move on screen between t = {times[0]} and {times[1]} s " \
         f"(centroid moved {moved_px:.1f} px, {changed:.0%} of its pixels changed)"
