@@ -143,7 +143,9 @@ def record(name: str, duration: float, path: Path):
 def shoot(page, t: float) -> bytes:
     """Pause the recording's animation player at ``t`` seconds and screenshot the canvas."""
     page.evaluate("(t) => { viewer.animator.pause(); viewer.animator.seek(t); viewer.set_dirty(); }", t)
-    page.wait_for_timeout(250)  # a few animation frames
+    # two animation frames: Meshcat's own frame loop renders the dirty scene in the first
+    page.evaluate("() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
+    page.wait_for_timeout(50)
     return page.locator("#meshcat-pane canvas").screenshot()
 
 

@@ -55,7 +55,12 @@ def test_public_modules_import_and_are_documented():
     for name in mods:
         try:
             mod = importlib.import_module(name)
-        except ImportError as exc:  # an optional dependency of that module is missing
+        except ModuleNotFoundError as exc:
+            if exc.name and not exc.name.startswith("cimpc_drake"):
+                continue  # an optional third-party dependency of that module is not installed here
+            failed.append(f"{name}: {exc}")
+            continue
+        except ImportError as exc:
             failed.append(f"{name}: {exc}")
             continue
         if not (mod.__doc__ or "").strip():

@@ -47,9 +47,10 @@ def test_there_are_notebooks():
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
 def test_notebook_runs(path, monkeypatch, kernel_name):
-    jupytext = pytest.importorskip("jupytext")
-    nbclient = pytest.importorskip("nbclient")
-    nbformat = pytest.importorskip("nbformat")
+    import jupytext  # the test extra's notebook packages: missing ones fail the test, they do not skip it
+    import nbclient
+    import nbformat
+
     monkeypatch.setenv("CIMPC_NOTEBOOK_SHORT", "1")  # the kernel inherits the environment
     monkeypatch.setenv("OPENBLAS_NUM_THREADS", os.environ.get("OPENBLAS_NUM_THREADS", "1"))
     monkeypatch.setenv("MPLBACKEND", "module://matplotlib_inline.backend_inline")
