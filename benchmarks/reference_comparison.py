@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cimpc_drake.planning import motions
+from cimpc_drake.tasks import registry as motions
 from cimpc_drake.planning.trajopt import make_model, total_mass
 
 GRAVITY = 9.81
@@ -63,7 +63,7 @@ def main(argv=None) -> int:
         return 2
     out = {}
     for ours, (theirs, fwd) in PAIRS.items():
-        if ours not in motions.MOTIONS or not motions.reference_path(ours).is_file():
+        if ours not in motions.motion_names() or not motions.reference_path(ours).is_file():
             continue
         path = args.references / f"{theirs}.npz"
         if not path.is_file():

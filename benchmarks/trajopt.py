@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from cimpc_drake.planning import motions
+from cimpc_drake.tasks import registry as motions
 from cimpc_drake.planning.trajopt import make_model, optimize, replay
 
 

@@ -121,7 +121,7 @@ def _run(args) -> int:
 
 def _reference(args) -> int:
     """``cimpc reference list | generate NAME [--out FILE] | check NAME [--json FILE]``."""
-    from cimpc_drake.planning import motions
+    from cimpc_drake.tasks import registry as motions
 
     if args.action == "list":
         for name in motions.motion_names():

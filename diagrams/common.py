@@ -13,7 +13,12 @@ from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import VectorLogSink
 from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 
-__all__ = ["ImpulseSchedule", "AddStateVisualizer", "Scenario", "ScenarioResult", "run_scenario"]
+from cimpc_drake.planning.tracking import PlanStatus
+
+from cimpc_drake.systems.cimpc_controller import diagnostic
+
+__all__ = ["ImpulseSchedule", "AddPushes", "AddSimulatedRobot", "AddStateVisualizer", "Scenario", "ScenarioResult",
+           "SimulatedRobot", "run_scenario", "simulator_step"]
 
 
 class ImpulseSchedule(LeafSystem):
@@ -74,6 +79,8 @@ class Scenario:
     reference: object
     success: callable  # (ScenarioResult) -> (bool, reason)
     extra: dict = field(default_factory=dict)
+    spec: object = None  # the RobotSpec
+    forward_index: int | None = None  # q index of the forward coordinate (progress), None: none
 
 
 @dataclass
@@ -89,6 +96,11 @@ class ScenarioResult:
     solve_ms: np.ndarray
     success: bool = False
     failure_reason: str = ""
+    forward_index: int | None = None
+
+    def diagnostic(self, name: str) -> np.ndarray:
+        """The controller's diagnostic ``name`` (see ``DIAGNOSTICS``), one entry per update."""
+        return diagnostic(self.diagnostics, name) if len(self.diagnostics) else np.zeros(0)
 
     def summary(self, reference, period_ms: float) -> dict:
         s = self.solve_ms
@@ -97,6 +109,7 @@ class ScenarioResult:
         q = self.x[:, :nq]
         knots = np.round(self.t / reference.h).astype(int)
         qref = reference.q_at(knots + 1)
+        f = self.forward_index
         return {
             "scenario": self.scenario, "plant": self.plant, "sim_time_s": self.sim_time_s,
             "wall_time_s": self.wall_time_s,
@@ -107,14 +120,15 @@ class ScenarioResult:
                 "solve_ms": {"mean": float(np.mean(s)), "p50": float(np.percentile(s, 50)),
                              "p95": float(np.percentile(s, 95)), "max": float(np.max(s))} if len(s) else {},
                 "overruns": int(np.sum(s > period_ms)),
-                "lcp_failures": int(np.sum(d[:, 3] > 0)) if len(d) else 0,
-                "newton_failures": int(np.sum(d[:, 2] == 3)) if len(d) else 0,
-                "fallbacks": int(np.sum(d[:, 4] > 0)) if len(d) else 0,
+                "lcp_failures": int(np.sum(self.diagnostic("lcp_failures") > 0)),
+                "newton_failures": int(np.sum(self.diagnostic("plan_status") == int(PlanStatus.NEWTON_FAILURE))),
+                "fallbacks": int(np.sum(self.diagnostic("fallback") > 0)),
             },
             "tracking": {
                 "q_rms": float(np.sqrt(np.mean((q - qref) ** 2))),
-                "x_progress_m": float(q[-1, 0] - q[0, 0]),
-                "reference_x_progress_m": float(qref[-1, 0] - qref[0, 0]),
+                # along the robot's forward coordinate (None: the robot has none, e.g. the pushbot)
+                "x_progress_m": None if f is None else float(q[-1, f] - q[0, f]),
+                "reference_x_progress_m": None if f is None else float(qref[-1, f] - qref[0, f]),
             },
         }
 
@@ -130,8 +144,6 @@ def run_scenario(sc: Scenario, duration: float, *, record: str | None = None) ->
         pctx = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
         plant.SetPositions(pctx, mi, q0)
         plant.SetVelocities(pctx, mi, v0)
-    sc.controller.solve_times.clear()
-    sc.controller.timings.clear()
     if record and sc.visualizer is not None:
         sc.visualizer.StartRecording()
     t0 = time.perf_counter()
@@ -146,11 +158,21 @@ def run_scenario(sc: Scenario, duration: float, *, record: str | None = None) ->
         sc.visualizer.PublishRecording()
         with open(record, "w") as fh:
             fh.write(sc.meshcat.StaticHtml())
+    diag = updates_of(dlog, sc.controller.h)
     res = ScenarioResult(sc.name, sc.plant_kind, duration, wall, slog.sample_times(), slog.data().T,
-                         dlog.data().T, None if flog is None else flog.data().T,
-                         np.array(sc.controller.solve_times) * 1e3)
+                         diag, None if flog is None else flog.data().T, diagnostic(diag, "solve_ms"),
+                         forward_index=sc.forward_index)
     res.success, res.failure_reason = sc.success(res)
     return res
+
+
+def updates_of(diag_log, period: float) -> np.ndarray:
+    """The controller's per-update diagnostics rows from its log (a VectorLogSink publishing
+    every ``period``): the sample at t = k·period (k ≥ 1) holds the update made at
+    (k − 1)·period (publishing ends a step, the update at that time starts the next),
+    the sample at t = 0, before any update, is dropped."""
+    t = diag_log.sample_times()
+    return diag_log.data().T[t > 0.5 * period]
 
 
 def simulator_step(h: float, substeps, default: int) -> float:
@@ -173,7 +195,7 @@ class SimulatedRobot:
 
     kind: str  # "lcp" or "drake"
     state_port: object  # plant-style (q, v)
-    force_port: object  # normal forces first (nc), per contact
+    force_port: object  # normal forces (N), one per contact in contact order (both plants)
     command_port: object  # inputs as forces/torques, in the robot's input order
     step: float  # simulator time step (s)
     visualizer: object | None
@@ -184,14 +206,17 @@ class SimulatedRobot:
 
 def AddSimulatedRobot(builder, spec, model, plant: str, *, step: float, q0, v0=None, meshcat=None,
                       render_box=(-1.5, 1.5, -0.2, 1.6), camera=None,
-                      drake_time_step: float = 1e-3, terrain=None) -> SimulatedRobot:
+                      drake_time_step: float = 1e-3, terrain=None, name: str | None = None) -> SimulatedRobot:
     """Add the robot's simulator to ``builder``: the LcpSimulator on ``model`` at ``step``, or
     Drake's MultibodyPlant (point contact, SAP, ``drake_time_step``) from the same model file,
     with a Meshcat visualiser when ``meshcat`` is given: a 2-D view of ``render_box``
     (xmin, xmax, zmin, zmax) for planar robots, else a perspective 3-D view from
     ``camera`` = (eye, target) in world coordinates (None: :func:`default_camera` of q0).
     ``terrain``: the Terrain of the MultibodyPlant and the Meshcat view (None: the robot's;
-    the LcpSimulator simulates ``model``, with its own terrain)."""
+    the LcpSimulator simulates ``model``, with its own terrain).  ``name``: the simulator
+    system's name (the LcpSimulator; None: its default), for several robots in one diagram.
+    ``force_port`` of the result is the normal contact forces (nc, N) on both plants: it
+    connects to the controller's ``contact_forces`` input as is."""
     from cimpc_drake.contact.plant import add_robot_plant
     from cimpc_drake.systems import AddContactForceReporter, AddLcpSimulator, AddRobotInputs
 
@@ -201,11 +226,11 @@ def AddSimulatedRobot(builder, spec, model, plant: str, *, step: float, q0, v0=N
     v0 = np.zeros_like(q0) if v0 is None else np.asarray(v0, dtype=float)
     vis = None
     if plant == "lcp":
-        sim = AddLcpSimulator(builder, model, step, q0=q0, v0=v0)
+        sim = AddLcpSimulator(builder, model, step, q0=q0, v0=v0, **({} if name is None else {"name": name}))
         if meshcat is not None:
             vis, _ = AddStateVisualizer(builder, spec, spec.terrain() if terrain is None else terrain,
                                         sim.state_port, meshcat, planar=spec.planar)
-        robot = SimulatedRobot("lcp", sim.state_port, sim.contact_forces_port, sim.u_port, step, vis, None,
+        robot = SimulatedRobot("lcp", sim.state_port, sim.normal_forces_port, sim.u_port, step, vis, None,
                                impulse_port=sim.impulse_port)
     else:
         mbp, scene_graph, mi = add_robot_plant(builder, spec, terrain=terrain, time_step=drake_time_step)

@@ -1,108 +1,137 @@
-"""Gait scenarios: a robot tracking a generated periodic (or in-place) reference on flat ground.
+"""Tracking scenarios: a robot tracking a reference (a shipped one or the user's own) under CI-MPC.
 
-One builder for every legged robot; what differs per robot (controller
-settings, simulator sub-steps, what counts as a fall) is data in its robot
-module: ``CONTROLLER``, ``SUBSTEPS`` and ``FALL`` (minimum base height
-``height_min``, maximum |angle − nominal| ``pitch_max`` of each coordinate named
-in ``attitude``, default ``("base_pitch",)``; a 3-D robot falls by pitch or roll).
+One builder for every robot; what differs per robot (controller settings,
+simulator sub-steps, what counts as a fall, the forward coordinate, the view)
+is the typed :class:`~cimpc_drake.robots.spec.RobotDefaults` of its spec
+(``spec.defaults``).  A user's robot registered with
+:func:`cimpc_drake.robots.register_robot` runs through the same builder:
+
+    spec = register_robot(RobotSpec(name="my_robot", model_file="/abs/path/robot.sdf", ...,
+                                    defaults=RobotDefaults(...)))
+    sc = build_gait(robot=spec, reference=my_reference, name="my-robot-walk", plant="drake")
+    res = run_scenario(sc, 2.0)
 """
 
 from __future__ import annotations
 
-import importlib
+import copy
 
 import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 
 from cimpc_drake.contact.model import PlantContactModel
-from cimpc_drake.robots import get_robot
-from cimpc_drake.systems.cimpc_controller import AddCiMpcController, CiMpcConfig
+from cimpc_drake.planning.reference import Reference
+from cimpc_drake.robots import RobotSpec, get_robot
+from cimpc_drake.systems.cimpc_controller import AddCiMpcController
 
 from .common import AddSimulatedRobot, Scenario, add_logger, simulator_step
+
+__all__ = ["build_gait", "fall_check", "DRAKE_TIME_STEP"]
 
 DRAKE_TIME_STEP = 1e-3  # s
 
 
-def build_gait(*, robot: str, reference: str, name: str, plant: str = "lcp", meshcat=None, config=None,
-               substeps: int | None = None, q_rms_max: float = 0.05, render_box=(-1.0, 3.0, -0.2, 1.4),
-               progress_tol: float = 0.2, camera=None, terrain=None, controller: str = "CONTROLLER",
-               success=None) -> Scenario:
-    """Build a diagram of ``robot`` tracking the shipped reference ``reference`` with CI-MPC.
+def fall_check(spec: RobotSpec):
+    """(q) -> reason or "" from the robot's :class:`~cimpc_drake.robots.spec.FallCriterion`
+    (coordinates by name): base height at or below ``height_min``, or an attitude coordinate
+    ``attitude_max`` or more away from its nominal value."""
+    fall = spec.defaults.fall if spec.defaults is not None else None
+    if fall is None:
+        return lambda q: ""
+    iz = spec.index(fall.height)
+    ia = [spec.index(a) for a in fall.attitude]
+    att0 = np.asarray(spec.q_nominal, dtype=float)[ia]
+
+    def check(q) -> str:
+        if ia:
+            dev = np.abs(q[:, ia] - att0)
+            if np.any(dev >= fall.attitude_max):
+                worst = fall.attitude[int(np.argmax(dev.max(axis=0)))].removeprefix("base_")
+                return f"fell: |{worst} - nominal| >= {fall.attitude_max} rad"
+        if np.any(q[:, iz] <= fall.height_min):
+            return f"fell: base height <= {fall.height_min} m"
+        return ""
+
+    return check
+
+
+def build_gait(*, robot, reference, name: str, plant: str = "lcp", meshcat=None, config=None,
+               substeps: int | None = None, q_rms_max: float = 0.05, render_box=None,
+               progress_tol: float = 0.2, camera=None, terrain=None, success=None,
+               controller_name: str = "cimpc_controller") -> Scenario:
+    """Build a diagram of ``robot`` tracking ``reference`` with CI-MPC.
 
     Args:
-        robot: registry name.
-        reference: name of a shipped reference (``cimpc reference list``).
+        robot: registry name or a :class:`~cimpc_drake.robots.RobotSpec` (with ``defaults``).
+        reference: name of a shipped reference (``cimpc reference list``) or a
+            :class:`~cimpc_drake.planning.Reference` made for the robot.
         name: the scenario's name.
-        plant: ``"lcp"`` (LcpSimulator at h / SUBSTEPS) or ``"drake"`` (MultibodyPlant, SAP, 1 ms).
+        plant: ``"lcp"`` (LcpSimulator at h / substeps) or ``"drake"`` (MultibodyPlant, SAP, 1 ms).
         meshcat: a Meshcat instance (None: no visualiser).
-        config: :class:`~cimpc_drake.systems.cimpc_controller.CiMpcConfig` (default: the robot's).
-        substeps: LcpSimulator steps per reference step (None: the robot's SUBSTEPS); the
+        config: :class:`~cimpc_drake.planning.config.CiMpcConfig` (default: ``spec.defaults.controller``).
+        substeps: LcpSimulator steps per reference step (None: ``spec.defaults.substeps``); the
             paper's sampling-rate study (§V-A) runs 5 and 10.
         q_rms_max: the tracking bound of the success criterion.
-        render_box: 2-D view (planar robots); camera: (eye, target) of the 3-D view
-            (other robots; None: the default of AddSimulatedRobot).
+        render_box: 2-D view (planar robots; None: ``spec.defaults.render_box``); camera:
+            (eye, target) of the 3-D view (None: ``spec.defaults.camera`` or a view of the base).
         progress_tol: allowed relative deviation of the forward progress from the reference's.
         terrain: zero-argument callable returning the Terrain seen by the planner's model,
             the simulated plant (either kind) and the Meshcat view (None: the robot's).
-        controller: name of the CiMpcConfig data dict in the robot module (when ``config`` is None).
         success: callable(result, reference) -> (bool, reason) replacing the default criterion.
-    With ``impact_threshold`` set in the controller settings the measured contact forces
-    feed the contact-height heuristic (eq. 38).
-    Default success: no fall (base height and attitude within the robot's FALL limits), forward
-    progress within ``progress_tol`` of the reference's, q_rms <= ``q_rms_max``.
+        controller_name: the controller system's name in the diagram.
+    With ``impact_threshold`` set in the controller settings the measured normal contact
+    forces feed the contact-height heuristic (eq. 38).
+    Default success: no fall (``spec.defaults.fall``), forward progress along
+    ``spec.defaults.forward`` within ``progress_tol`` of the reference's, q_rms <= ``q_rms_max``.
     """
-    from cimpc_drake.planning.motions import load_reference
-
     if not (np.isfinite(progress_tol) and progress_tol > 0):
         raise ValueError(f"progress_tol must be positive, got {progress_tol!r}")
-    spec = get_robot(robot)
-    defaults = importlib.import_module(f"cimpc_drake.robots.{robot}")
-    ref = load_reference(reference)
-    if ref.robot != robot:
-        raise ValueError(f"reference {reference!r} was made for {ref.robot!r}, not {robot!r}")
-    cfg = config or CiMpcConfig(**getattr(defaults, controller))
+    spec = robot if isinstance(robot, RobotSpec) else get_robot(robot)
+    defaults = spec.defaults
+    if defaults is None and (config is None or substeps is None):
+        raise ValueError(f"robot: {spec.name!r} has no defaults (RobotSpec.defaults); give config and substeps")
+    if isinstance(reference, Reference):
+        ref = reference
+    elif isinstance(reference, str):
+        from cimpc_drake.tasks import load_reference
+
+        ref = load_reference(reference)
+    else:
+        raise TypeError(f"reference must be a Reference or a shipped reference name, got {type(reference).__name__}")
+    if ref.robot != spec.name:
+        raise ValueError(f"reference: made for {ref.robot!r}, not {spec.name!r}")
+    cfg = config if config is not None else copy.deepcopy(defaults.controller)
     h = ref.h
     terr = None if terrain is None else terrain()
     model = PlantContactModel.from_spec(spec, terrain=terr)
     b = DiagramBuilder()
-    ctrl = AddCiMpcController(b, model, ref, cfg)
-    sim_h = simulator_step(h, substeps, defaults.SUBSTEPS)
+    ctrl = AddCiMpcController(b, model, ref, cfg, name=controller_name)
+    sim_h = simulator_step(h, substeps, None if defaults is None else defaults.substeps)
+    if render_box is None:
+        render_box = (-1.5, 1.5, -0.2, 1.6) if defaults is None else defaults.render_box
+    if camera is None and defaults is not None:
+        camera = defaults.camera
     sim = AddSimulatedRobot(b, spec, model, plant, step=sim_h, q0=ref.q[1], v0=(ref.q[1] - ref.q[0]) / h,
                             meshcat=meshcat, render_box=render_box, camera=camera,
                             drake_time_step=DRAKE_TIME_STEP, terrain=terr)
     b.Connect(sim.state_port, ctrl.state_port)
-    if cfg.impact_threshold is not None:  # measured normal forces (the first nc entries) drive eq. 38
-        from pydrake.systems.primitives import MatrixGain
-
-        normal = b.AddSystem(MatrixGain(np.eye(model.nc, sim.force_port.size())))
-        b.Connect(sim.force_port, normal.get_input_port())
-        b.Connect(normal.get_output_port(), ctrl.contact_forces_port)
+    if cfg.impact_threshold is not None:  # measured normal forces (N, per contact) drive eq. 38
+        b.Connect(sim.force_port, ctrl.contact_forces_port)
     b.Connect(ctrl.control_port, sim.command_port)
     log_h = sim_h if plant == "lcp" else 0.005
     slog = add_logger(b, sim.state_port, log_h)
     dlog = add_logger(b, ctrl.diagnostics_port, h)
     flog = add_logger(b, sim.force_port, log_h)
     diagram = b.Build()
-    iz = spec.position_names.index("base_z")
-    attitude = tuple(defaults.FALL.get("attitude", ("base_pitch",)))
-    unknown = [a for a in attitude if a not in spec.position_names]
-    if unknown or not attitude:
-        raise ValueError(f"FALL attitude of {robot!r} must name coordinates of {spec.position_names}, got {attitude}")
-    ia = [spec.position_names.index(a) for a in attitude]
-    z_min, pitch_max = defaults.FALL["height_min"], defaults.FALL["pitch_max"]
-    att0 = np.asarray(spec.q_nominal, dtype=float)[ia]
+    fell = fall_check(spec)
 
     def default_success(res):
-        q = res.x[:, : spec.nq]
-        dev = np.abs(q[:, ia] - att0)
-        if np.any(dev >= pitch_max):
-            worst = attitude[int(np.argmax(dev.max(axis=0)))].removeprefix("base_")
-            return False, f"fell: |{worst} - nominal| >= {pitch_max} rad"
-        if np.any(q[:, iz] <= z_min):
-            return False, f"fell: base height <= {z_min} m"
+        why = fell(res.x[:, : spec.nq])
+        if why:
+            return False, why
         s = res.summary(ref, h * 1e3)
         prog, ref_prog = s["tracking"]["x_progress_m"], s["tracking"]["reference_x_progress_m"]
-        if abs(ref_prog) > 1e-6 and abs(prog - ref_prog) > progress_tol * abs(ref_prog):
+        if prog is not None and abs(ref_prog) > 1e-6 and abs(prog - ref_prog) > progress_tol * abs(ref_prog):
             return False, (f"forward progress {prog:.3f} m vs reference {ref_prog:.3f} m "
                            f"(> {100 * progress_tol:g} % off)")
         if s["tracking"]["q_rms"] > q_rms_max:
@@ -110,5 +139,6 @@ def build_gait(*, robot: str, reference: str, name: str, plant: str = "lcp", mes
         return True, ""
 
     judge = default_success if success is None else (lambda res: success(res, ref))
+    forward = None if defaults is None or defaults.forward is None else spec.index(defaults.forward)
     return Scenario(name, plant, diagram, ctrl, slog, dlog, flog, sim.visualizer, meshcat, ref, judge,
-                    extra={"initial_plant_state": sim.initial_state})
+                    extra={"initial_plant_state": sim.initial_state}, spec=spec, forward_index=forward)

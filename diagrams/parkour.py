@@ -4,12 +4,15 @@ or MultibodyPlant) and the Meshcat view all see the staircase."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 
+from cimpc_drake.constants import GRAVITY
 from cimpc_drake.contact.model import PlantContactModel
 from cimpc_drake.robots import get_robot
+from cimpc_drake.tasks.parkour import STAIR_COUNT, parkour_terrain
 
 from .common import Scenario
 from .gait import build_gait
@@ -22,6 +25,7 @@ GAP_TOL = 0.02  # m: foot above its tread within this
 FLIP_PITCH_TOL = 0.5  # rad: |pitch − 2π| at the end
 DEVIATION_MAX = 1.0  # rad: |pitch − reference pitch| beyond this is a fall
 HEIGHT_MIN = 0.2  # m: base height above the terrain under it
+IMPACT_THRESHOLD = 0.05  # N·s: the contact-height heuristic (eq. 38) re-seats the planner's ground at landings
 
 
 def parkour_success(res, ref, model, *, stairs: int | None = None) -> tuple[bool, str]:
@@ -35,15 +39,15 @@ def parkour_success(res, ref, model, *, stairs: int | None = None) -> tuple[bool
     the reference's end: the pitch ended within ``FLIP_PITCH_TOL`` of 2π, standing (as in 2)
     on the top tread over the last ``STAND_WINDOW``.
     """
-    from cimpc_drake.robots import hopper as hp
-
+    spec = get_robot("hopper")
     nq = model.nq
     q = res.x[:, :nq]
     t = res.t
-    ip, iz = 2, 1
-    levels = hp.parkour_terrain()["ground"].levels()
+    ix, iz, ip = spec.index("base_x"), spec.index("base_z"), spec.index("base_pitch")
+    foot = spec.contact_index("foot")
+    levels = parkour_terrain()["ground"].levels()
     surface = model.terrain["ground"]
-    ground_z = surface.height(q[:, 0])
+    ground_z = surface.height(q[:, ix])
     if np.any(q[:, iz] - ground_z < HEIGHT_MIN):
         k = int(np.argmax(q[:, iz] - ground_z < HEIGHT_MIN))
         return False, f"fell: base {HEIGHT_MIN} m above the terrain at t = {t[k]:.2f} s"
@@ -52,16 +56,16 @@ def parkour_success(res, ref, model, *, stairs: int | None = None) -> tuple[bool
     if np.any(dev > DEVIATION_MAX):
         k = int(np.argmax(dev > DEVIATION_MAX))
         return False, f"fell: pitch {dev[k]:.2f} rad off the reference at t = {t[k]:.2f} s"
-    weight = float(model.plant.CalcTotalMass(model.context)) * 9.81
-    fn = res.forces[:, 0] if res.forces is not None else None
+    weight = float(model.plant.CalcTotalMass(model.context)) * GRAVITY
+    fn = res.forces[:, foot] if res.forces is not None else None
 
     def stands(t_end: float, tread) -> str:
         a, b, z = tread
         sel = (t >= t_end - STAND_WINDOW) & (t <= t_end + 1e-9)
         if not sel.any():
             return f"no samples before t = {t_end:.2f} s"
-        feet = np.array([model.contact_positions(qk)[0] for qk in q[sel]])
-        gaps = np.array([model.evaluate(qk).phi[0] for qk in q[sel]])
+        feet = np.array([model.contact_positions(qk)[foot] for qk in q[sel]])
+        gaps = np.array([model.evaluate(qk).phi[foot] for qk in q[sel]])
         if not np.all((feet[:, 0] > a) & (feet[:, 0] < b)):
             return f"foot off the tread [{a}, {b}] (x in [{feet[:, 0].min():.3f}, {feet[:, 0].max():.3f}])"
         if np.max(gaps) > GAP_TOL:
@@ -71,7 +75,7 @@ def parkour_success(res, ref, model, *, stairs: int | None = None) -> tuple[bool
         return ""
 
     ends = [int(s["first_knot"]) + int(s["T"]) for s in ref.metadata["segments"]]
-    n = hp.STAIR_COUNT if stairs is None else int(stairs)
+    n = STAIR_COUNT if stairs is None else int(stairs)
     for k in range(n):
         t_stand = ends[k] * ref.h
         if t[-1] < t_stand:
@@ -98,13 +102,14 @@ def build_hopper_parkour(*, plant: str = "lcp", meshcat=None, config=None, subst
     ``stairs``: judge only the first ``stairs`` stair landings (a short run); None: the whole task.
     Success: :func:`parkour_success`.
     """
-    from cimpc_drake.robots import hopper as hp
-
-    model = PlantContactModel.from_spec(get_robot("hopper"), terrain=hp.parkour_terrain())
+    spec = get_robot("hopper")
+    model = PlantContactModel.from_spec(spec, terrain=parkour_terrain())
+    if config is None:  # the hopper's weights (the pitch weight tracks the flip) and eq. 38 at landings
+        config = dataclasses.replace(spec.defaults.controller, impact_threshold=IMPACT_THRESHOLD)
 
     def success(res, ref):
         return parkour_success(res, ref, model, stairs=stairs)
 
-    return build_gait(robot="hopper", reference="hopper_parkour", name="hopper-parkour", plant=plant,
-                      meshcat=meshcat, config=config, substeps=substeps, terrain=hp.parkour_terrain,
-                      controller="PARKOUR_CONTROLLER", success=success, render_box=(-0.8, 2.8, -0.2, 2.4))
+    return build_gait(robot=spec, reference="hopper_parkour", name="hopper-parkour", plant=plant,
+                      meshcat=meshcat, config=config, substeps=substeps, terrain=parkour_terrain,
+                      success=success, render_box=(-0.8, 2.8, -0.2, 2.4))

@@ -11,10 +11,11 @@ import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 
 from cimpc_drake.contact.model import PlantContactModel
+import copy
+
 from cimpc_drake.planning import Reference
 from cimpc_drake.robots import get_robot
-from cimpc_drake.robots import pushbot as pushbot_defaults
-from cimpc_drake.systems.cimpc_controller import AddCiMpcController, CiMpcConfig
+from cimpc_drake.systems.cimpc_controller import AddCiMpcController
 
 from .common import AddPushes, AddSimulatedRobot, Scenario, add_logger, simulator_step
 
@@ -32,16 +33,20 @@ def build_pushbot_push(*, plant: str = "lcp", meshcat=None, config=None, push_ti
         plant: ``"lcp"`` (the LcpSimulator at h / substeps) or ``"drake"``
             (MultibodyPlant, point contact, SAP, 1 ms, from the same model file).
         meshcat: a Meshcat instance for visualisation (None: no visualiser).
-        config: :class:`~cimpc_drake.systems.cimpc_controller.CiMpcConfig` (default: the robot's).
-        push_times, push_impulses: the disturbances (impulses on the pole angle).
-        substeps: simulator steps per controller update (None: the robot's SUBSTEPS).
+        config: :class:`~cimpc_drake.planning.config.CiMpcConfig` (default: the robot's
+            ``spec.defaults.controller``).
+        push_times, push_impulses: the disturbances (impulses on the pole angle, N·m·s).
+        substeps: simulator steps per controller update (None: ``spec.defaults.substeps``).
         planner_contact: False gives the planner a model whose walls are out of
             reach (the contrast experiment: without contact in the model the
             policy cannot use the walls).
     """
     spec = get_robot("pushbot")
-    cfg = config or CiMpcConfig(**pushbot_defaults.CONTROLLER)
-    h = pushbot_defaults.TIME_STEP
+    defaults = spec.defaults
+    cfg = config if config is not None else copy.deepcopy(defaults.controller)
+    h = defaults.time_step
+    ipole = spec.index("pole_pivot")
+    walls = [spec.contact_index(c) for c in ("arm_end_left", "arm_end_right")]
     model = PlantContactModel.from_spec(spec)
     planner = model
     if not planner_contact:
@@ -52,13 +57,13 @@ def build_pushbot_push(*, plant: str = "lcp", meshcat=None, config=None, push_ti
     ref = Reference.constant("pushbot", spec.q_nominal, T, h, model.nu, model.nc, model.friction_directions)
     b = DiagramBuilder()
     ctrl = AddCiMpcController(b, planner, ref, cfg)
-    sim_h = simulator_step(h, substeps, pushbot_defaults.SUBSTEPS)
+    sim_h = simulator_step(h, substeps, defaults.substeps)
     robot = AddSimulatedRobot(b, spec, model, plant, step=sim_h, q0=spec.q_nominal, meshcat=meshcat,
                               drake_time_step=DRAKE_TIME_STEP)
     b.Connect(robot.state_port, ctrl.state_port)
     b.Connect(ctrl.control_port, robot.command_port)
     pushes = np.zeros((len(push_times), model.nq))
-    pushes[:, 0] = push_impulses
+    pushes[:, ipole] = push_impulses
     AddPushes(b, robot, model.nq, push_times, pushes)
     slog = add_logger(b, robot.state_port, sim_h)
     dlog = add_logger(b, ctrl.diagnostics_port, h)
@@ -66,7 +71,7 @@ def build_pushbot_push(*, plant: str = "lcp", meshcat=None, config=None, push_ti
     diagram = b.Build()
 
     def success(res):
-        th = res.x[:, 0]
+        th = res.x[:, ipole]
         t = res.t
         if np.any(np.abs(th) > 1.2):
             return False, "the pole fell (|theta| > 1.2 rad)"
@@ -76,9 +81,10 @@ def build_pushbot_push(*, plant: str = "lcp", meshcat=None, config=None, push_ti
                 return False, f"not within 0.05 rad of upright 2 s after the push at {tp} s"
         for tp in push_times:  # the recovery from every push uses a wall
             during = (t >= tp) & (t < tp + 2.0)
-            if during.any() and res.forces[during, :2].max() <= 1e-6:
+            if during.any() and res.forces[during][:, walls].max() <= 1e-6:
                 return False, f"the arm never touched a wall while recovering from the push at {tp} s"
         return True, ""
 
     return Scenario("pushbot-push", plant, diagram, ctrl, slog, dlog, flog, robot.visualizer, meshcat, ref,
-                    success, extra={"push_times": push_times, "initial_plant_state": robot.initial_state})
+                    success, extra={"push_times": push_times, "initial_plant_state": robot.initial_state},
+                    spec=spec, forward_index=None)

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from cimpc_drake.contact.dynamics import _momentum_residual
-from cimpc_drake.planning import motions
-from cimpc_drake.planning.biped_walk import LEG_SWAP, SWING, biped_walk
+from cimpc_drake.tasks import registry as motions
+from cimpc_drake.tasks.biped import LEG_SWAP, SWING, biped_walk
 from cimpc_drake.planning.trajopt import Mirror, Stage, TrajectoryOptimizer, Waypoint, make_model
 
 
@@ -102,7 +102,7 @@ def test_normal_impulse_waypoint_needs_knots_from_2(biped_model):
 def test_shipped_walk_is_a_mirrored_cycle_with_loaded_stance_contacts():
     """Second half = first half with the legs swapped; every toe and heel carries at least
     the stance impulse where the schedule puts it on the ground."""
-    from cimpc_drake.planning.biped_walk import STANCE_IMPULSE
+    from cimpc_drake.tasks.biped import STANCE_IMPULSE
 
     m = motions.get_motion("biped_walk")
     ref = motions.load_reference("biped_walk")

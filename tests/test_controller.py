@@ -1,5 +1,7 @@
 """CiMpcController in Diagrams: closed loop, faults, Meshcat recording."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from pydrake.geometry import Meshcat, MeshcatParams
@@ -12,11 +14,12 @@ from cimpc_drake.diagrams.common import AddStateVisualizer
 from cimpc_drake.planning import Reference
 from cimpc_drake.planning.tracking import PlanStatus
 from cimpc_drake.robots import get_robot
-from cimpc_drake.robots import pushbot as pushbot_defaults
 from cimpc_drake.systems import AddLcpSimulator
 from cimpc_drake.systems.cimpc_controller import DIAGNOSTICS, AddCiMpcController, CiMpcConfig
 
-H_STEP = pushbot_defaults.TIME_STEP
+PUSHBOT = get_robot("pushbot").defaults
+H_STEP = PUSHBOT.time_step
+CONTROLLER = dataclasses.asdict(PUSHBOT.controller)
 D = {name: i for i, name in enumerate(DIAGNOSTICS)}
 
 
@@ -24,7 +27,7 @@ def _hand_built(meshcat=None, q0=(0.1, 0.0), horizon=20):
     spec = get_robot("pushbot")
     model = PlantContactModel.from_spec(spec)
     ref = Reference.constant("pushbot", spec.q_nominal, 30, H_STEP, model.nu, model.nc, model.friction_directions)
-    cfg = CiMpcConfig(**{**pushbot_defaults.CONTROLLER, "horizon": horizon,
+    cfg = CiMpcConfig(**{**CONTROLLER, "horizon": horizon,
                          "q_weights": [10.0, 1.0]})
     b = DiagramBuilder()
     sim = AddLcpSimulator(b, model, H_STEP / 2, q0=np.array(q0))
@@ -73,7 +76,7 @@ def test_nan_state_estimate_holds_a_safe_command():
     ref = Reference.constant("pushbot", spec.q_nominal, 30, H_STEP, model.nu, model.nc, model.friction_directions)
     b = DiagramBuilder()
     sim = AddLcpSimulator(b, model, H_STEP / 2, q0=np.array([0.05, 0.0]))
-    ctrl = AddCiMpcController(b, model, ref, CiMpcConfig(**{**pushbot_defaults.CONTROLLER, "horizon": 20,
+    ctrl = AddCiMpcController(b, model, ref, CiMpcConfig(**{**CONTROLLER, "horizon": 20,
                                                             "q_weights": [10.0, 1.0]}))
     filt = b.AddSystem(NanAfter(4))
     b.Connect(sim.state_port, filt.inp)
@@ -150,7 +153,7 @@ def test_config_validation():
         AddCiMpcController(DiagramBuilder(), model, ref, CiMpcConfig(horizon=10, q_weights=[1.0],
                                                                       v_weights=[1.0, 1.0], u_weights=[1.0, 1.0]))
     with pytest.raises(ValueError, match="input_limits"):
-        AddCiMpcController(DiagramBuilder(), model, ref, CiMpcConfig(**{**pushbot_defaults.CONTROLLER,
+        AddCiMpcController(DiagramBuilder(), model, ref, CiMpcConfig(**{**CONTROLLER,
                                                                         "input_limits": [1.0, -1.0]}))
     with pytest.raises(ValueError, match="duration"):
         run_scenario(build_pushbot_push(), -1.0)
@@ -165,7 +168,7 @@ def test_contact_height_heuristic_moves_the_planner_surface():
     spec = get_robot("pushbot")
     model = PlantContactModel.from_spec(spec)
     ref = Reference.constant("pushbot", spec.q_nominal, 30, H_STEP, model.nu, model.nc, model.friction_directions)
-    cfg = CiMpcConfig(**{**pushbot_defaults.CONTROLLER, "horizon": 10, "q_weights": [10.0, 1.0],
+    cfg = CiMpcConfig(**{**CONTROLLER, "horizon": 10, "q_weights": [10.0, 1.0],
                          "impact_threshold": 0.05})
     b = DiagramBuilder()
     q0 = np.array([0.1, 0.3])  # arm end at x = sin 0.1 + 0.3 cos 0.1, 0.1 m from the right wall
@@ -221,7 +224,7 @@ def test_hopper_in_place_tracks_its_generated_reference(plant):
 def test_config_round_trips_through_yaml(tmp_path):
     from pydrake.common.yaml import yaml_dump_typed
 
-    cfg = CiMpcConfig(**pushbot_defaults.CONTROLLER)
+    cfg = CiMpcConfig(**CONTROLLER)
     path = tmp_path / "pushbot.yaml"
     path.write_text(yaml_dump_typed(cfg))
     assert CiMpcConfig.from_yaml(str(path)) == cfg

@@ -7,7 +7,7 @@ import re
 import numpy as np
 import pytest
 
-from cimpc_drake.planning import motions
+from cimpc_drake.tasks import registry as motions
 from cimpc_drake.planning.trajopt import TrajectoryOptimizer, _StepConstraint, make_model
 
 MOTION = "hopper3d_forward"

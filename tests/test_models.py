@@ -324,3 +324,24 @@ def test_contact_layer_does_not_import_robots():
             else:
                 continue
             assert not any(m.startswith("cimpc_drake.robots") for m in mods), (path.name, mods)
+
+
+def test_shipped_robot_defaults_fit_their_robots():
+    """Typed defaults: every shipped robot's RobotDefaults names its own coordinates and has one
+    weight per coordinate/input; a misfit is named."""
+    import dataclasses as dc
+
+    from cimpc_drake.robots import FallCriterion, RobotDefaults, robot_names
+
+    for name in robot_names():
+        spec = get_robot(name)
+        assert isinstance(spec.defaults, RobotDefaults)
+        spec.check_defaults()
+    spec = get_robot("hopper")
+    bad = dc.replace(spec, defaults=dc.replace(spec.defaults, fall=FallCriterion(0.2, attitude=("base_roll",))))
+    with pytest.raises(ValueError, match="base_roll"):
+        bad.check_defaults()
+    with pytest.raises(ValueError, match="substeps"):
+        dc.replace(spec.defaults, substeps=0)
+    with pytest.raises(TypeError, match="controller"):
+        dc.replace(spec.defaults, controller=dict(horizon=10))

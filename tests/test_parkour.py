@@ -7,8 +7,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from cimpc_drake.planning import motions
-from cimpc_drake.planning.parkour import parkour_checks
+from cimpc_drake.tasks import registry as motions
+from cimpc_drake.tasks.parkour import parkour_checks
 from cimpc_drake.planning.segmented import SegmentedMotion, Shifted, stitch
 from cimpc_drake.planning.trajopt import Stage, TrajectoryOptimizer, check_motion, make_model
 

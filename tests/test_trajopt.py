@@ -6,7 +6,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from cimpc_drake.planning import Reference, motions
+from cimpc_drake.planning import Reference
+from cimpc_drake.tasks import registry as motions
 from cimpc_drake.contact.dynamics import _momentum_residual
 from cimpc_drake.planning.trajopt import (Stage, TrajectoryOptimizer, _StepConstraint, check_reference,
                                           make_model, replay)

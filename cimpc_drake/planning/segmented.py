@@ -69,6 +69,8 @@ class SegmentedMotion:
             if isinstance(s, MotionSpec):
                 if s.robot != self.robot:
                     raise ValueError(f"segments[{k}].robot is {s.robot!r}, not {self.robot!r}")
+                if s.spec is not segs[0].spec:
+                    raise ValueError(f"segments[{k}] must share the first segment's robot spec")
                 if s.h != segs[0].h:
                     raise ValueError(f"segments[{k}].h = {s.h} differs from the first segment's {segs[0].h}")
                 if s.terrain is not segs[0].terrain or s.friction != segs[0].friction:
@@ -142,6 +144,15 @@ class SegmentedMotion:
     @property
     def q_start(self):
         return self.segment_start(0)
+
+    @property
+    def spec(self):
+        """The robot spec (the first segment's)."""
+        return self.segments[0].spec
+
+    def optimize(self, *, model=None, progress: bool | None = None) -> TrajOptResult:
+        """:func:`optimize_segmented` of this motion (what :func:`~cimpc_drake.planning.trajopt.optimize` calls)."""
+        return optimize_segmented(self, model=model, progress=progress)
 
 
 

@@ -29,7 +29,7 @@ optionally, the relaxation γ∘s_φ ≤ ε (etc.) in a schedule of warm-started
 solves with increasing ρ and decreasing ε.
 
 Task terms come from a :class:`MotionSpec` (see
-:mod:`cimpc_drake.planning.motions` for the registry of shipped motions):
+:mod:`cimpc_drake.tasks` for the registry of shipped motions):
 periodicity with a stride (q_T = q_0 + s, q_{T+1} = q_1 + s), start
 configurations, waypoint bounds on coordinates or contact gaps over knot
 ranges, coordinate and input bounds, costs on input effort, configuration
@@ -54,6 +54,7 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
+from cimpc_drake.constants import GRAVITY
 from cimpc_drake.contact.dynamics import ContactLayout, _momentum_residual, nonlinear_step
 from cimpc_drake.planning.reference import Reference
 
@@ -61,9 +62,6 @@ __all__ = [
     "Waypoint", "Mirror", "MotionSpec", "TrajOptOptions", "Stage", "TrajOptResult", "TrajectoryOptimizer",
     "optimize", "check_reference", "check_motion", "replay", "inverse_dynamics_guess", "model_hash", "total_mass",
 ]
-
-GRAVITY = 9.81
-
 
 # ----------------------------------------------------------------------------- problem description
 @dataclass(frozen=True)
@@ -193,12 +191,12 @@ class Mirror:
 
 @dataclass(frozen=True)
 class MotionSpec:
-    """Everything that defines one reference motion (data; the registry lives in
-    :mod:`cimpc_drake.planning.motions`).
+    """Everything that defines one reference motion (data; the registry of the shipped
+    motions lives in :mod:`cimpc_drake.tasks`).
 
     Attributes:
         name: registry name (also the file name of the shipped reference).
-        robot: robot registry name.
+        robot: robot registry name (``spec.name``).
         T: number of steps; h: time step (s).
         guess: callable(spec, model, motion) → (T + 2, nq) configuration guess.
         q_start: fixed (q_0, q_1) as a (2, nq) array-like, or None (free).
@@ -223,6 +221,10 @@ class MotionSpec:
             0 .. T/2 + 1); None: the whole cycle.
         checks: optional callable(reference, model) → dict of task-specific check
             fields added by :func:`check_motion`.
+        spec: the robot's description (a ``RobotSpec``: model file, contacts, inputs,
+            q_nominal, ...); the planner never looks robots up by name, the task that
+            defines the motion hands the spec in.  None: give ``spec`` (and ``model``) to
+            :class:`TrajectoryOptimizer` yourself.
     """
 
     name: str
@@ -250,6 +252,12 @@ class MotionSpec:
     description: str = ""
     checks: Callable | None = None
     mirror: Mirror | None = None
+    spec: object = None
+
+    def __post_init__(self):
+        if self.spec is not None and getattr(self.spec, "name", None) != self.robot:
+            raise ValueError(f"spec: the spec of robot {getattr(self.spec, 'name', None)!r} "
+                             f"does not match robot {self.robot!r}")
 
 
 @dataclass
@@ -278,11 +286,12 @@ def total_mass(model) -> float:
 
 
 def make_model(motion: MotionSpec):
-    """(spec, PlantContactModel) of a motion's robot, terrain and μ."""
+    """(spec, PlantContactModel) of a motion's robot (``motion.spec``), terrain and μ."""
     from cimpc_drake.contact.model import PlantContactModel
-    from cimpc_drake.robots import get_robot
 
-    spec = get_robot(motion.robot)
+    spec = getattr(motion, "spec", None)
+    if spec is None:
+        raise ValueError(f"spec: motion {motion.name!r} has no robot spec (set MotionSpec.spec)")
     terrain = None if motion.terrain is None else motion.terrain()
     return spec, PlantContactModel.from_spec(spec, terrain=terrain, friction=motion.friction)
 
@@ -430,9 +439,9 @@ class TrajectoryOptimizer:
         if model is None:
             spec, model = make_model(motion)
         elif spec is None:
-            from cimpc_drake.robots import get_robot
-
-            spec = get_robot(motion.robot)
+            spec = motion.spec
+            if spec is None:
+                raise ValueError(f"spec: motion {motion.name!r} has no robot spec (set MotionSpec.spec)")
         self.motion, self.model, self.spec = motion, model, spec
         if not (isinstance(motion.T, int) and motion.T >= 2):
             raise ValueError(f"T must be an integer >= 2, got {motion.T!r}")
@@ -771,15 +780,15 @@ class _Bilinear:
 
 def optimize(motion: MotionSpec, *, guess: dict | None = None, stages=None, model=None,
              progress: bool | None = None) -> TrajOptResult:
-    """Solve ``motion`` (see :class:`TrajectoryOptimizer`; a
-    :class:`~cimpc_drake.planning.segmented.SegmentedMotion` is solved segment by
-    segment and stitched)."""
-    from cimpc_drake.planning.segmented import SegmentedMotion, optimize_segmented
-
-    if isinstance(motion, SegmentedMotion):
+    """Solve ``motion`` (see :class:`TrajectoryOptimizer`).  A motion that solves itself
+    (one with an ``optimize`` method, e.g. a
+    :class:`~cimpc_drake.planning.segmented.SegmentedMotion`, solved segment by segment and
+    stitched) is handed to that method."""
+    own = getattr(motion, "optimize", None)
+    if callable(own):
         if guess is not None or stages is not None:
             raise ValueError("guess and stages are per segment for a SegmentedMotion; set them in its segments")
-        return optimize_segmented(motion, model=model, progress=progress)
+        return own(model=model, progress=progress)
     if progress is not None:
         motion = replace(motion, options=replace(motion.options, progress=progress))
     return TrajectoryOptimizer(motion, model=model).solve(guess, stages=stages)

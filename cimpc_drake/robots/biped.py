@@ -27,7 +27,8 @@ import numpy as np
 
 from cimpc_drake.contact import terrain as _terrain
 from cimpc_drake.contact.points import ContactPoint
-from cimpc_drake.robots.spec import RobotSpec
+from cimpc_drake.planning.config import CiMpcConfig
+from cimpc_drake.robots.spec import FallCriterion, RobotDefaults, RobotSpec
 
 CONTACT_RADIUS = 0.001  # m; SDFormat rejects zero-radius spheres
 TOE = 0.1725
@@ -63,6 +64,29 @@ def from_julia(q_julia) -> np.ndarray:
 # thigh 0.5 rad, calf chosen so the ankle is under the hip:
 # calf_abs = -asin(0.42 sin 0.5 / 0.45), z = 0.42 cos(0.5) + 0.45 cos(calf_abs) + radius.
 _LEG = (0.5, -0.963927405994655, 0.46392740599465493)
+
+
+# ---------------------------------------------------------------- scenario defaults
+#: the paper's biped setting (Table IV): h = 0.016 s, 0.23 s horizon, 5 simulator sub-steps.
+#: CI-MPC: H = 15 knots (0.24 s; the paper's 0.23 s, the original flamingo's H = 15),
+#: configuration weights only -- torso height and pitch 10x the joints and the forward
+#: position -- and inputs on impulses.  Measured on biped-walk (20 s): q_rms 0.007
+#: (LcpSimulator, 5 or 10 sub-steps) and 0.008 (MultibodyPlant), no fallbacks, solve p95 ~2.6 ms.
+#: A fall: torso below half its nominal height, or pitched 0.5 rad.
+DEFAULTS = RobotDefaults(
+    time_step=0.016,
+    substeps=5,
+    controller=CiMpcConfig(
+        horizon=15, iterations=5, kappa=2e-4,
+        q_weights=[1e-1, 1.0, 1.0] + [1e-1] * 6,
+        v_weights=[0.0] * 9,
+        u_weights=[3e-2] * 6,
+        terminal=1.0,
+    ),
+    fall=FallCriterion(height_min=0.5 * 0.772, attitude_max=0.5),
+    render_box=(-0.5, 4.5, -0.1, 1.3),
+)
+
 SPEC = RobotSpec(
     name="biped",
     model_file="biped.sdf",
@@ -80,25 +104,5 @@ SPEC = RobotSpec(
     base_body="torso",
     position_names=("base_x", "base_z", "base_pitch") + JOINTS,
     description="planar biped, Spring Flamingo (14.2248 kg), 6 joint torques",
+    defaults=DEFAULTS,
 )
-
-
-# ---------------------------------------------------------------- controller defaults
-TIME_STEP = 0.016  # s: the paper's biped setting (Table IV): 0.23 s horizon, 5 simulator sub-steps
-SUBSTEPS = 5
-
-#: CI-MPC settings (fields of cimpc_drake.systems.CiMpcConfig): H = 15 knots (0.24 s; the
-#: paper's 0.23 s, the original flamingo's H = 15), configuration weights only -- torso
-#: height and pitch 10x the joints and the forward position -- and inputs on impulses.
-#: Measured on biped-walk (20 s): q_rms 0.007 (LcpSimulator, 5 or 10 sub-steps) and
-#: 0.008 (MultibodyPlant), no fallbacks, solve p95 ~2.6 ms.
-CONTROLLER = dict(
-    horizon=15, iterations=5, kappa=2e-4,
-    q_weights=[1e-1, 1.0, 1.0] + [1e-1] * 6,
-    v_weights=[0.0] * 9,
-    u_weights=[3e-2] * 6,
-    terminal=1.0,
-)
-
-#: what counts as a fall in scenarios: torso below half its nominal height, or pitched 0.5 rad
-FALL = dict(height_min=0.5 * 0.772, pitch_max=0.5)

@@ -18,7 +18,8 @@ import numpy as np
 
 from cimpc_drake.contact import terrain as _terrain
 from cimpc_drake.contact.points import BodyTorqueInput, ContactPoint
-from cimpc_drake.robots.spec import RobotSpec
+from cimpc_drake.planning.config import CiMpcConfig
+from cimpc_drake.robots.spec import FallCriterion, RobotDefaults, RobotSpec
 
 CONTACT_RADIUS = 0.001  # m; SDFormat rejects zero-radius spheres
 LEG_NOMINAL = 0.5
@@ -41,6 +42,24 @@ def from_julia(q_julia) -> np.ndarray:
     return q
 
 
+# ---------------------------------------------------------------- scenario defaults
+#: the paper's hopper setting (Table IV): h = 0.01 s, H = 10, 5 simulator sub-steps; the
+#: original implementation's hopper weights: configuration only, inputs on impulses.
+#: A fall: base height <= 0.2 m or |pitch - nominal| >= 0.5 rad.
+DEFAULTS = RobotDefaults(
+    time_step=0.01,
+    substeps=5,
+    controller=CiMpcConfig(
+        horizon=10, iterations=5, kappa=2e-4,
+        q_weights=[0.01, 0.3, 0.1, 0.3],
+        v_weights=[0.0, 0.0, 0.0, 0.0],
+        u_weights=[1e-3, 1.0],
+        terminal=1.0,
+    ),
+    render_box=(-1.0, 3.0, -0.2, 1.4),
+    fall=FallCriterion(height_min=0.2, attitude_max=0.5),
+)
+
 SPEC = RobotSpec(
     name="hopper",
     model_file="hopper.sdf",
@@ -53,44 +72,5 @@ SPEC = RobotSpec(
     base_body="body",
     position_names=("base_x", "base_z", "base_pitch", "leg_extension"),
     description="planar one-legged hopper (3.3 kg), body torque and leg force",
+    defaults=DEFAULTS,
 )
-
-
-# ---------------------------------------------------------------- controller defaults
-TIME_STEP = 0.01  # s: the paper's hopper setting (Table IV): H = 10, 5 simulator sub-steps
-SUBSTEPS = 5
-
-#: CI-MPC settings (fields of cimpc_drake.systems.CiMpcConfig); the original
-#: implementation's hopper weights: configuration only, inputs on impulses.
-CONTROLLER = dict(
-    horizon=10, iterations=5, kappa=2e-4,
-    q_weights=[0.01, 0.3, 0.1, 0.3],
-    v_weights=[0.0, 0.0, 0.0, 0.0],
-    u_weights=[1e-3, 1.0],
-    terminal=1.0,
-)
-
-#: what counts as a fall in scenarios (base height, |pitch − nominal|)
-FALL = dict(height_min=0.2, pitch_max=0.5)
-
-
-# ---------------------------------------------------------------- stair parkour (hopper_parkour)
-#: three 0.25 m stairs of 0.5 m tread, first riser at x = 0.25: the hopper starts on the
-#: ground at x = 0 and stands on the tread centres x = 0.5, 1.0, 1.5 (the top tread is endless)
-STAIR_HEIGHT = 0.25
-STAIR_DEPTH = 0.5
-STAIR_COUNT = 3
-STAIR_X0 = 0.25
-STAIR_SMOOTHING = 0.02  # m: width of the planner's C2-smoothed edges (Drake's geometry is sharp)
-
-
-def parkour_terrain() -> _terrain.Terrain:
-    """The staircase of the parkour task (``stairs``: smoothed edges for the planner, boxes for Drake)."""
-    return _terrain.stairs(STAIR_HEIGHT, STAIR_DEPTH, STAIR_COUNT, STAIR_X0, smoothing=STAIR_SMOOTHING,
-                           x_range=(-2.0, 5.0))
-
-
-#: CI-MPC settings of the parkour scenario (same weights as CONTROLLER; the pitch weight
-#: tracks the flip, the contact-height heuristic (eq. 38) re-seats the planner's ground
-#: at each landing)
-PARKOUR_CONTROLLER = dict(CONTROLLER, impact_threshold=0.05)

@@ -14,7 +14,8 @@ Contact: ``foot`` (1 mm sphere) on "ground"; q_nominal upright with r = 0.5.
 
 from cimpc_drake.contact import terrain as _terrain
 from cimpc_drake.contact.points import BodyTorqueInput, ContactPoint
-from cimpc_drake.robots.spec import RobotSpec
+from cimpc_drake.planning.config import CiMpcConfig
+from cimpc_drake.robots.spec import FallCriterion, RobotDefaults, RobotSpec
 
 CONTACT_RADIUS = 0.001  # m; SDFormat rejects zero-radius spheres
 LEG_NOMINAL = 0.5
@@ -24,6 +25,25 @@ def default_terrain() -> _terrain.Terrain:
     """Flat ground at z = 0 (4 m x 10 m of visual geometry)."""
     return _terrain.flat(0.0, width=10.0)
 
+
+# ---------------------------------------------------------------- scenario defaults
+#: the paper's 3-D hopper setting (Table IV): h = 0.01 s, 0.2 s horizon (H = 20), 5 sub-steps.
+#: CI-MPC: the planar hopper's pattern (configuration only, inputs on impulses) with the
+#: lateral coordinates (y, roll) weighted like their sagittal counterparts (x, pitch).
+#: Order: x, y, z, yaw, pitch, roll, r.  A fall: by base height, pitch or roll.
+DEFAULTS = RobotDefaults(
+    time_step=0.01,
+    substeps=5,
+    controller=CiMpcConfig(
+        horizon=20, iterations=5, kappa=2e-4,
+        q_weights=[0.01, 0.01, 0.3, 0.01, 0.1, 0.1, 0.3],
+        v_weights=[0.0] * 7,
+        u_weights=[1e-3, 1e-3, 1.0],
+        terminal=1.0,
+    ),
+    render_box=(-1.0, 3.0, -0.2, 1.4),
+    fall=FallCriterion(height_min=0.2, attitude_max=0.5, attitude=("base_pitch", "base_roll")),
+)
 
 SPEC = RobotSpec(
     name="hopper3d",
@@ -43,24 +63,5 @@ SPEC = RobotSpec(
         "base_x", "base_y", "base_z", "base_yaw", "base_pitch", "base_roll", "leg_extension",
     ),
     description="3-D one-legged hopper (3.3 kg), two body torques and leg force",
+    defaults=DEFAULTS,
 )
-
-
-# ---------------------------------------------------------------- controller defaults
-TIME_STEP = 0.01  # s: the paper's 3-D hopper setting (Table IV): 0.2 s horizon (H = 20)
-SUBSTEPS = 5
-
-#: CI-MPC settings (fields of cimpc_drake.systems.CiMpcConfig): the planar hopper's
-#: pattern (configuration only, inputs on impulses) with the lateral coordinates
-#: (y, roll) weighted like their sagittal counterparts (x, pitch).
-#: Order: x, y, z, yaw, pitch, roll, r.
-CONTROLLER = dict(
-    horizon=20, iterations=5, kappa=2e-4,
-    q_weights=[0.01, 0.01, 0.3, 0.01, 0.1, 0.1, 0.3],
-    v_weights=[0.0] * 7,
-    u_weights=[1e-3, 1e-3, 1.0],
-    terminal=1.0,
-)
-
-#: what counts as a fall in scenarios: base height, |angle − nominal| of pitch or roll
-FALL = dict(height_min=0.2, pitch_max=0.5, attitude=("base_pitch", "base_roll"))

@@ -17,7 +17,8 @@ import numpy as np
 
 from cimpc_drake.contact import terrain as _terrain
 from cimpc_drake.contact.points import ContactPoint
-from cimpc_drake.robots.spec import RobotSpec
+from cimpc_drake.planning.config import CiMpcConfig
+from cimpc_drake.robots.spec import RobotDefaults, RobotSpec
 
 CONTACT_RADIUS = 0.001  # m; SDFormat rejects zero-radius spheres
 
@@ -35,6 +36,27 @@ def from_julia(q_julia) -> np.ndarray:
     return q
 
 
+# ---------------------------------------------------------------- scenario defaults
+#: the paper's pushbot setting (Table IV): h = 0.04 s, H = 40, 2 simulator sub-steps.
+#: CI-MPC: configuration weights growing along the horizon (deviations now are cheap,
+#: being upright at the end of the horizon is not); inputs on impulses (the pole torque
+#: is expensive, the arm cheap); a weak pole motor (N m) and a strong arm (N): the torque
+#: alone cannot hold the pole beyond 0.3 rad, so recovering from the larger pushes needs a wall.
+DEFAULTS = RobotDefaults(
+    time_step=0.04,
+    substeps=2,
+    controller=CiMpcConfig(
+        horizon=40, iterations=6, kappa=1e-4,
+        q_weights=[12.0, 12.0], q_ramp_power=2.0,
+        v_weights=[1.0, 0.01],
+        u_weights=[100.0, 1.0],
+        terminal=1.0,
+        input_limits=[3.0, 1000.0],
+    ),
+    fall=None,  # the push scenario judges the pole angle itself
+    forward=None,  # fixed pivot: no forward coordinate
+)
+
 SPEC = RobotSpec(
     name="pushbot",
     model_file="pushbot.sdf",
@@ -51,25 +73,5 @@ SPEC = RobotSpec(
     position_names=("pole_pivot", "arm_extension"),
     description="inverted pendulum with a prismatic arm pushing on walls at x = +-0.5 m",
     stance=(),
-)
-
-
-# ---------------------------------------------------------------- controller defaults
-TIME_STEP = 0.04  # s, the paper's pushbot setting (Table IV): H = 40, 2 simulator sub-steps
-SUBSTEPS = 2
-
-#: CI-MPC settings (fields of cimpc_drake.systems.CiMpcConfig); data only, so this
-#: module stays below the systems layer.
-_H = 40
-CONTROLLER = dict(
-    horizon=_H, iterations=6, kappa=1e-4,
-    # configuration weights growing along the horizon: deviations now are cheap,
-    # being upright at the end of the horizon is not
-    q_weights=[12.0, 12.0], q_ramp_power=2.0,
-    v_weights=[1.0, 0.01],
-    u_weights=[100.0, 1.0],  # on impulses: the pole torque is expensive, the arm cheap
-    terminal=1.0,
-    # a weak pole motor (N m) and a strong arm (N): the torque alone cannot hold the pole
-    # beyond 0.3 rad, so recovering from the larger pushes needs a wall
-    input_limits=[3.0, 1000.0],
+    defaults=DEFAULTS,
 )

@@ -24,7 +24,8 @@ import numpy as np
 
 from cimpc_drake.contact import terrain as _terrain
 from cimpc_drake.contact.points import ContactPoint
-from cimpc_drake.robots.spec import RobotSpec
+from cimpc_drake.planning.config import CiMpcConfig
+from cimpc_drake.robots.spec import FallCriterion, RobotDefaults, RobotSpec
 
 CONTACT_RADIUS = 0.001  # m; SDFormat rejects zero-radius spheres
 THIGH_LENGTH = 0.2
@@ -58,6 +59,28 @@ def from_julia(q_julia) -> np.ndarray:
 
 
 _Q_HIP = math.pi / 4
+
+
+# ---------------------------------------------------------------- scenario defaults
+#: the paper's quadruped setting (Table IV): h = 0.015625 s, H = 10, 5 simulator sub-steps.
+#: CI-MPC: the original implementation's quadruped weight pattern (configuration only,
+#: inputs on impulses) with the configuration weights 10x larger (tuned on this model:
+#: with the original scale the policy falls within 2 s).
+#: A fall: torso below half its nominal height, or pitched 0.5 rad.
+DEFAULTS = RobotDefaults(
+    time_step=0.015625,
+    substeps=5,
+    controller=CiMpcConfig(
+        horizon=10, iterations=5, kappa=2e-4,
+        q_weights=[1e-1, 2e-3, 2.5e-2] + [2.5e-2] * 8,
+        v_weights=[0.0] * 11,
+        u_weights=[3e-2] * 8,
+        terminal=1.0,
+    ),
+    fall=FallCriterion(height_min=0.5 * 0.284, attitude_max=0.5),
+    render_box=(-0.5, 4.5, -0.1, 0.6),
+)
+
 SPEC = RobotSpec(
     name="quadruped",
     model_file="quadruped.sdf",
@@ -74,24 +97,5 @@ SPEC = RobotSpec(
     base_body="torso",
     position_names=("base_x", "base_z", "base_pitch") + JOINTS,
     description="planar quadruped with Unitree A1 proportions (12.213 kg), 8 joint torques",
+    defaults=DEFAULTS,
 )
-
-
-# ---------------------------------------------------------------- controller defaults
-TIME_STEP = 0.015625  # s: the paper's quadruped setting (Table IV): H = 10, 5 simulator sub-steps
-SUBSTEPS = 5
-
-#: CI-MPC settings (fields of cimpc_drake.systems.CiMpcConfig): the original
-#: implementation's quadruped weight pattern (configuration only, inputs on
-#: impulses) with the configuration weights 10x larger (tuned on this model:
-#: with the original scale the policy falls within 2 s).
-CONTROLLER = dict(
-    horizon=10, iterations=5, kappa=2e-4,
-    q_weights=[1e-1, 2e-3, 2.5e-2] + [2.5e-2] * 8,
-    v_weights=[0.0] * 11,
-    u_weights=[3e-2] * 8,
-    terminal=1.0,
-)
-
-#: what counts as a fall in scenarios: torso below half its nominal height, or pitched 0.5 rad
-FALL = dict(height_min=0.5 * 0.284, pitch_max=0.5)

@@ -1,17 +1,89 @@
-"""The robot description type: a model file plus contact points, inputs and defaults."""
+"""The robot description type: a model file plus contact points, inputs and typed defaults."""
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from cimpc_drake.contact.points import BodyTorqueInput, ContactPoint
 from cimpc_drake.contact.terrain import Terrain
+from cimpc_drake.planning.config import CiMpcConfig
 from cimpc_drake.resources import model_path
 
-__all__ = ["RobotSpec"]
+__all__ = ["FallCriterion", "RobotDefaults", "RobotSpec"]
+
+
+def _positive(name: str, value) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a positive number, got {value!r}") from None
+    if not math.isfinite(v) or v <= 0.0:
+        raise ValueError(f"{name} must be a positive number, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class FallCriterion:
+    """What counts as a fall in a scenario: the ``height`` coordinate at or below
+    ``height_min`` (m), or any ``attitude`` coordinate ``attitude_max`` (rad) or more away
+    from its value in ``q_nominal``.  Coordinates are position names of the robot."""
+
+    height_min: float
+    attitude_max: float = 0.5
+    height: str = "base_z"
+    attitude: tuple[str, ...] = ("base_pitch",)
+
+    def __post_init__(self):
+        try:
+            z = float(self.height_min)
+        except (TypeError, ValueError):
+            raise ValueError(f"fall.height_min must be a number, got {self.height_min!r}") from None
+        object.__setattr__(self, "height_min", z)
+        object.__setattr__(self, "attitude_max", _positive("fall.attitude_max", self.attitude_max))
+        if not isinstance(self.height, str) or not self.height:
+            raise ValueError(f"fall.height must be a coordinate name, got {self.height!r}")
+        object.__setattr__(self, "attitude", _names("fall.attitude", self.attitude, allow_empty=True))
+
+
+@dataclass(frozen=True)
+class RobotDefaults:
+    """Per-robot defaults of the scenarios (typed; replaces the CONTROLLER/SUBSTEPS/FALL dicts).
+
+    Attributes:
+        time_step: the policy period h (s) of the robot's references (paper Table IV).
+        substeps: LcpSimulator steps per policy period.
+        controller: the CI-MPC settings (:class:`~cimpc_drake.planning.config.CiMpcConfig`).
+        fall: the fall criterion of the tracking scenarios (None: no fall check).
+        forward: name of the forward coordinate (progress is measured along it; None: none).
+        render_box: (xmin, xmax, zmin, zmax) of the 2-D Meshcat view of planar robots.
+        camera: (eye, target) of the 3-D Meshcat view (None: looking at the base).
+    """
+
+    time_step: float
+    substeps: int
+    controller: CiMpcConfig
+    fall: FallCriterion | None = None
+    forward: str | None = "base_x"
+    render_box: tuple[float, float, float, float] = (-1.5, 1.5, -0.2, 1.6)
+    camera: tuple | None = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "time_step", _positive("defaults.time_step", self.time_step))
+        if not isinstance(self.substeps, int) or isinstance(self.substeps, bool) or self.substeps < 1:
+            raise ValueError(f"defaults.substeps must be a positive integer, got {self.substeps!r}")
+        if not isinstance(self.controller, CiMpcConfig):
+            raise TypeError(f"defaults.controller must be a CiMpcConfig, got {type(self.controller).__name__}")
+        if self.fall is not None and not isinstance(self.fall, FallCriterion):
+            raise TypeError(f"defaults.fall must be a FallCriterion or None, got {type(self.fall).__name__}")
+        if self.forward is not None and (not isinstance(self.forward, str) or not self.forward):
+            raise ValueError(f"defaults.forward must be a coordinate name or None, got {self.forward!r}")
+        box = tuple(float(v) for v in self.render_box)
+        if len(box) != 4 or not (box[0] < box[1] and box[2] < box[3]):
+            raise ValueError(f"defaults.render_box must be (xmin, xmax, zmin, zmax), got {self.render_box!r}")
+        object.__setattr__(self, "render_box", box)
 
 
 def _names(field: str, values, *, allow_empty: bool = False) -> tuple[str, ...]:
@@ -49,6 +121,11 @@ class RobotSpec:
         description: one-line description.
         stance: names of the contacts touching the terrain at ``q_nominal``
             (None: all contacts).
+        defaults: the scenarios' :class:`RobotDefaults` (None: the robot has no
+            tracking scenario defaults; give a config and substeps explicitly).
+
+    ``model_file`` is a file name under the package's ``models/`` folder or an
+    absolute path (a user's own SDF/URDF; see :func:`cimpc_drake.robots.register_robot`).
     """
 
     name: str
@@ -63,6 +140,7 @@ class RobotSpec:
     position_names: tuple[str, ...]
     description: str = ""
     stance: tuple[str, ...] | None = None
+    defaults: RobotDefaults | None = field(default=None, compare=False)
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name:
@@ -113,6 +191,40 @@ class RobotSpec:
                 if s not in known:
                     raise ValueError(f"stance: unknown contact name {s!r}")
             object.__setattr__(self, "stance", stance)
+        if self.defaults is not None:
+            if not isinstance(self.defaults, RobotDefaults):
+                raise TypeError(f"defaults must be a RobotDefaults or None, got {type(self.defaults).__name__}")
+
+    def check_defaults(self) -> None:
+        """Check that ``defaults`` fits this robot (coordinate names, weight counts); ValueError
+        naming the field otherwise.  :func:`~cimpc_drake.robots.register_robot` calls it."""
+        d = self.defaults
+        if d is None:
+            return
+        names = self.position_names
+        used = ([d.forward] if d.forward else []) + ([d.fall.height, *d.fall.attitude] if d.fall else [])
+        for n in used:
+            if n not in names:
+                raise ValueError(f"defaults: unknown coordinate {n!r}; known: {', '.join(names)}")
+        c = d.controller
+        for name, w, n in (("q_weights", c.q_weights, self.nq), ("v_weights", c.v_weights, self.nq),
+                           ("u_weights", c.u_weights, self.nu)):
+            if len(w) != n:
+                raise ValueError(f"defaults.controller.{name} must have {n} entries, got {len(w)}")
+
+    def index(self, name: str) -> int:
+        """q index of the coordinate ``name`` (ValueError naming the known ones otherwise)."""
+        try:
+            return self.position_names.index(name)
+        except ValueError:
+            raise ValueError(f"name: unknown coordinate {name!r}; known: {', '.join(self.position_names)}") from None
+
+    def contact_index(self, name: str) -> int:
+        """Contact index of the contact ``name``."""
+        try:
+            return self.contact_names.index(name)
+        except ValueError:
+            raise ValueError(f"name: unknown contact {name!r}; known: {', '.join(self.contact_names)}") from None
 
     # ----------------------------------------------------------------- conveniences
     @property

@@ -10,7 +10,12 @@ feedthrough).
 
 Ports:
     input  ``state``        (2 nq) plant-style (q, v) estimate.
-    input  ``contact_forces`` (nc, optional) measured normal forces; with
+    input  ``contact_forces`` (nc, optional) measured normal contact forces (N),
+                            one per contact in the robot's contact order: the
+                            ``force_port`` of both plants' helpers
+                            (``SimulatedRobot``: the LcpSimulator's
+                            ``normal_forces``, the MultibodyPlant's
+                            ContactForceReporter); with
                             ``impact_threshold`` set they drive the contact-height
                             heuristic of eq. 38 (§IV-E): when a contact's normal
                             impulse over the last period exceeds the threshold,
@@ -19,9 +24,18 @@ Ports:
     output ``control``      (nu) inputs as forces/torques (plan impulse / h).
     output ``plan``         abstract: the last :class:`~cimpc_drake.planning.Plan`.
     output ``contact_offsets`` (nc) the current offsets a of eq. 38.
-    output ``diagnostics``  (8): [solve time (ms), Gauss-Newton iterations,
+    output ``diagnostics``  (12) named by :data:`DIAGNOSTICS` (read them with
+                            :func:`diagnostic` or the :data:`Diagnostics` namedview):
+                            solve time (ms, wall clock), Gauss-Newton iterations,
                             plan status, LCP failures (knots), fallback (0/1),
-                            knot, constraint violation, state fault (0/1)].
+                            knot, constraint violation, state fault (0/1), the
+                            update's thread CPU time (ms) and its split: batched
+                            LCP solves, implicit derivatives, KKT (ms).
+
+All the controller's memory (command, plan and warm start, contact offsets,
+diagnostics and timing records of the last update) is context state: one
+diagram can run several contexts (Monte Carlo batches, resets) independently.
+Logging ``diagnostics`` once per period gives the per-update timing records.
 
 Faults (non-finite state, Newton failure, non-finite plan) never raise: the
 controller holds a safe command — the previous plan's next input when it
@@ -31,81 +45,32 @@ has one, else the reference's feed-forward input — and says so in
 
 
 import time
-from dataclasses import dataclass, field
-from typing import Optional
 
 import numpy as np
+from pydrake.common.containers import namedview
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from cimpc_drake.contact.tvlcp import TimeVaryingLcp
-from cimpc_drake.planning.tracking import Plan, PlanStatus, TrackingCost, TrackingOptimizer, TrackingOptions
+from cimpc_drake.planning.config import CiMpcConfig
+from cimpc_drake.planning.tracking import Plan, PlanStatus, TrackingOptimizer
 
-__all__ = ["CiMpcConfig", "CiMpcController", "AddCiMpcController", "DIAGNOSTICS"]
+__all__ = ["CiMpcConfig", "CiMpcController", "AddCiMpcController", "DIAGNOSTICS", "Diagnostics", "diagnostic"]
 
+#: names of the ``diagnostics`` output entries, in order
 DIAGNOSTICS = ("solve_ms", "iterations", "plan_status", "lcp_failures", "fallback", "knot", "violation",
-               "state_fault")
+               "state_fault", "cpu_ms", "lcp_solve_ms", "derivatives_ms", "kkt_ms")
+#: named view of one diagnostics vector (``Diagnostics(vec).solve_ms``)
+Diagnostics = namedview("CiMpcDiagnostics", DIAGNOSTICS)
 
 
-@dataclass
-class CiMpcConfig:
-    """Controller settings (loadable from YAML with pydrake's ``yaml_load_typed``).
-
-    Attributes:
-        horizon: H, knots planned.
-        iterations: Gauss-Newton iterations per update.
-        kappa: central-path value of the planner's LCP solves.
-        q_weights, v_weights, u_weights: diagonal tracking weights, one value per
-            coordinate (nq, nq, nu).
-        q_ramp_power: the configuration weights of knot t (1..H) are scaled by
-            (t/H)^p — deviations early in the horizon are cheap, at its end
-            they are not (0: uniform).
-        terminal: multiplier of the last knot's q and v weights.
-        residual_tol: constraint tolerance of the optimiser.
-        input_limits: (nu,) bounds on |u| as forces/torques; the planner keeps
-            its inputs inside them (penalty) and the command is clipped to them.
-            None: unbounded.
-        impact_threshold: normal impulse (N·s over one period) above which a
-            contact counts as an impact for the contact-height heuristic
-            (eq. 38); None disables it (the reference code uses 0.02-0.1).
-    """
-
-    horizon: int = 10
-    iterations: int = 5
-    kappa: float = 2e-4
-    q_weights: list[float] = field(default_factory=list)
-    v_weights: list[float] = field(default_factory=list)
-    u_weights: list[float] = field(default_factory=list)
-    q_ramp_power: float = 0.0
-    terminal: float = 1.0
-    residual_tol: float = 3e-4
-    impact_threshold: Optional[float] = None
-    input_limits: Optional[list[float]] = None
-
-    @classmethod
-    def from_yaml(cls, source: str) -> "CiMpcConfig":
-        """Load from a YAML file path or YAML text (pydrake's ``yaml_load_typed``); fields
-        left out keep their defaults."""
-        import os
-
-        from pydrake.common.yaml import yaml_load_typed
-
-        if os.path.isfile(source):
-            return yaml_load_typed(schema=cls, filename=source)
-        return yaml_load_typed(schema=cls, data=source)
-
-    def cost(self, h: float) -> TrackingCost:
-        u_max = None if self.input_limits is None else tuple(np.asarray(self.input_limits, float) * h)
-        q = np.asarray(self.q_weights, float)
-        if self.q_ramp_power:
-            ramp = (np.arange(1, self.horizon + 1) / self.horizon) ** self.q_ramp_power
-            q = ramp[:, None] * q[None, :]
-        return TrackingCost(q=q, v=np.asarray(self.v_weights, float),
-                            u=np.asarray(self.u_weights, float), terminal=self.terminal, u_max=u_max)
-
-    def options(self) -> TrackingOptions:
-        return TrackingOptions(horizon=self.horizon, iterations=self.iterations, kappa=self.kappa,
-                               residual_tol=self.residual_tol)
+def diagnostic(data, name: str) -> np.ndarray:
+    """Entry ``name`` of diagnostics ``data`` ((n, 12) logged rows or one (12,) vector)."""
+    try:
+        i = DIAGNOSTICS.index(name)
+    except ValueError:
+        raise ValueError(f"name: unknown diagnostic {name!r}; known: {', '.join(DIAGNOSTICS)}") from None
+    return np.asarray(data)[..., i]
 
 
 class CiMpcController(LeafSystem):
@@ -151,10 +116,6 @@ class CiMpcController(LeafSystem):
             "plan", lambda: AbstractValue.Make(None), self.CalcPlan,
             prerequisites_of_calc={self.abstract_state_ticket(self._plan)})
         self.DeclarePeriodicUnrestrictedUpdateEvent(self.h, 0.0, self.Update)
-        self.solve_times: list[float] = []  # wall-clock seconds per update (for summaries)
-        # per update: Plan.timing (seconds by part) plus "update" (wall clock) and
-        # "update_cpu" (this thread's CPU time: what the update costs without preemption)
-        self.timings: list[dict] = []
 
     def knot_at(self, t: float) -> int:
         return self.start_knot + int(round(t / self.h))
@@ -195,15 +156,22 @@ class CiMpcController(LeafSystem):
             fallback = 1.0
         if self._u_limit is not None:
             u = np.clip(u, -self._u_limit, self._u_limit)
-        dt = time.perf_counter() - t0
-        self.solve_times.append(dt)
-        self.timings.append({**(plan.timing if plan is not None else {}), "update": dt,
-                             "update_cpu": time.thread_time() - c0})
         state.get_mutable_discrete_state(self._u).SetFromVector(u)
-        diag = [dt * 1e3, plan.iterations if plan else 0, int(plan.status) if plan else int(PlanStatus.NEWTON_FAILURE),
-                plan.lcp_failures if plan else 0, fallback, knot, plan.violation if plan else np.inf, float(fault)]
-        diag = np.nan_to_num(np.array(diag, dtype=float), posinf=1e300)
-        state.get_mutable_discrete_state(self._diag).SetFromVector(diag)
+        vec = np.zeros(len(DIAGNOSTICS))
+        diag = Diagnostics(vec)  # a view: writes go to vec
+        timing = plan.timing if plan is not None else {}
+        diag.iterations = plan.iterations if plan else 0
+        diag.plan_status = int(plan.status) if plan else int(PlanStatus.NEWTON_FAILURE)
+        diag.lcp_failures = plan.lcp_failures if plan else 0
+        diag.fallback, diag.knot, diag.state_fault = fallback, knot, float(fault)
+        diag.violation = plan.violation if plan else np.inf
+        diag.lcp_solve_ms = 1e3 * timing.get("lcp_solve", 0.0)
+        diag.derivatives_ms = 1e3 * timing.get("derivatives", 0.0)
+        diag.kkt_ms = 1e3 * timing.get("kkt", 0.0)
+        diag.solve_ms = 1e3 * (time.perf_counter() - t0)
+        diag.cpu_ms = 1e3 * (time.thread_time() - c0)
+        vec = np.nan_to_num(vec, posinf=1e300)
+        state.get_mutable_discrete_state(self._diag).SetFromVector(vec)
         state.get_mutable_discrete_state(self._offsets).SetFromVector(offsets)
         state.get_mutable_abstract_state(self._plan).set_value(plan if ok else prev)
 
@@ -211,8 +179,12 @@ class CiMpcController(LeafSystem):
         output.set_value(context.get_abstract_state(self._plan).get_value())
 
 
-def AddCiMpcController(builder, model, reference, config: CiMpcConfig, **kwargs) -> CiMpcController:
-    """Add a :class:`CiMpcController` to ``builder`` and return it."""
+def AddCiMpcController(builder, model, reference, config: CiMpcConfig, *, name: str = "cimpc_controller",
+                       **kwargs) -> CiMpcController:
+    """Add a :class:`CiMpcController` called ``name`` to ``builder`` and return it (give each
+    controller of one diagram its own name)."""
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"name must be a non-empty string, got {name!r}")
     ctrl = builder.AddSystem(CiMpcController(model, reference, config, **kwargs))
-    ctrl.set_name("cimpc_controller")
+    ctrl.set_name(name)
     return ctrl

@@ -9,12 +9,22 @@ Ports:
     input  ``impulse``  (nq)  external generalised impulse applied in the step
                               (disturbances, pushes); optional.
     output ``state``    (2 nq) plant-style (q, v), v = (q − q_prev)/h.
-    output ``contact_forces`` (nc (1 + d)) normal then friction forces
+    output ``contact_forces`` (nc (1 + d)) normal then friction forces (N)
                               (impulses of the last step / h).
-    output ``diagnostics`` (3) [status of the last step (0 = converged; a
-                              negative value: the nonlinear iteration failed and
-                              the partially linearised step of eq. 12 was taken),
-                              LCP iterations, fixed-point iterations].
+    output ``normal_forces`` (nc) the normal forces alone (N), one per contact
+                              in contact order: what the controller's
+                              ``contact_forces`` input takes, and what the
+                              MultibodyPlant's ContactForceReporter outputs.
+    output ``diagnostics`` (3) named by :data:`SIM_DIAGNOSTICS`: status of the
+                              last step (0 = converged; a negative value: the
+                              nonlinear iteration failed and the partially
+                              linearised step of eq. 12 was taken), LCP
+                              iterations, fixed-point iterations.
+
+The whole memory of the simulator is its discrete state (including the warm
+start of the next step: whether the last step converged, in which case the next
+nonlinear solve starts from the current configuration), so several contexts of
+one diagram run independently.
 A failed step (no convergence) keeps the finite iterate the solver returned
 (or holds the state if it has none) and is reported on ``diagnostics``; it
 never raises inside a Simulator run.
@@ -22,12 +32,17 @@ never raises inside a Simulator run.
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from cimpc_drake.contact.dynamics import ContactLayout, nonlinear_step
 
-__all__ = ["LcpSimulator", "AddLcpSimulator"]
+__all__ = ["LcpSimulator", "AddLcpSimulator", "SIM_DIAGNOSTICS"]
+
+#: names of the ``diagnostics`` output entries, in order
+SIM_DIAGNOSTICS = ("step_status", "lcp_iterations", "fixed_point_iterations")
 
 
 class LcpSimulator(LeafSystem):
@@ -54,8 +69,13 @@ class LcpSimulator(LeafSystem):
         self._nf = nc * (1 + model.friction_directions)
         q0 = np.zeros(nq) if q0 is None else self._vec("q0", q0, nq)
         v0 = np.zeros(nq) if v0 is None else self._vec("v0", v0, nq)
-        x0 = np.concatenate([q0 - self.h * v0, q0, np.zeros(self._nf + 3)])
-        # discrete state: [q_prev, q, contact impulses (γ, β), diagnostics (3)]
+        # discrete state: [q_prev, q, contact impulses (γ, β), diagnostics (3), warm (0/1)]
+        nf, nd = self._nf, len(SIM_DIAGNOSTICS)
+        self._q_prev, self._q = slice(0, nq), slice(nq, 2 * nq)
+        self._lam = slice(2 * nq, 2 * nq + nf)
+        self._dg = slice(2 * nq + nf, 2 * nq + nf + nd)
+        self._warm = 2 * nq + nf + nd  # 1: the last step converged, warm-start the next from q
+        x0 = np.concatenate([q0 - self.h * v0, q0, np.zeros(nf + nd + 1)])
         self._xd = self.DeclareDiscreteState(BasicVector(x0))
         self.u_port = self.DeclareVectorInputPort("u", nu)
         self.impulse_port = self.DeclareVectorInputPort("impulse", nq)
@@ -63,10 +83,11 @@ class LcpSimulator(LeafSystem):
         self.state_port = self.DeclareVectorOutputPort("state", 2 * nq, self.CalcState, prerequisites_of_calc=xd)
         self.contact_forces_port = self.DeclareVectorOutputPort(
             "contact_forces", self._nf, self.CalcContactForces, prerequisites_of_calc=xd)
+        self.normal_forces_port = self.DeclareVectorOutputPort(
+            "normal_forces", nc, self.CalcNormalForces, prerequisites_of_calc=xd)
         self.diagnostics_port = self.DeclareVectorOutputPort(
-            "diagnostics", 3, self.CalcDiagnostics, prerequisites_of_calc=xd)
+            "diagnostics", nd, self.CalcDiagnostics, prerequisites_of_calc=xd)
         self.DeclarePeriodicDiscreteUpdateEvent(self.h, 0.0, self.Update)
-        self._warm = None
 
     @staticmethod
     def _vec(name, v, n):
@@ -81,53 +102,57 @@ class LcpSimulator(LeafSystem):
         q = self._vec("q", q, nq)
         v = np.zeros(nq) if v is None else self._vec("v", v, nq)
         x = context.get_mutable_discrete_state(self._xd).get_mutable_value()
-        x[:nq] = q - self.h * v
-        x[nq : 2 * nq] = q
-        x[2 * nq :] = 0.0
-        self._warm = None
+        x[self._q_prev] = q - self.h * v
+        x[self._q] = q
+        x[2 * nq :] = 0.0  # impulses, diagnostics, no warm start
 
     def Update(self, context, discrete_state) -> None:
         nq, nu = self.model.nq, self.model.nu
         x = context.get_discrete_state(self._xd).get_value()
-        q_prev, q = x[:nq], x[nq : 2 * nq]
+        q_prev, q = x[self._q_prev], x[self._q]
+        warm = SimpleNamespace(q_next=q) if x[self._warm] > 0 else None  # the last step's result
         u = self.u_port.Eval(context) if self.u_port.HasValue(context) else np.zeros(nu)
         j = self.impulse_port.Eval(context) if self.impulse_port.HasValue(context) else None
         out = x.copy()
         if not np.all(np.isfinite(u)):
             u = np.zeros(nu)  # a non-finite command is treated as zero; reported below
         try:
-            r = nonlinear_step(self.model, q_prev, q, u, self.h, impulse=j, kappa=self.kappa, warm=self._warm)
+            r = nonlinear_step(self.model, q_prev, q, u, self.h, impulse=j, kappa=self.kappa, warm=warm)
         except ValueError:
             r = None
         if r is not None and np.all(np.isfinite(r.q_next)):
-            out[:nq], out[nq : 2 * nq] = q, r.q_next
-            out[2 * nq : 2 * nq + self._nf] = np.concatenate([r.gamma, r.beta])
+            out[self._q_prev], out[self._q] = q, r.q_next
+            out[self._lam] = np.concatenate([r.gamma, r.beta])
             code = 0 if r.converged else (-(int(r.status) or 1) if r.fallback else (int(r.status) or 1))
-            out[-3:] = (code, r.lcp_iterations, r.fixed_point_iterations)
-            self._warm = r if r.converged else None
+            out[self._dg] = (code, r.lcp_iterations, r.fixed_point_iterations)
+            out[self._warm] = 1.0 if r.converged else 0.0
         else:  # hold the configuration (zero velocity) and report the failure
-            out[:nq], out[nq : 2 * nq] = q, q
-            out[2 * nq : 2 * nq + self._nf] = 0.0
-            out[-3:] = (3, 0, 0)
-            self._warm = None
+            out[self._q_prev], out[self._q] = q, q
+            out[self._lam] = 0.0
+            out[self._dg] = (3, 0, 0)
+            out[self._warm] = 0.0
         discrete_state.get_mutable_vector(self._xd).SetFromVector(out)
 
     def CalcState(self, context, output) -> None:
-        nq = self.model.nq
         x = context.get_discrete_state(self._xd).get_value()
-        output.SetFromVector(np.concatenate([x[nq : 2 * nq], (x[nq : 2 * nq] - x[:nq]) / self.h]))
+        output.SetFromVector(np.concatenate([x[self._q], (x[self._q] - x[self._q_prev]) / self.h]))
 
     def CalcContactForces(self, context, output) -> None:
-        nq = self.model.nq
         x = context.get_discrete_state(self._xd).get_value()
-        output.SetFromVector(x[2 * nq : 2 * nq + self._nf] / self.h)
+        output.SetFromVector(x[self._lam] / self.h)
+
+    def CalcNormalForces(self, context, output) -> None:
+        x = context.get_discrete_state(self._xd).get_value()
+        output.SetFromVector(x[self._lam][: self.model.nc] / self.h)  # (γ, β): γ first
 
     def CalcDiagnostics(self, context, output) -> None:
-        output.SetFromVector(context.get_discrete_state(self._xd).get_value()[-3:])
+        output.SetFromVector(context.get_discrete_state(self._xd).get_value()[self._dg])
 
 
-def AddLcpSimulator(builder, model, time_step: float, **kwargs) -> LcpSimulator:
-    """Add an :class:`LcpSimulator` to ``builder`` and return it."""
+def AddLcpSimulator(builder, model, time_step: float, *, name: str = "lcp_simulator", **kwargs) -> LcpSimulator:
+    """Add an :class:`LcpSimulator` called ``name`` to ``builder`` and return it."""
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"name must be a non-empty string, got {name!r}")
     sim = builder.AddSystem(LcpSimulator(model, time_step, **kwargs))
-    sim.set_name("lcp_simulator")
+    sim.set_name(name)
     return sim

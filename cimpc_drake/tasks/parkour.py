@@ -9,7 +9,8 @@ staircase is uniform and the hopper's dynamics are invariant under translation,
 so the translated hop satisfies the dynamics on its stair exactly (verified by the
 check of the whole motion, which also reports ``stair_tops`` and ``rotation_rad``).
 
-The stair geometry is the robot module's (:func:`cimpc_drake.robots.hopper.parkour_terrain`).
+The stair geometry is the task's (:func:`parkour_terrain`): the planner, the
+simulated plant and the Meshcat view of the ``hopper-parkour`` scenario use it.
 """
 
 from __future__ import annotations
@@ -18,13 +19,22 @@ import math
 
 import numpy as np
 
+from cimpc_drake.contact import terrain as _terrain
+from cimpc_drake.planning.guesses import rest_to_rest_hop_guess
 from cimpc_drake.planning.segmented import SegmentedMotion, Shifted
 from cimpc_drake.planning.trajopt import MotionSpec, Stage, TrajOptOptions, Waypoint
+from cimpc_drake.robots import get_robot
 
-__all__ = ["rest_to_rest_hop_guess", "hopper_parkour", "parkour_checks", "stand_report"]
+__all__ = ["hopper_parkour", "parkour_checks", "parkour_terrain", "stand_report", "STAIR_COUNT", "STAIR_DEPTH",
+           "STAIR_HEIGHT"]
 
-GRAVITY = 9.81
-H = 0.01  # s: the paper's hopper period (Table IV)
+#: three 0.25 m stairs of 0.5 m tread, first riser at x = 0.25: the hopper starts on the
+#: ground at x = 0 and stands on the tread centres x = 0.5, 1.0, 1.5 (the top tread is endless)
+STAIR_HEIGHT = 0.25
+STAIR_DEPTH = 0.5
+STAIR_COUNT = 3
+STAIR_X0 = 0.25
+STAIR_SMOOTHING = 0.02  # m: width of the planner's C2-smoothed edges (Drake's geometry is sharp)
 HOP_T, HOP_PUSH, HOP_FLIGHT = 100, 15, 50
 FLIP_T, FLIP_PUSH, FLIP_FLIGHT = 130, 15, 75
 CROUCH = 0.08  # m: body rise over the push (leg extension) in the guesses
@@ -33,57 +43,23 @@ UPRIGHT_TOL = 0.1  # rad: the flip lands upright (|pitch − 2π| from touchdown
 ROTATION_TOL = 0.1  # rad
 
 
-# ----------------------------------------------------------------------------- guess
-def _smoothstep(s: float) -> float:
-    s = min(max(s, 0.0), 1.0)
-    return s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
-
-
-def rest_to_rest_hop_guess(spec, model, motion: MotionSpec, *, push_steps: int, flight_steps: int,
-                           crouch: float = CROUCH, retract: float = 0.0, leg_index: int = 3,
-                           height_index: int = 1, pitch_index: int = 2, forward_index: int = 0) -> np.ndarray:
-    """A hop from the rest pair ``motion.q_start`` to the rest pair ``motion.q_goal``.
-
-    Push (foot fixed, leg extending by ``crouch``, accelerating body), a ballistic flight
-    of ``flight_steps`` between the two raised configurations (forward position linear,
-    pitch by a smoothstep from start to goal, leg shortened by ``retract`` mid-flight),
-    a mirrored landing onto the goal foot position, then rest at the goal.
-    """
-    T, h = motion.T, motion.h
-    qs = np.asarray(motion.q_start, dtype=float).reshape(2, -1)[1]
-    qg = np.asarray(motion.q_goal, dtype=float).reshape(2, -1)[0]
-    tp, tf = push_steps * h, flight_steps * h
-    foot_s = qs[height_index] - qs[leg_index] * math.cos(qs[pitch_index])
-    foot_g = qg[height_index] - qg[leg_index] * math.cos(qg[pitch_index])
-    zt, zl = qs[height_index] + crouch, qg[height_index] + crouch  # takeoff, touchdown
-    vz = (zl - zt) / tf + GRAVITY * tf / 2
-    q = np.tile(qg, (T + 2, 1))
-    for j in range(T + 2):
-        t = (j - 1) * h  # knot 1 is time 0 (q_0 = q_1: at rest)
-        row = q[j]
-        if t <= tp:
-            row[:] = qs
-            row[height_index] = qs[height_index] + crouch * _smoothstep(max(t, 0.0) / tp)
-            row[leg_index] = row[height_index] - foot_s
-        elif t <= tp + tf:
-            s = (t - tp) / tf
-            row[forward_index] = qs[forward_index] + (qg[forward_index] - qs[forward_index]) * s
-            row[height_index] = zt + vz * (t - tp) - 0.5 * GRAVITY * (t - tp) ** 2
-            row[pitch_index] = qs[pitch_index] + (qg[pitch_index] - qs[pitch_index]) * _smoothstep(s)
-            r0, r1 = qs[leg_index] + crouch, qg[leg_index] + crouch
-            row[leg_index] = r0 + (r1 - r0) * s - retract * math.sin(math.pi * s)
-        else:
-            s = min((t - tp - tf) / tp, 1.0)  # mirrored landing over the push time
-            row[height_index] = qg[height_index] + crouch * (1.0 - _smoothstep(s))
-            row[leg_index] = row[height_index] - foot_g
-    return q
-
-
 def _guess(push: int, flight: int, retract: float = 0.0):
     def guess(spec, model, motion):
-        return rest_to_rest_hop_guess(spec, model, motion, push_steps=push, flight_steps=flight, retract=retract)
+        return rest_to_rest_hop_guess(spec, model, motion, push_steps=push, flight_steps=flight, crouch=CROUCH,
+                                      retract=retract, **_indices(spec))
 
     return guess
+
+
+def _indices(spec) -> dict:
+    return dict(leg_index=spec.index("leg_extension"), height_index=spec.index("base_z"),
+                pitch_index=spec.index("base_pitch"), forward_index=spec.index("base_x"))
+
+
+def parkour_terrain() -> _terrain.Terrain:
+    """The staircase of the parkour task (``stairs``: smoothed edges for the planner, boxes for Drake)."""
+    return _terrain.stairs(STAIR_HEIGHT, STAIR_DEPTH, STAIR_COUNT, STAIR_X0, smoothing=STAIR_SMOOTHING,
+                           x_range=(-2.0, 5.0))
 
 
 # ----------------------------------------------------------------------------- checks
@@ -109,19 +85,16 @@ def parkour_checks(ref, model) -> dict:
     """The parkour task fields of the check JSON: ``stair_tops`` (at the end of each hop the
     hopper stands at rest on stair k's top), ``flip_landing`` (the same on the top tread at
     the end), ``rotation_rad`` (total pitch change, 2π ± 0.1 for the flip), ``rotation_ok``."""
-    from cimpc_drake.robots import get_robot
-    from cimpc_drake.robots import hopper as hp
-
-    ip = get_robot("hopper").position_names.index("base_pitch")
-    levels = [lv for lv in hp.parkour_terrain()["ground"].levels()]  # ground, stair 1 .. stair n
+    ip = get_robot("hopper").index("base_pitch")
+    levels = [lv for lv in parkour_terrain()["ground"].levels()]  # ground, stair 1 .. stair n
     segs = ref.metadata.get("segments") or []
     ends = [int(s["first_knot"]) + int(s["T"]) for s in segs]
     stairs = [dict(stair=k + 1, **stand_report(ref, model, ends[k], levels[k + 1]))
-              for k in range(min(hp.STAIR_COUNT, len(ends)))]
+              for k in range(min(STAIR_COUNT, len(ends)))]
     rot = float(ref.q[-1, ip] - ref.q[0, ip])
     return {
         "stair_tops": stairs,
-        "stair_tops_ok": bool(len(stairs) == hp.STAIR_COUNT and all(s["on_top"] for s in stairs)),
+        "stair_tops_ok": bool(len(stairs) == STAIR_COUNT and all(s["on_top"] for s in stairs)),
         "flip_landing": stand_report(ref, model, ref.T, levels[-1]),
         "rotation_rad": rot,
         "rotation_ok": bool(abs(rot - 2 * math.pi) <= ROTATION_TOL),
@@ -129,8 +102,17 @@ def parkour_checks(ref, model) -> dict:
 
 
 # ----------------------------------------------------------------------------- the motion
-def _rest(x: float, z: float, pitch: float = 0.0, leg: float = 0.5) -> np.ndarray:
-    return np.tile([x, z, pitch, leg], (2, 1))
+def _config(spec, **named) -> np.ndarray:
+    """A configuration of ``spec`` from named coordinates (the rest zero)."""
+    q = np.zeros(spec.nq)
+    for name, value in named.items():
+        q[spec.index(name)] = value
+    return q
+
+
+def _rest(spec, x: float, z: float, pitch: float, leg: float) -> np.ndarray:
+    """A rest pair (two equal configurations)."""
+    return np.tile(_config(spec, base_x=x, base_z=z, base_pitch=pitch, leg_extension=leg), (2, 1))
 
 
 def _hold(goal: np.ndarray, T: int, knots: int = HOLD) -> tuple[Waypoint, ...]:
@@ -141,23 +123,23 @@ def _hold(goal: np.ndarray, T: int, knots: int = HOLD) -> tuple[Waypoint, ...]:
 
 def hopper_parkour() -> SegmentedMotion:
     """Three stair hops (0.25 m rise, 0.5 m tread) and a front flip on the top tread."""
-    from cimpc_drake.robots import get_robot
-    from cimpc_drake.robots import hopper as hp
-
     spec = get_robot("hopper")
-    x0, z0, _, r0 = spec.q_nominal
-    rise, tread = hp.STAIR_HEIGHT, hp.STAIR_DEPTH
-    n = hp.STAIR_COUNT
-    stand = [_rest(x0 + k * tread, z0 + k * rise, 0.0, r0) for k in range(n + 1)]
+    x0, z0, r0 = (spec.q_nominal[spec.index(c)] for c in ("base_x", "base_z", "leg_extension"))
+    rise, tread = STAIR_HEIGHT, STAIR_DEPTH
+    n = STAIR_COUNT
+    ix, ip = spec.index("base_x"), spec.index("base_pitch")
+    foot = spec.contact_index("foot")
+    stand = [_rest(spec, x0 + k * tread, z0 + k * rise, 0.0, r0) for k in range(n + 1)]
     flip_dx = 0.3
-    flip_goal = _rest(x0 + n * tread + flip_dx, z0 + n * rise, 2 * math.pi, r0)
-    common = dict(robot="hopper", h=H, terrain=hp.parkour_terrain, terrain_name="stairs", forward_index=0,
+    flip_goal = _rest(spec, x0 + n * tread + flip_dx, z0 + n * rise, 2 * math.pi, r0)
+    common = dict(robot="hopper", spec=spec, h=spec.defaults.time_step, terrain=parkour_terrain,
+                  terrain_name="stairs", forward_index=ix,
                   u_lower=(-50.0, -300.0), u_upper=(50.0, 300.0), w_effort=(1e-2, 1e-3),
                   w_smooth=(1e-4, 1e-4, 1e-4, 1e-4), options=TrajOptOptions())
     hop = MotionSpec(
         name="stair_hop", T=HOP_T, guess=_guess(HOP_PUSH, HOP_FLIGHT), q_start=stand[0], q_goal=stand[1],
         # in flight the foot clears the terrain (the riser included: φ is the vertical gap to the stair profile)
-        waypoints=(Waypoint((HOP_PUSH + 7, HOP_PUSH + HOP_FLIGHT - 5), "gap", 0, lower=0.02),
+        waypoints=(Waypoint((HOP_PUSH + 7, HOP_PUSH + HOP_FLIGHT - 5), "gap", foot, lower=0.02),
                    *_hold(stand[1], HOP_T)),
         q_lower=(x0 - 0.5, 0.2, -0.6, 0.3), q_upper=(x0 + tread + 0.5, 2.0, 0.6, 0.9),
         description="hop up one stair, rest to rest", **common)
@@ -165,18 +147,19 @@ def hopper_parkour() -> SegmentedMotion:
         name="front_flip", T=FLIP_T, guess=_guess(FLIP_PUSH, FLIP_FLIGHT, retract=0.15), q_start=stand[n],
         q_goal=flip_goal,
         # the whole turn in the air: upright until the push ends and again from touchdown on
-        waypoints=(Waypoint((FLIP_PUSH + 7, FLIP_PUSH + FLIP_FLIGHT - 5), "gap", 0, lower=0.02),
-                   Waypoint((0, FLIP_PUSH), "q", 2, lower=-UPRIGHT_TOL, upper=UPRIGHT_TOL),
-                   Waypoint((FLIP_PUSH + FLIP_FLIGHT, FLIP_T + 1), "q", 2, lower=2 * math.pi - UPRIGHT_TOL,
+        waypoints=(Waypoint((FLIP_PUSH + 7, FLIP_PUSH + FLIP_FLIGHT - 5), "gap", foot, lower=0.02),
+                   Waypoint((0, FLIP_PUSH), "q", ip, lower=-UPRIGHT_TOL, upper=UPRIGHT_TOL),
+                   Waypoint((FLIP_PUSH + FLIP_FLIGHT, FLIP_T + 1), "q", ip, lower=2 * math.pi - UPRIGHT_TOL,
                             upper=2 * math.pi + UPRIGHT_TOL),
                    *_hold(flip_goal, FLIP_T)),
-        q_lower=(stand[n][0, 0] - 0.6, z0 + n * rise - 0.3, -0.6, 0.2),
-        q_upper=(flip_goal[0, 0] + 0.6, z0 + n * rise + 2.0, 2 * math.pi + 0.6, 0.9),
+        q_lower=(stand[n][0, ix] - 0.6, z0 + n * rise - 0.3, -0.6, 0.2),
+        q_upper=(flip_goal[0, ix] + 0.6, z0 + n * rise + 2.0, 2 * math.pi + 0.6, 0.9),
         description="front flip on the top tread, rest to rest",
         **{**common, "options": TrajOptOptions(stages=(Stage(10.0, None, 300),
                                                        Stage(1e3, None, 600, fix_mode=True, solver="snopt")))})
-    shifts = [Shifted(0, (k * tread, k * rise, 0.0, 0.0), name=f"stair_hop_{k + 1}") for k in range(1, n)]
+    shifts = [Shifted(0, tuple(map(float, _config(spec, base_x=k * tread, base_z=k * rise))), name=f"stair_hop_{k + 1}")
+              for k in range(1, n)]
     return SegmentedMotion(
-        name="hopper_parkour", robot="hopper", segments=(hop, *shifts, flip), checks=parkour_checks,
+        name="hopper_parkour", robot="hopper", segments=(hop, *shifts, flip), checks=parkour_checks, forward_index=ix,
         description=f"planar hopper: {n} hops up {rise} m stairs ({tread} m treads), standing on each, "
                     "then a front flip on the top tread")
