@@ -32,14 +32,16 @@ CASES = {"pushbot": ("pushbot-push", 12.0), "hopper": ("hopper-forward", 20.0),
          "biped": ("biped-walk", 20.0), "hopper_parkour": ("hopper-parkour", 5.3)}
 
 
-def _split_ms(timings: list[dict]) -> dict:
+def _split_ms(res) -> dict:
     """Mean milliseconds per update by part: the batched LCP solves, the implicit
     derivatives, the Gauss-Newton KKT assembly and factorisation, and the rest of the
-    update (cost and data assembly, line search bookkeeping, the controller's own work)."""
+    update (cost and data assembly, line search bookkeeping, the controller's own work),
+    from the controller's logged diagnostics (one row per update)."""
     parts = ("lcp_solve", "derivatives", "kkt")
-    if not timings:
+    if not len(res.solve_ms):
         return {}
-    mean = {k: 1e3 * float(np.mean([t.get(k, 0.0) for t in timings])) for k in parts + ("update",)}
+    mean = {k: float(np.mean(res.diagnostic(f"{k}_ms"))) for k in parts}
+    mean["update"] = float(np.mean(res.solve_ms))
     mean["overhead"] = mean["update"] - sum(mean[k] for k in parts)
     return {k: mean[k] for k in parts + ("overhead", "update")}
 
@@ -60,8 +62,8 @@ def main(argv=None) -> int:
         res = run_scenario(sc, duration)
         s = res.solve_ms
         period = sc.reference.h * 1e3
-        split = _split_ms(sc.controller.timings)
-        cpu = 1e3 * np.array([t["update_cpu"] for t in sc.controller.timings])
+        split = _split_ms(res)
+        cpu = res.diagnostic("cpu_ms")
         out[robot] = {
             "scenario": scenario, "horizon": sc.controller.optimizer.H, "period_ms": period,
             "updates": int(len(s)),
