@@ -85,3 +85,33 @@ def test_two_controllers_share_one_diagram():
     for k, (sim, _) in pairs.items():
         q = sim.state_port.Eval(sim.GetMyContextFromRoot(ctx))[: model.nq]
         assert abs(q[spec.index("pole_pivot")]) < abs(STARTS[k][0])  # each controller rights its own pole
+
+
+def test_force_ports_of_both_plants_fit_the_controller_input():
+    """Both plants' helpers output the normal contact forces (nc, N) that the controller's
+    ``contact_forces`` input takes; at rest they carry the robot's weight on either plant."""
+    from cimpc_drake.constants import GRAVITY
+    from cimpc_drake.diagrams.common import AddSimulatedRobot
+    from cimpc_drake.planning.config import CiMpcConfig
+    from cimpc_drake.robots.point_mass import SPEC as mass_spec
+
+    model = PlantContactModel.from_spec(mass_spec)
+    for plant in ("lcp", "drake"):
+        b = DiagramBuilder()
+        robot = AddSimulatedRobot(b, mass_spec, model, plant, step=0.01, q0=mass_spec.q_nominal)
+        assert robot.force_port.size() == model.nc
+        diagram = b.Build()
+        simulator = Simulator(diagram)
+        simulator.AdvanceTo(0.3)
+        f = robot.force_port.Eval(robot.force_port.get_system().GetMyContextFromRoot(simulator.get_context()))
+        np.testing.assert_allclose(f, [1.0 * GRAVITY], rtol=0.02)  # the 1 kg mass at rest
+    # and the controller's input is the same size: connected without an adapter
+    spec = get_robot("hopper")
+    hopper = PlantContactModel.from_spec(spec)
+    ref = Reference.constant("hopper", spec.q_nominal, 20, 0.01, hopper.nu, hopper.nc, hopper.friction_directions)
+    b = DiagramBuilder()
+    robot = AddSimulatedRobot(b, spec, hopper, "drake", step=0.002, q0=spec.q_nominal)
+    ctrl = AddCiMpcController(b, hopper, ref, CiMpcConfig(**{**spec.defaults.controller.__dict__,
+                                                             "impact_threshold": 0.05}))
+    b.Connect(robot.force_port, ctrl.contact_forces_port)
+    b.Build()
