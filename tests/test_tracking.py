@@ -6,7 +6,7 @@ import scipy.sparse as sp
 
 from cimpc_drake.contact.dynamics import nonlinear_step
 from cimpc_drake.contact.model import PlantContactModel
-from cimpc_drake.contact.tvlcp import TimeVaryingLcp
+from cimpc_drake.planning.linearization import time_varying_lcp
 from cimpc_drake.planning import Reference, TrackingCost, TrackingOptimizer, TrackingOptions
 from cimpc_drake.planning.tracking import PlanStatus
 from cimpc_drake.robots import get_robot
@@ -19,7 +19,7 @@ def pushbot():
     spec = get_robot("pushbot")
     model = PlantContactModel.from_spec(spec)
     ref = Reference.constant("pushbot", spec.q_nominal, 50, h, model.nu, model.nc, model.friction_directions)
-    tv = TimeVaryingLcp(model, ref.q, h, stride=ref.stride)
+    tv = time_varying_lcp(model, ref)  # about the reference's q, u, γ, β
     cost = TrackingCost(q=(10.0, 1.0), v=(1.0, 0.1), u=(1.0, 1.0))
     opt = TrackingOptimizer(tv, ref, cost, TrackingOptions(horizon=H, kappa=1e-4))
     return spec, model, ref, opt

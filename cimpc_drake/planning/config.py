@@ -34,6 +34,10 @@ class CiMpcConfig:
         input_limits: (nu,) bounds on |u| as forces/torques; the planner keeps
             its inputs inside them (penalty) and the command is clipped to them.
             None: unbounded.
+        expansion: the point the time-varying LCP is expanded about (eqs. 19-21):
+            ``"reference"`` (q̄, ū, γ̄, β̄: the reference's configurations, inputs and
+            contact impulses, as in the paper) or ``"zero_impulses"`` (q̄ with zero
+            impulses: drops ∂(Bū)/∂q and ∂(Jᵀλ̄)/∂q).
         impact_threshold: normal impulse (N·s over one period) above which a
             contact counts as an impact for the contact-height heuristic
             (eq. 38); None disables it (the reference code uses 0.02-0.1).
@@ -50,6 +54,7 @@ class CiMpcConfig:
     residual_tol: float = 3e-4
     impact_threshold: Optional[float] = None
     input_limits: Optional[list[float]] = None
+    expansion: str = "reference"
 
     @classmethod
     def from_yaml(cls, source: str) -> "CiMpcConfig":

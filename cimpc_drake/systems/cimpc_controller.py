@@ -51,8 +51,8 @@ from pydrake.common.containers import namedview
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from cimpc_drake.contact.tvlcp import TimeVaryingLcp
 from cimpc_drake.planning.config import CiMpcConfig
+from cimpc_drake.planning.linearization import EXPANSIONS, time_varying_lcp
 from cimpc_drake.planning.tracking import Plan, PlanStatus, TrackingOptimizer
 
 __all__ = ["CiMpcConfig", "CiMpcController", "AddCiMpcController", "DIAGNOSTICS", "Diagnostics", "diagnostic"]
@@ -95,10 +95,13 @@ class CiMpcController(LeafSystem):
             lim = np.asarray(config.input_limits, dtype=float)
             if lim.shape != (nu,) or not np.all(lim > 0):
                 raise ValueError(f"config.input_limits must be {nu} positive numbers, got {config.input_limits!r}")
+        if config.expansion not in EXPANSIONS:
+            raise ValueError(f"config.expansion must be one of {EXPANSIONS}, got {config.expansion!r}")
         self.model, self.reference, self.config = model, reference, config
         self.h = reference.h
         self.start_knot = int(start_knot)
-        self.tvlcp = TimeVaryingLcp(model, reference.q, reference.h, stride=reference.stride)
+        # eqs. 19-21 about the reference's (q̄, ū, γ̄, β̄) (config.expansion)
+        self.tvlcp = time_varying_lcp(model, reference, expansion=config.expansion)
         self.optimizer = TrackingOptimizer(self.tvlcp, reference, config.cost(reference.h), config.options())
         self._u_limit = None if config.input_limits is None else np.asarray(config.input_limits, float)
         self.nq, self.nu = nq, nu
