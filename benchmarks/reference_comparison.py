@@ -21,10 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
+from cimpc_drake.constants import GRAVITY
 from cimpc_drake.tasks import registry as motions
 from cimpc_drake.planning.trajopt import make_model, total_mass
 
-GRAVITY = 9.81
 STANCE_GAMMA = 1e-4  # N·s
 DEFAULT_REFERENCES = Path(__file__).resolve().parents[1].parent / "shared" / "references"
 

@@ -49,7 +49,8 @@ from pathlib import Path
 
 import numpy as np
 
-GRAVITY = 9.81
+from cimpc_drake.constants import GRAVITY
+
 FLIGHT_GAMMA = 1e-4  # N·s: a step is in flight when every normal impulse is below this
 CONTACT_GAMMA = 1e-3  # N·s: contacts with larger impulses must be closed (|φ| small)
 DEFAULT_REFERENCES = Path(__file__).resolve().parents[1].parent / "shared" / "references"

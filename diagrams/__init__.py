@@ -5,6 +5,7 @@ Installed as ``cimpc_drake.diagrams``; :data:`SCENARIOS` maps names to builders.
 
 from .biped import build_biped_walk
 from .common import Scenario, ScenarioResult, run_scenario
+from .common import AddSimulatedRobot, SimulatedRobot
 from .gait import build_gait
 from .hopper import build_hopper_forward, build_hopper_in_place
 from .parkour import build_hopper_parkour
@@ -26,3 +27,4 @@ __all__ = ["SCENARIOS", "Scenario", "ScenarioResult", "build_biped_walk", "build
            "build_hopper_parkour",
            "build_hopper3d_forward",
            "build_pushbot_push", "build_quadruped_forward", "run_scenario"]
+__all__ += ["AddSimulatedRobot", "SimulatedRobot"]

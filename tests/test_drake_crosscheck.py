@@ -21,13 +21,14 @@ from pydrake.multibody.plant import ContactModel, DiscreteContactSolver
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
+from cimpc_drake.constants import GRAVITY
 from cimpc_drake.contact.model import PlantContactModel
 from cimpc_drake.contact.plant import add_robot_plant
 from cimpc_drake.contact.points import BodyTorqueInput
 from cimpc_drake.robots import get_robot
 from cimpc_drake.systems import AddLcpSimulator, AddRobotInputs, BodyTorqueApplier
 
-G = 9.81
+G = GRAVITY
 LEGGED_LCP_STEP = 0.002  # s
 LCP_STEP = 0.01
 LCP_KAPPA = 1e-6

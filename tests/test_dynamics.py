@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from cimpc_drake.constants import GRAVITY
 from cimpc_drake.contact import terrain
 from cimpc_drake.contact.dynamics import nonlinear_step, step_lcp
 from cimpc_drake.contact.model import PlantContactModel
@@ -11,7 +12,7 @@ from cimpc_drake.lcp import LcpSolverOptions, LcpStatus, solve
 from cimpc_drake.robots import get_robot
 from cimpc_drake.robots import point_mass
 
-G = 9.81
+G = GRAVITY
 
 
 @pytest.fixture(scope="module")

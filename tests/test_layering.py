@@ -174,3 +174,31 @@ def test_importing_the_task_registry_builds_no_motion(name):
     reg = importlib.import_module(name)
     assert set(reg.motion_names()) >= {"hopper_forward", "biped_walk", "hopper_parkour"}
     assert isinstance(reg._BUILT, dict)
+
+
+def test_dependencies_are_declared_and_used():
+    """Every third-party package the package imports is a declared runtime dependency, and
+    every declared runtime dependency is imported somewhere in the package."""
+    import re
+    import sys
+    from importlib.metadata import packages_distributions
+
+    tomllib = pytest.importorskip("tomllib")
+    declared = {re.split(r"[<>=!~ \[;]", d, maxsplit=1)[0].lower()
+                for d in tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]}
+    dists = packages_distributions()
+    imported: dict[str, str] = {}
+    for path in _modules().values():
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else (
+                [node.module] if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module else [])
+            for n in names:
+                top = n.split(".")[0]
+                if top == "cimpc_drake" or top in sys.stdlib_module_names:
+                    continue
+                for dist in dists.get(top, [top]):
+                    imported[dist.lower()] = f"{top} ({path.relative_to(ROOT)})"
+    missing = sorted(set(imported) - declared)
+    assert not missing, "imported but not declared: " + ", ".join(imported[m] for m in missing)
+    unused = sorted(declared - set(imported))
+    assert not unused, "declared but never imported: " + ", ".join(unused)

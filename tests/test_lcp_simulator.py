@@ -6,11 +6,12 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource
 
+from cimpc_drake.constants import GRAVITY
 from cimpc_drake.contact.model import PlantContactModel
 from cimpc_drake.robots import get_robot, point_mass
 from cimpc_drake.systems import AddLcpSimulator, LcpSimulator
 
-G = 9.81
+G = GRAVITY
 
 
 class _LegPd(LeafSystem):

@@ -30,7 +30,7 @@ def pushbot_upright() -> MotionSpec:
         stride=np.zeros(q0.shape[0]),
         w_effort=1.0,
         terrain_name="walls",
-        forward_index=0,
+        forward_index=spec.index("pole_pivot"),  # no forward coordinate: stride_m reports the pole's (0)
         options=TrajOptOptions(stages=()),
         description="pushbot upright, arm centred, no contact (constant, 2 s)",
     )
