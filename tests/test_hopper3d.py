@@ -78,7 +78,7 @@ def test_fall_criterion_catches_roll_and_pitch(scenario):
     assert ok, why
     for index, name in ((5, "roll"), (4, "pitch")):
         dq = np.zeros(7)
-        dq[index] = -0.6  # beyond FALL pitch_max = 0.5 rad
+        dq[index] = -0.6  # beyond the fall criterion (attitude_max = 0.5 rad)
         ok, why = scenario.success(_result_along_reference(scenario, dq))
         assert not ok and "fell" in why and name in why, why
 

@@ -166,14 +166,16 @@ def test_lower_layers_never_import_higher_ones():
     assert not bad, "\n".join(bad)
 
 
-@pytest.mark.parametrize("name", ["cimpc_drake.tasks.registry"])
-def test_importing_the_task_registry_builds_no_motion(name):
-    """Motions are built on first use, not at import."""
-    import importlib
+def test_importing_the_task_registry_builds_no_motion():
+    """Motions are built on first use, not at import (a fresh interpreter)."""
+    import subprocess
+    import sys
 
-    reg = importlib.import_module(name)
-    assert set(reg.motion_names()) >= {"hopper_forward", "biped_walk", "hopper_parkour"}
-    assert isinstance(reg._BUILT, dict)
+    code = ("import cimpc_drake.tasks.registry as r; assert not r._BUILT, r._BUILT; "
+            "r.get_motion('hopper_forward'); print(sorted(r._BUILT))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "['hopper_forward']"
 
 
 def test_dependencies_are_declared_and_used():
