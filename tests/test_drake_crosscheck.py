@@ -27,6 +27,7 @@ from cimpc_drake.contact.plant import add_robot_plant
 from cimpc_drake.contact.points import BodyTorqueInput
 from cimpc_drake.robots import get_robot
 from cimpc_drake.systems import AddLcpSimulator, AddRobotInputs, BodyTorqueApplier
+from cimpc_drake.systems.lcp_simulator import SIM_DIAGNOSTICS
 
 G = GRAVITY
 LEGGED_LCP_STEP = 0.002  # s
@@ -227,9 +228,9 @@ def run_lcp(spec, law, q0, duration: float, *, h: float = LCP_STEP, kappa: float
     for t in ts[1:]:
         sim.AdvanceTo(t)
         qs.append(sim_sys.state_port.Eval(sctx)[:nq].copy())
-        failed += int(sim_sys.diagnostics_port.Eval(sctx)[0] != 0)
+        failed += int(sim_sys.diagnostics_port.Eval(sctx)[SIM_DIAGNOSTICS.index("step_status")] != 0)
     wall = time.perf_counter() - wall
-    fn = sim_sys.contact_forces_port.Eval(sctx)[: model.nc]
+    fn = sim_sys.normal_forces_port.Eval(sctx)
     forces = {c.name: float(f) for c, f in zip(spec.contacts, fn)}
     return Run(ts, np.array(qs), forces, wall, {"failed_steps": failed, "h": h, "kappa": kappa})
 

@@ -10,6 +10,7 @@ from cimpc_drake.constants import GRAVITY
 from cimpc_drake.contact.model import PlantContactModel
 from cimpc_drake.robots import get_robot, point_mass
 from cimpc_drake.systems import AddLcpSimulator, LcpSimulator
+from cimpc_drake.systems.lcp_simulator import SIM_DIAGNOSTICS
 
 G = GRAVITY
 
@@ -51,7 +52,7 @@ def test_closed_loop_hopper_drop_in_simulator(hopper_model):
     np.testing.assert_allclose(x[4:], 0.0, atol=1e-3)  # PD settling (ζ = 0.5, ω = 10 rad/s)
     forces = sim.contact_forces_port.Eval(ctx)
     assert forces[0] == pytest.approx(3.3 * G, rel=1e-3)
-    assert sim.diagnostics_port.Eval(ctx)[0] == 0  # converged
+    assert sim.diagnostics_port.Eval(ctx)[SIM_DIAGNOSTICS.index("step_status")] == 0  # converged
 
 
 def test_impulse_input_pushes_point_mass():
