@@ -62,6 +62,7 @@ DIAGNOSTICS = ("solve_ms", "iterations", "plan_status", "lcp_failures", "fallbac
                "state_fault", "cpu_ms", "lcp_solve_ms", "derivatives_ms", "kkt_ms")
 #: named view of one diagnostics vector (``Diagnostics(vec).solve_ms``)
 Diagnostics = namedview("CiMpcDiagnostics", DIAGNOSTICS)
+_INDEX = {name: i for i, name in enumerate(DIAGNOSTICS)}
 
 
 def diagnostic(data, name: str) -> np.ndarray:
@@ -160,19 +161,19 @@ class CiMpcController(LeafSystem):
         if self._u_limit is not None:
             u = np.clip(u, -self._u_limit, self._u_limit)
         state.get_mutable_discrete_state(self._u).SetFromVector(u)
-        vec = np.zeros(len(DIAGNOSTICS))
-        diag = Diagnostics(vec)  # a view: writes go to vec
         timing = plan.timing if plan is not None else {}
-        diag.iterations = plan.iterations if plan else 0
-        diag.plan_status = int(plan.status) if plan else int(PlanStatus.NEWTON_FAILURE)
-        diag.lcp_failures = plan.lcp_failures if plan else 0
-        diag.fallback, diag.knot, diag.state_fault = fallback, knot, float(fault)
-        diag.violation = plan.violation if plan else np.inf
-        diag.lcp_solve_ms = 1e3 * timing.get("lcp_solve", 0.0)
-        diag.derivatives_ms = 1e3 * timing.get("derivatives", 0.0)
-        diag.kkt_ms = 1e3 * timing.get("kkt", 0.0)
-        diag.solve_ms = 1e3 * (time.perf_counter() - t0)
-        diag.cpu_ms = 1e3 * (time.thread_time() - c0)
+        vec = np.zeros(len(DIAGNOSTICS))
+        i = _INDEX
+        vec[i["iterations"]] = plan.iterations if plan else 0
+        vec[i["plan_status"]] = int(plan.status) if plan else int(PlanStatus.NEWTON_FAILURE)
+        vec[i["lcp_failures"]] = plan.lcp_failures if plan else 0
+        vec[i["fallback"]], vec[i["knot"]], vec[i["state_fault"]] = fallback, knot, float(fault)
+        vec[i["violation"]] = plan.violation if plan else np.inf
+        vec[i["lcp_solve_ms"]] = 1e3 * timing.get("lcp_solve", 0.0)
+        vec[i["derivatives_ms"]] = 1e3 * timing.get("derivatives", 0.0)
+        vec[i["kkt_ms"]] = 1e3 * timing.get("kkt", 0.0)
+        vec[i["solve_ms"]] = 1e3 * (time.perf_counter() - t0)
+        vec[i["cpu_ms"]] = 1e3 * (time.thread_time() - c0)
         vec = np.nan_to_num(vec, posinf=1e300)
         state.get_mutable_discrete_state(self._diag).SetFromVector(vec)
         state.get_mutable_discrete_state(self._offsets).SetFromVector(offsets)
