@@ -17,8 +17,8 @@ from cimpc_drake.planning.tracking import PlanStatus
 
 from cimpc_drake.systems.cimpc_controller import diagnostic
 
-__all__ = ["ImpulseSchedule", "AddPushes", "AddSimulatedRobot", "AddStateVisualizer", "Scenario", "ScenarioResult",
-           "SimulatedRobot", "run_scenario", "simulator_step"]
+__all__ = ["ImpulseSchedule", "AddPushes", "AddSimulatedRobot", "AddStateVisualizer", "LiveSolveTimes", "Scenario",
+           "ScenarioResult", "SimulatedRobot", "run_scenario", "simulator_step"]
 
 
 class ImpulseSchedule(LeafSystem):
@@ -82,9 +82,41 @@ class Scenario:
     spec: object = None  # the RobotSpec
     forward_index: int | None = None  # q index of the forward coordinate (progress), None: none
 
+    @property
+    def live_solve_times(self) -> "LiveSolveTimes":
+        """The controller's solve times (s) of the run in progress (:class:`LiveSolveTimes`)."""
+        return LiveSolveTimes(self)
+
+
+class LiveSolveTimes:
+    """A live, read-only sequence of the controller's solve times (s, wall clock) in the run
+    :func:`run_scenario` is making of ``scenario``, read from the diagnostics log in that run's
+    context (for progress displays; the controller itself keeps no lists)."""
+
+    def __init__(self, scenario: Scenario):
+        self._sc = scenario
+
+    def _values(self) -> np.ndarray:
+        ctx = self._sc.extra.get("running_context")
+        if ctx is None:
+            return np.zeros(0)
+        rows = updates_of(self._sc.diag_log.FindLog(ctx), self._sc.controller.h)
+        return 1e-3 * diagnostic(rows, "solve_ms") if len(rows) else np.zeros(0)
+
+    def __len__(self) -> int:
+        return len(self._values())
+
+    def __getitem__(self, i):
+        return self._values()[i]
+
+    def __array__(self, dtype=None, copy=None):
+        return np.asarray(self._values(), dtype=dtype)
+
 
 @dataclass
 class ScenarioResult:
+    """The logs of one run (times, states, controller diagnostics, contact forces, solve times) and its verdict."""
+
     scenario: str
     plant: str
     sim_time_s: float
@@ -146,6 +178,7 @@ def run_scenario(sc: Scenario, duration: float, *, record: str | None = None) ->
         plant.SetVelocities(pctx, mi, v0)
     if record and sc.visualizer is not None:
         sc.visualizer.StartRecording()
+    sc.extra["running_context"] = simulator.get_context()  # for LiveSolveTimes (progress displays)
     t0 = time.perf_counter()
     simulator.AdvanceTo(duration)
     wall = time.perf_counter() - t0

@@ -115,3 +115,23 @@ def test_force_ports_of_both_plants_fit_the_controller_input():
                                                              "impact_threshold": 0.05}))
     b.Connect(robot.force_port, ctrl.contact_forces_port)
     b.Build()
+
+
+def test_live_solve_times_follow_the_run():
+    """Progress displays read the solve times of the run in progress from its context
+    (run_scenario points them at its simulator's context; here a hand-made run)."""
+    from cimpc_drake.diagrams import run_scenario
+
+    sc = build_pushbot_push(plant="lcp", push_times=(), push_impulses=())
+    live = sc.live_solve_times
+    assert len(live) == 0
+    simulator = Simulator(sc.diagram)
+    sc.extra["running_context"] = simulator.get_context()
+    counts = []
+    for t in (0.1, 0.2, 0.3):
+        simulator.AdvanceTo(t)
+        counts.append(len(live))
+    assert counts[0] >= 1 and counts[0] < counts[1] < counts[2]  # grows with the run
+    res = run_scenario(sc, 0.4)  # a new run: the view follows it
+    np.testing.assert_allclose(np.asarray(live) * 1e3, res.solve_ms)
+    assert len(live) == 10

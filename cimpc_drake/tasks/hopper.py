@@ -14,7 +14,7 @@ from cimpc_drake.planning.guesses import hop_guess
 from cimpc_drake.planning.trajopt import MotionSpec, TrajOptOptions, Waypoint
 from cimpc_drake.robots import get_robot
 
-__all__ = ["hopper_motion", "hopper3d_forward", "hop_waypoints", "HOP_T", "HOP_PUSH", "HOP_LAND"]
+__all__ = ["hopper_motion", "hopper_in_place", "hopper_forward", "hopper3d_forward", "hop_waypoints", "HOP_T", "HOP_PUSH", "HOP_LAND"]
 
 HOP_T = 92  # steps per hop cycle
 HOP_PUSH, HOP_LAND = 12, 24  # steps of the push and of the landing in the guess
@@ -74,10 +74,12 @@ def hopper_motion(name: str, stride: float, description: str) -> MotionSpec:
 
 
 def hopper_in_place() -> MotionSpec:
+    """The ``hopper_in_place`` motion: one hop in place per 0.92 s cycle."""
     return hopper_motion("hopper_in_place", 0.0, "planar hopper hopping in place, 0.92 s per hop")
 
 
 def hopper_forward() -> MotionSpec:
+    """The ``hopper_forward`` motion: 0.1 m forward per 0.92 s hop."""
     return hopper_motion("hopper_forward", 0.1, "planar hopper hopping forward 0.1 m per 0.92 s cycle")
 
 

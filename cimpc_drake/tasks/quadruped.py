@@ -55,6 +55,8 @@ def quadruped_gait_guess(spec, model, motion: MotionSpec, *, swing=None, clearan
 
 
 def quadruped_gait() -> MotionSpec:
+    """The ``quadruped_gait`` motion: one trot cycle (T = 60 at the robot's h), periodic with a
+    forward stride; feet on the ground in stance, clear of it mid-swing."""
     spec = get_robot("quadruped")
     h = spec.defaults.time_step
     ix = spec.index("base_x")

@@ -62,6 +62,7 @@ def get_motion(name: str):
 
 
 def references_dir() -> Path:
+    """The folder of the shipped reference files (``models/references``)."""
     return models_dir() / "references"
 
 
