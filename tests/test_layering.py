@@ -179,15 +179,21 @@ def test_importing_the_task_registry_builds_no_motion():
 
 
 def test_dependencies_are_declared_and_used():
-    """Every third-party package the package imports is a declared runtime dependency, and
-    every declared runtime dependency is imported somewhere in the package."""
+    """Every third-party package the package imports is declared (a runtime dependency, or an
+    extra for an optional feature, e.g. ``plot`` for ``cimpc run --plot``), and every declared
+    runtime dependency is imported somewhere in the package."""
     import re
     import sys
     from importlib.metadata import packages_distributions
 
     tomllib = pytest.importorskip("tomllib")
-    declared = {re.split(r"[<>=!~ \[;]", d, maxsplit=1)[0].lower()
-                for d in tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]}
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+
+    def names(reqs):
+        return {re.split(r"[<>=!~ \[;]", d, maxsplit=1)[0].lower() for d in reqs}
+
+    declared = names(project["dependencies"])
+    extras = set().union(*map(names, project.get("optional-dependencies", {}).values()))
     dists = packages_distributions()
     imported: dict[str, str] = {}
     for path in _modules().values():
@@ -200,7 +206,7 @@ def test_dependencies_are_declared_and_used():
                     continue
                 for dist in dists.get(top, [top]):
                     imported[dist.lower()] = f"{top} ({path.relative_to(ROOT)})"
-    missing = sorted(set(imported) - declared)
+    missing = sorted(set(imported) - declared - extras)
     assert not missing, "imported but not declared: " + ", ".join(imported[m] for m in missing)
     unused = sorted(declared - set(imported))
     assert not unused, "declared but never imported: " + ", ".join(unused)
