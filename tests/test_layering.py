@@ -85,11 +85,18 @@ def import_graph() -> dict[str, set[str]]:
     return graph
 
 
+#: top-level modules below every layer (shared utilities); any other top-level module
+#: (cimpc_drake.cli and its plumbing) belongs to the cli layer
+UTILITIES = ("cimpc_drake", "cimpc_drake.resources", "cimpc_drake.constants")
+
+
 def room(module: str) -> str | None:
     """The layer of ``module`` (None: a top-level utility module, below every layer)."""
-    parts = module.split(".")
-    if len(parts) < 2:
+    if module in UTILITIES:
         return None
+    parts = module.split(".")
+    if len(parts) == 2 and parts[1] not in LAYERS:
+        return "cli"  # top-level command-line plumbing
     r = parts[1]
     return r if r in LAYERS else None
 
@@ -149,11 +156,15 @@ def test_the_graph_sees_function_level_and_relative_imports():
 def test_cycle_and_layer_checks_catch_what_they_should():
     """The checks themselves on a made-up graph (so that a clean project is not a vacuous pass)."""
     g = {"cimpc_drake.planning.a": {"cimpc_drake.planning.b"}, "cimpc_drake.planning.b": {"cimpc_drake.planning.a"},
+         "cimpc_drake.resources": {"cimpc_drake.contact.x"}, "cimpc_drake.run_command": {"cimpc_drake.diagrams.d"},
+         "cimpc_drake.diagrams.d": set(),
          "cimpc_drake.contact.x": {"cimpc_drake.robots.r"}, "cimpc_drake.robots.r": set(),
          "cimpc_drake.systems.s": {"cimpc_drake.tasks.t"}, "cimpc_drake.tasks.t": set()}
     assert find_cycle(g) is not None
     bad = layering_violations(g)
-    assert any("contact.x" in b for b in bad) and any("systems.s" in b for b in bad)
+    assert any("contact.x imports" in b for b in bad) and any("systems.s" in b for b in bad)
+    assert any("resources" in b for b in bad)  # a utility never imports a layer
+    assert not any("run_command" in b for b in bad)  # top-level CLI plumbing sits in the cli layer
 
 
 def test_no_import_cycle():
