@@ -49,7 +49,7 @@ def main(argv=None) -> int:
         duration = args.duration or DURATIONS.get(name, 10.0)
         for k in substeps:
             sc = SCENARIOS[name](plant="lcp", substeps=k)
-            with SimulationProgress(duration, solve_times=sc.controller.solve_times, desc=f"{name} substeps {k}",
+            with SimulationProgress(duration, solve_times=sc.live_solve_times, desc=f"{name} substeps {k}",
                                     quiet=args.quiet, leave=False) as bar:
                 res = run_scenario(sc, duration, monitor=bar if bar.enabled else None)
             s = res.summary(sc.reference, sc.reference.h * 1e3)

@@ -113,7 +113,7 @@ def run(args, *, plot=None) -> int:
     if meshcat is not None:  # live: the transforms go to the browser as they happen, and the replay after
         sc.visualizer.StartRecording(set_transforms_while_recording=bool(args.live))
 
-    progress = SimulationProgress(args.duration, solve_times=sc.controller.solve_times,
+    progress = SimulationProgress(args.duration, solve_times=sc.live_solve_times,
                                   desc=f"{args.scenario} ({args.plant})", quiet=args.quiet)
     with StopOnSigint(progress), progress:
         res = run_scenario(sc, args.duration, monitor=progress, realtime_rate=1.0 if args.live else 0.0)

@@ -27,7 +27,8 @@ import time
 import matplotlib.pyplot as plt
 import numpy as np
 
-from cimpc_drake.planning.motions import hop_guess, load_reference
+from cimpc_drake.planning.guesses import hop_guess
+from cimpc_drake.tasks import load_reference
 from cimpc_drake.planning.trajopt import (MotionSpec, Stage, TrajOptOptions, Waypoint, check_reference, make_model,
                                           optimize, replay)
 from cimpc_drake.robots import get_robot
@@ -47,9 +48,11 @@ q0 = np.array(spec.q_nominal)
 T, push, land = 40, 8, 12
 stages = ((Stage(10.0, None, 100), Stage(1e3, None, 100, fix_mode=True, solver="snopt")) if SHORT
           else TrajOptOptions().stages)
+idx = dict(leg_index=spec.position_names.index("leg_extension"), height_index=spec.position_names.index("base_z"),
+           forward_index=spec.position_names.index("base_x"))
 motion = MotionSpec(
-    name="short_hop", robot="hopper", T=T, h=0.01,
-    guess=lambda s, m, mo: hop_guess(s, m, mo, push_steps=push, land_steps=land),
+    name="short_hop", robot="hopper", spec=spec, T=T, h=0.01,
+    guess=lambda s, m, mo: hop_guess(s, m, mo, push_steps=push, land_steps=land, **idx),
     q_start=np.tile(q0, (2, 1)), stride=(0.0, 0.0, 0.0, 0.0),
     waypoints=(Waypoint((push + 1 + (T - push - land) // 2,) * 2, "gap", 0, lower=0.05),),
     q_lower=(-1.0, 0.2, -0.6, 0.3), q_upper=(1.0, 2.0, 0.6, 0.9),
@@ -58,7 +61,7 @@ motion = MotionSpec(
     options=TrajOptOptions(stages=stages, progress=False),
     description="hopper: one 0.4 s hop in place")
 _, model = make_model(motion)
-guess_q = hop_guess(spec, model, motion, push_steps=push, land_steps=land)
+guess_q = hop_guess(spec, model, motion, push_steps=push, land_steps=land, **idx)
 
 # %% [markdown]
 # ## Optimise

@@ -39,9 +39,9 @@ from pydrake.systems.primitives import VectorLogSink
 from cimpc_drake.contact.model import PlantContactModel
 from cimpc_drake.diagrams.common import AddStateVisualizer, ImpulseSchedule
 from cimpc_drake.planning import Reference
-from cimpc_drake.robots import get_robot, pushbot
+from cimpc_drake.robots import get_robot
 from cimpc_drake.systems import AddLcpSimulator
-from cimpc_drake.systems.cimpc_controller import DIAGNOSTICS, AddCiMpcController, CiMpcConfig
+from cimpc_drake.systems.cimpc_controller import DIAGNOSTICS, AddCiMpcController
 
 SHORT = os.environ.get("CIMPC_NOTEBOOK_SHORT", "") not in ("", "0")
 DURATION = 3.0 if SHORT else 6.0
@@ -57,9 +57,9 @@ PUSHES = [(0.4, -2.0), (3.4, 2.0)]  # (time s, impulse on the pole angle N·m·s
 # %%
 spec = get_robot("pushbot")
 model = PlantContactModel.from_spec(spec)
-h = pushbot.TIME_STEP
+h = spec.defaults.time_step
 ref = Reference.constant("pushbot", spec.q_nominal, 50, h, model.nu, model.nc, model.friction_directions)
-config = CiMpcConfig(**pushbot.CONTROLLER)
+config = spec.defaults.controller
 print(spec.description)
 print("q =", spec.position_names, "| inputs =", spec.input_names, "| contacts =", spec.contact_names)
 print(config)
@@ -73,20 +73,20 @@ print(config)
 # %%
 meshcat = StartMeshcat()
 b = DiagramBuilder()
-sim = AddLcpSimulator(b, model, h / pushbot.SUBSTEPS, q0=np.array(spec.q_nominal))
+sim = AddLcpSimulator(b, model, h / spec.defaults.substeps, q0=np.array(spec.q_nominal))
 ctrl = AddCiMpcController(b, model, ref, config)
 b.Connect(sim.state_port, ctrl.state_port)
 b.Connect(ctrl.control_port, sim.u_port)
 times = [t for t, _ in PUSHES if t < DURATION]
 impulses = np.zeros((len(times), model.nq))
 impulses[:, 0] = [j for t, j in PUSHES if t < DURATION]
-push = b.AddSystem(ImpulseSchedule(model.nq, times, impulses, h / pushbot.SUBSTEPS))
+push = b.AddSystem(ImpulseSchedule(model.nq, times, impulses, h / spec.defaults.substeps))
 push.set_name("push")
 b.Connect(push.get_output_port(), sim.impulse_port)
 vis, _ = AddStateVisualizer(b, spec, spec.terrain(), sim.state_port, meshcat, planar=True)
-state_log = b.AddSystem(VectorLogSink(sim.state_port.size(), h / pushbot.SUBSTEPS))
+state_log = b.AddSystem(VectorLogSink(sim.state_port.size(), h / spec.defaults.substeps))
 b.Connect(sim.state_port, state_log.get_input_port())
-force_log = b.AddSystem(VectorLogSink(sim.contact_forces_port.size(), h / pushbot.SUBSTEPS))
+force_log = b.AddSystem(VectorLogSink(sim.contact_forces_port.size(), h / spec.defaults.substeps))
 b.Connect(sim.contact_forces_port, force_log.get_input_port())
 diag_log = b.AddSystem(VectorLogSink(ctrl.diagnostics_port.size(), h))
 b.Connect(ctrl.diagnostics_port, diag_log.get_input_port())

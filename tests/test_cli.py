@@ -341,7 +341,7 @@ def test_run_scenario_monitor_stops_early_and_keeps_the_logs():
     from cimpc_drake.progress import SimulationProgress
 
     sc = SCENARIOS["pushbot-push"](plant="drake")
-    progress = SimulationProgress(5.0, solve_times=sc.controller.solve_times, quiet=True)
+    progress = SimulationProgress(5.0, solve_times=sc.live_solve_times, quiet=True)
 
     def monitor(context):
         if context.get_time() >= 0.3:

@@ -7,7 +7,7 @@ import re
 import numpy as np
 import pytest
 
-from cimpc_drake.planning import motions
+from cimpc_drake.tasks import registry as motions
 from cimpc_drake.planning.trajopt import TrajectoryOptimizer, _StepConstraint, make_model
 
 MOTION = "hopper3d_forward"
@@ -78,7 +78,7 @@ def test_fall_criterion_catches_roll_and_pitch(scenario):
     assert ok, why
     for index, name in ((5, "roll"), (4, "pitch")):
         dq = np.zeros(7)
-        dq[index] = -0.6  # beyond FALL pitch_max = 0.5 rad
+        dq[index] = -0.6  # beyond the fall criterion (attitude_max = 0.5 rad)
         ok, why = scenario.success(_result_along_reference(scenario, dq))
         assert not ok and "fell" in why and name in why, why
 
