@@ -16,11 +16,17 @@ from cimpc_drake.lcp.testing import random_lcp, random_lcp_batch
 SIZES = [(2, 8), (4, 4), (7, 6), (9, 16), (11, 16), (18, 24)]
 
 
-def _violations(P, R):
+def _violations(P, R, scale=None):
+    """Equality residuals and complementarity; with ``scale`` (an LcpScaling) the scaled
+    (scale-aware) measures of the convergence test."""
     E, F, G, H = P.E, P.F, P.G, P.H
     r1 = (E @ R.x[..., None] + F @ R.y[..., None])[..., 0] + P.f
     r2 = (G @ R.x[..., None] + H @ R.y[..., None])[..., 0] + R.z + P.h
-    return np.abs(r1).max(axis=1), np.abs(r2).max(axis=1), (R.y * R.z).max(axis=1)
+    yz = R.y * R.z
+    if scale is not None:
+        n = E.shape[-1]
+        r1, r2, yz = r1 * scale.row[:, :n], r2 * scale.row[:, n:], yz * scale.weights
+    return np.abs(r1).max(axis=1, initial=0.0), np.abs(r2).max(axis=1), yz.max(axis=1)
 
 
 @pytest.mark.parametrize("n,m", SIZES)
@@ -31,8 +37,10 @@ def test_converge_mode_random_instances(n, m):
     P2 = random_lcp_batch(rng, n, m, 300, degenerate_probability=0.25)
     assert P2.degenerate.sum() > 0
     for P in (P1, P2):
-        R = solve_batch(P.E, P.F, P.G, P.H, P.f, P.h)
-        v1, v2, vc = _violations(P, R)
+        lcp = FactoredLcp(P.E, P.F, P.G, P.H, batched=True)
+        R = lcp.solve(P.f, P.h)
+        # the tolerances apply to the equilibrated problem (scale-aware, see solver.py)
+        v1, v2, vc = _violations(P, R, lcp.equilibration)
         ok = (v1 <= 1e-8) & (v2 <= 1e-8) & (vc <= 1e-8) & (R.y >= 0).all(1) & (R.z >= 0).all(1)
         conv = R.converged
         # every instance reporting convergence really meets the tolerances ...
@@ -106,3 +114,29 @@ def test_standard_lcp_with_no_x():
     assert R.status == LcpStatus.CONVERGED
     np.testing.assert_allclose(R.y, [0.5, 0.0], atol=1e-9)
     np.testing.assert_allclose(R.z, M @ R.y + q, atol=1e-9)
+
+
+@pytest.mark.parametrize("n,m", [(4, 4), (11, 16)])
+def test_unscaled_option_keeps_absolute_tolerances(n, m):
+    """scaling='none': the tests are absolute, in the caller's units."""
+    rng = np.random.default_rng(8)
+    P = random_lcp_batch(rng, n, m, 100, degenerate_probability=0.1)
+    R = solve_batch(P.E, P.F, P.G, P.H, P.f, P.h, scaling="none")
+    v1, v2, vc = _violations(P, R)
+    assert R.converged.all()
+    assert max(v1.max(), v2.max(), vc.max()) <= 1e-8
+
+
+def test_scaled_and_unscaled_relaxed_solutions_agree():
+    """The relaxed solution (y ∘ z = κ in the caller's units) does not depend on the scaling."""
+    rng = np.random.default_rng(9)
+    P = random_lcp_batch(rng, 11, 16, 50, degenerate_probability=0.1)
+    opts = LcpSolverOptions.relaxed(1e-4, centrality_tol=1e-8, residual_tol=1e-12)
+    Rs = solve_batch(P.E, P.F, P.G, P.H, P.f, P.h, options=opts)
+    Rn = solve_batch(P.E, P.F, P.G, P.H, P.f, P.h, options=opts, scaling="none")
+    assert Rs.converged.all() and Rn.converged.all()
+    np.testing.assert_allclose(Rs.y, Rn.y, atol=1e-8)
+    np.testing.assert_allclose(Rs.x, Rn.x, atol=1e-8)
+    Ds, Dn = Rs.derivatives(), Rn.derivatives()
+    for a, b in zip(Ds, Dn):
+        np.testing.assert_allclose(a, b, atol=1e-5 * max(1.0, np.abs(b).max()))

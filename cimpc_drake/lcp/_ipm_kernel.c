@@ -257,13 +257,21 @@ typedef struct {
     int *zidx, nz;        /* pairs that keep dz (y_i < z_i), from factor() */
     double *c, *e, *iy, *iz, *rho, *ex, *rhs;
     double *dya, *dza, *d, *wn, *rn, *r, *a3, *tmp, *tmp2, *dinv;
+    /* equilibration (scaling.py): row factors rs = [D1, D2], column factors cs = [Cx, Cy]
+       (NULL: unscaled); scaled data fs = D1 f, hs = D2 h; pair weights om = D2 / Cy;
+       per-pair complementarity targets kt (relaxed mode: kappa om) */
+    const double *rs, *cs;
+    double *fs, *hs, *om, *kt;
 } ctx_t;
 
-static double comp_violation(const double *y, const double *z, int m, int relaxed, double kappa) {
+/* converge mode: max y_i z_i (scaled units); relaxed mode: max |y_i z_i - kt_i| / om_i, the
+   distance to the central path in the caller's units */
+static double comp_violation(const double *y, const double *z, int m, int relaxed, const double *kt,
+                             const double *om) {
     double v = 0.0;
     for (int i = 0; i < m; ++i) {
         double t = y[i] * z[i];
-        if (relaxed) t = fabs(t - kappa);
+        if (relaxed) t = fabs(t - kt[i]) / om[i];
         if (t > v) v = t;
     }
     return v;
@@ -374,12 +382,12 @@ static void step(ctx_t *cx, const double *r, const double *a3, int want_x, doubl
     memcpy(dz, x + n + m, sizeof(double) * m);
 }
 
-static void solve_one(ctx_t *cx, double *w, const double *o, int64_t *status, int64_t *iters,
-                      double *res_out) {
+static void solve_core(ctx_t *cx, double *w, const double *o, int64_t *status, int64_t *iters,
+                       double *res_out) {
     const int n = cx->n, m = cx->m, N = cx->N;
     const int relaxed = o[O_RELAXED] != 0.0;
-    const double kappa_target = relaxed ? o[O_KAPPA] : 0.0;
-    const double kappa_floor = relaxed ? o[O_KAPPA] : o[O_KAPPA_TOL] / o[O_UNDERCUT];
+    const double *kt = cx->kt, *om = cx->om;
+    const double kappa_floor = o[O_KAPPA_TOL] / o[O_UNDERCUT];  /* converge mode */
     const double comp_tol = relaxed ? o[O_CENTRALITY_TOL] * o[O_KAPPA] : o[O_KAPPA_TOL];
     const double rtol = o[O_RESIDUAL_TOL];
     const int max_iter = (int)o[O_MAX_ITER], max_bt = (int)o[O_MAX_BACKTRACKS];
@@ -388,7 +396,7 @@ static void solve_one(ctx_t *cx, double *w, const double *o, int64_t *status, in
 
     double eqv = residual(cx, w, r);
     int prepared = 0; /* rho, ex are up to date for the current r */
-    double cv = comp_violation(w + n, w + n + m, m, relaxed, kappa_target);
+    double cv = comp_violation(w + n, w + n + m, m, relaxed, kt, om);
     *status = ST_ITERATION_LIMIT;
     *iters = 0;
     for (int it = 0; it <= max_iter; ++it) {
@@ -400,7 +408,7 @@ static void solve_one(ctx_t *cx, double *w, const double *o, int64_t *status, in
         double alpha = 0.0;
         if (!bad) {
             if (!prepared) prepare(cx, r);
-            for (int i = 0; i < m; ++i) a3[i] = kappa_target - y[i] * z[i];
+            for (int i = 0; i < m; ++i) a3[i] = kt[i] - y[i] * z[i];
             step(cx, r, a3, 0, NULL, dya, dza);
             double s = 1.0;
             for (int i = 0; i < m; ++i) {
@@ -409,10 +417,13 @@ static void solve_one(ctx_t *cx, double *w, const double *o, int64_t *status, in
                 t = -dza[i] / z[i];
                 if (t > s) s = t;
             }
+            /* relaxed mode: the centring in the caller's units (products over om_i),
+               so that the target om_i max(sigma mu, kappa) meets the central path */
             double aa = 1.0 / s, mu = 0.0, mu_aff = 0.0;
             for (int i = 0; i < m; ++i) {
-                mu += y[i] * z[i];
-                mu_aff += (y[i] + aa * dya[i]) * (z[i] + aa * dza[i]);
+                const double wt = relaxed ? 1.0 / om[i] : 1.0;
+                mu += y[i] * z[i] * wt;
+                mu_aff += (y[i] + aa * dya[i]) * (z[i] + aa * dza[i]) * wt;
             }
             mu /= m;
             mu_aff /= m;
@@ -420,8 +431,13 @@ static void solve_one(ctx_t *cx, double *w, const double *o, int64_t *status, in
             if (!(ratio > 0.0)) ratio = 0.0;
             if (ratio > 1.0) ratio = 1.0;
             double kap = ratio * ratio * ratio * mu;
-            if (kap < kappa_floor) kap = kappa_floor;
-            for (int i = 0; i < m; ++i) a3[i] = kap - y[i] * z[i] - dya[i] * dza[i];
+            if (relaxed) {
+                if (kap < o[O_KAPPA]) kap = o[O_KAPPA];
+                for (int i = 0; i < m; ++i) a3[i] = kap * om[i] - y[i] * z[i] - dya[i] * dza[i];
+            } else {
+                if (kap < kappa_floor) kap = kappa_floor;
+                for (int i = 0; i < m; ++i) a3[i] = kap - y[i] * z[i] - dya[i] * dza[i];
+            }
             step(cx, r, a3, 1, d, d + n, d + n + m);
             double smax = -INFINITY;
             for (int i = 0; i < N; ++i)
@@ -453,7 +469,7 @@ static void solve_one(ctx_t *cx, double *w, const double *o, int64_t *status, in
                 double a = fabs(rn[i]);
                 if (!(a <= eq_new)) eq_new = isnan(a) ? INFINITY : a;
             }
-            cv_new = comp_violation(wn + n, wn + n + m, m, relaxed, kappa_target);
+            cv_new = comp_violation(wn + n, wn + n + m, m, relaxed, kt, om);
             /* confirm with the exact residual only when the estimate says "converged" */
             exact = eq_new <= 10.0 * rtol && cv_new <= comp_tol;
             if (exact) eq_new = residual(cx, wn, rn);
@@ -491,11 +507,45 @@ static void solve_one(ctx_t *cx, double *w, const double *o, int64_t *status, in
     }
 }
 
+/* w (caller units) <-> scaled units: x / Cx, y / Cy, D2 z */
+static void to_scaled(const ctx_t *cx, double *w) {
+    const int k = cx->n + cx->m, m = cx->m;
+    if (!cx->rs) return;
+    for (int i = 0; i < k; ++i) w[i] /= cx->cs[i];
+    for (int i = 0; i < m; ++i) w[k + i] *= cx->rs[cx->n + i];
+}
+
+static void to_caller(const ctx_t *cx, double *w) {
+    const int k = cx->n + cx->m, m = cx->m;
+    if (!cx->rs) return;
+    for (int i = 0; i < k; ++i) w[i] *= cx->cs[i];
+    for (int i = 0; i < m; ++i) w[k + i] /= cx->rs[cx->n + i];
+}
+
+/* one problem: w in the caller's units on entry and exit; res_out the caller-unit residual */
+static void solve_one(ctx_t *cx, double *w, const double *o, int64_t *status, int64_t *iters,
+                      double *res_out) {
+    const int m = cx->m, nr = cx->n + cx->m;
+    const int relaxed = o[O_RELAXED] != 0.0;
+    for (int i = 0; i < m; ++i) cx->kt[i] = relaxed ? o[O_KAPPA] * cx->om[i] : 0.0;
+    to_scaled(cx, w);
+    solve_core(cx, w, o, status, iters, res_out);
+    to_caller(cx, w);
+    if (cx->rs) {
+        double v = 0.0;
+        for (int i = 0; i < nr; ++i) {
+            double a = fabs(cx->r[i] / cx->rs[i]);
+            if (!(a <= v)) v = isnan(a) ? INFINITY : a;
+        }
+        *res_out = v;
+    }
+}
+
 static int make_ctx(ctx_t *cx, int n, int m, int structured, double **buf, int **piv) {
     const int N = n + 2 * m;
     const int k = structured ? m : N;
     const size_t kt = structured ? (size_t)m * m : 0;  /* S0T */
-    size_t nd = (size_t)k * k + kt + 15 * (size_t)N + 8 * (size_t)m + 16;
+    size_t nd = (size_t)k * k + kt + 16 * (size_t)N + 12 * (size_t)m + 16;
     *buf = (double *)malloc(sizeof(double) * nd);
     *piv = (int *)malloc(sizeof(int) * (size_t)(k + m + 1));
     if (!*buf || !*piv) { free(*buf); free(*piv); return -1; }
@@ -509,6 +559,8 @@ static int make_ctx(ctx_t *cx, int n, int m, int structured, double **buf, int *
     cx->ex = p; p += N; cx->rhs = p; p += N; cx->d = p; p += N; cx->wn = p; p += N;
     cx->rn = p; p += N; cx->r = p; p += N; cx->tmp = p; p += N; cx->tmp2 = p; p += N;
     cx->dinv = p; p += N;
+    cx->fs = p; p += N; cx->hs = p; p += m; cx->om = p; p += m; cx->kt = p; p += m;
+    cx->rs = cx->cs = NULL;
     cx->piv = *piv;
     cx->zidx = *piv + k;
     cx->nz = 0;
@@ -516,12 +568,26 @@ static int make_ctx(ctx_t *cx, int n, int m, int structured, double **buf, int *
 }
 
 static void bind(ctx_t *cx, int i, const double *A, const double *f, const double *h, const double *Einv,
-                 const double *GEinv, const double *EinvF, const double *S0) {
+                 const double *GEinv, const double *EinvF, const double *S0, const double *sc) {
     const int n = cx->n, m = cx->m, N = cx->N;
     const size_t nr = (size_t)(n + m);
     cx->A = A + (size_t)i * nr * N;
     cx->f = f ? f + (size_t)i * n : NULL;
     cx->h = h ? h + (size_t)i * m : NULL;
+    if (sc) {
+        cx->rs = sc + (size_t)i * 2 * nr;
+        cx->cs = cx->rs + nr;
+        for (int j = 0; j < m; ++j) cx->om[j] = cx->rs[n + j] / cx->cs[n + j];
+        if (cx->f) {
+            for (int j = 0; j < n; ++j) cx->fs[j] = cx->rs[j] * cx->f[j];
+            for (int j = 0; j < m; ++j) cx->hs[j] = cx->rs[n + j] * cx->h[j];
+            cx->f = cx->fs;
+            cx->h = cx->hs;
+        }
+    } else {
+        cx->rs = cx->cs = NULL;
+        for (int j = 0; j < m; ++j) cx->om[j] = 1.0;
+    }
     if (cx->structured) {
         cx->Einv = Einv + (size_t)i * n * n;
         cx->GEinv = GEinv + (size_t)i * m * n;
@@ -537,20 +603,37 @@ static void bind(ctx_t *cx, int i, const double *A, const double *f, const doubl
  * a1: (B, n, k), a2: (B, m, k), a3: (B, m, k), out: (B, N, k); ok[i] = 0 if singular. */
 static int ipm_sensitivity(int B, int n, int m, int structured, const double *A,
                           const double *Einv, const double *GEinv, const double *EinvF,
-                          const double *S0, const double *w, int k, const double *a1,
+                          const double *S0, const double *sc, const double *w, int k, const double *a1,
                           const double *a2, const double *a3, double *out, int64_t *ok) {
     const int N = n + 2 * m;
     ctx_t cx;
     double *buf;
     int *piv;
     if (make_ctx(&cx, n, m, structured, &buf, &piv)) return -1;
-    double *P = (double *)malloc(sizeof(double) * ((size_t)m * k + 1));
+    double *P = (double *)malloc(sizeof(double) * ((size_t)m * k + (sc ? (size_t)N * k : 0) + 1));
     if (!P) { free(buf); free(piv); return -1; }
+    double *SA = P + (size_t)m * k;  /* scaled right-hand sides (sc only) */
     for (int i = 0; i < B; ++i) {
-        bind(&cx, i, A, NULL, NULL, Einv, GEinv, EinvF, S0);
+        bind(&cx, i, A, NULL, NULL, Einv, GEinv, EinvF, S0, sc);
         const double *wi = w + (size_t)i * N;
         const double *A1 = a1 + (size_t)i * n * k, *A2 = a2 + (size_t)i * m * k;
         const double *A3 = a3 ? a3 + (size_t)i * m * k : NULL;
+        if (sc) {
+            /* the Newton system in scaled units: rows times (D1, D2, om), unknowns
+               (x / Cx, y / Cy, D2 z), at the scaled point */
+            memcpy(cx.wn, wi, sizeof(double) * N);
+            to_scaled(&cx, cx.wn);
+            wi = cx.wn;
+            double *S1 = SA, *S2 = SA + (size_t)n * k, *S3 = SA + (size_t)(n + m) * k;
+            for (int r = 0; r < n; ++r)
+                for (int c = 0; c < k; ++c) S1[(size_t)r * k + c] = A1[(size_t)r * k + c] * cx.rs[r];
+            for (int r = 0; r < m; ++r)
+                for (int c = 0; c < k; ++c) S2[(size_t)r * k + c] = A2[(size_t)r * k + c] * cx.rs[n + r];
+            if (A3)
+                for (int r = 0; r < m; ++r)
+                    for (int c = 0; c < k; ++c) S3[(size_t)r * k + c] = A3[(size_t)r * k + c] * cx.om[r];
+            A1 = S1; A2 = S2; A3 = A3 ? S3 : NULL;
+        }
         double *oi = out + (size_t)i * N * k;
         double *DX = oi, *DY = oi + (size_t)n * k, *DZ = oi + (size_t)(n + m) * k;
         ok[i] = factor(&cx, wi + n, wi + n + m) == 0;
@@ -593,6 +676,16 @@ static int ipm_sensitivity(int B, int n, int m, int structured, const double *A,
                 matmul_sub(cx.EinvF, n, m, DY, k, DX);
             }
         }
+        if (sc) {
+            for (int r = 0; r < n + m; ++r) {
+                const double s = cx.cs[r];
+                for (int c = 0; c < k; ++c) oi[(size_t)r * k + c] *= s;
+            }
+            for (int r = 0; r < m; ++r) {
+                const double s = 1.0 / cx.rs[n + r];
+                for (int c = 0; c < k; ++c) DZ[(size_t)r * k + c] *= s;
+            }
+        }
         for (size_t q = 0; q < (size_t)N * k; ++q)
             if (!isfinite(oi[q])) { ok[i] = 0; memset(oi, 0, sizeof(double) * (size_t)N * k); break; }
     }
@@ -606,14 +699,15 @@ static int ipm_sensitivity(int B, int n, int m, int structured, const double *A,
  * Returns 0, or -1 if the workspace could not be allocated. */
 static int ipm_solve(int B, int n, int m, int structured, const double *A, const double *f, const double *h,
                     const double *Einv, const double *GEinv, const double *EinvF, const double *S0,
-                    double *w, int64_t *status, int64_t *iters, const double *opts, double *res) {
+                    const double *sc, double *w, int64_t *status, int64_t *iters, const double *opts,
+                    double *res) {
     const int N = n + 2 * m;
     ctx_t cx;
     double *buf;
     int *piv;
     if (make_ctx(&cx, n, m, structured, &buf, &piv)) return -1;
     for (int i = 0; i < B; ++i) {
-        bind(&cx, i, A, f, h, Einv, GEinv, EinvF, S0);
+        bind(&cx, i, A, f, h, Einv, GEinv, EinvF, S0, sc);
         double *wi = w + (size_t)i * N, *ri = res + 4 * (size_t)i;
         solve_one(&cx, wi, opts, status + i, iters + i, ri);
         /* summary: [residual, max y∘z, mean y∘z, max |y∘z − κ|] */
@@ -662,18 +756,18 @@ static int all_finite(const double *a, size_t k) {
     return s == 0.0;
 }
 
-/* solve(structured, B, n, m, A, f, h, Einv, GEinv, EinvF, S0, w, status, iters, opts, res) -> code
+/* solve(structured, B, n, m, A, f, h, Einv, GEinv, EinvF, S0, sc, w, status, iters, opts, res) -> code
  * code: 0 done; 1 done, some iterate not finite; 2 f not finite; 3 h not finite (nothing solved). */
 static PyObject *py_solve(PyObject *self, PyObject *args) {
     int structured, B, n, m;
-    PyObject *o[12];
-    if (!PyArg_ParseTuple(args, "iiiiOOOOOOOOOOOO", &structured, &B, &n, &m, &o[0], &o[1], &o[2], &o[3],
-                          &o[4], &o[5], &o[6], &o[7], &o[8], &o[9], &o[10], &o[11]))
+    PyObject *o[13];
+    if (!PyArg_ParseTuple(args, "iiiiOOOOOOOOOOOOO", &structured, &B, &n, &m, &o[0], &o[1], &o[2], &o[3],
+                          &o[4], &o[5], &o[6], &o[7], &o[8], &o[9], &o[10], &o[11], &o[12]))
         return NULL;
     bufs_t b = {.count = 0};
-    void *p[12];
-    static const int writable[12] = {0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 0, 1};
-    for (int i = 0; i < 12; ++i)
+    void *p[13];
+    static const int writable[13] = {0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 0, 1};
+    for (int i = 0; i < 13; ++i)
         if (getbuf(&b, o[i], writable[i], &p[i])) { release(&b); return NULL; }
     const int N = n + 2 * m;
     long code = 0;
@@ -683,8 +777,8 @@ static PyObject *py_solve(PyObject *self, PyObject *args) {
     else if (!all_finite((const double *)p[2], (size_t)B * m)) code = 3;
     else {
         rc = ipm_solve(B, n, m, structured, p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9],
-                       p[10], p[11]);
-        if (!all_finite((const double *)p[7], (size_t)B * N)) code = 1;
+                       p[10], p[11], p[12]);
+        if (!all_finite((const double *)p[8], (size_t)B * N)) code = 1;
     }
     Py_END_ALLOW_THREADS
     release(&b);
@@ -692,22 +786,22 @@ static PyObject *py_solve(PyObject *self, PyObject *args) {
     return PyLong_FromLong(code);
 }
 
-/* sensitivity(structured, B, n, m, A, Einv, GEinv, EinvF, S0, w, k, a1, a2, a3, out, ok) -> None */
+/* sensitivity(structured, B, n, m, A, Einv, GEinv, EinvF, S0, sc, w, k, a1, a2, a3, out, ok) -> None */
 static PyObject *py_sensitivity(PyObject *self, PyObject *args) {
     int structured, B, n, m, k;
-    PyObject *o[11];
-    if (!PyArg_ParseTuple(args, "iiiiOOOOOOiOOOOO", &structured, &B, &n, &m, &o[0], &o[1], &o[2], &o[3],
-                          &o[4], &o[5], &k, &o[6], &o[7], &o[8], &o[9], &o[10]))
+    PyObject *o[12];
+    if (!PyArg_ParseTuple(args, "iiiiOOOOOOOiOOOOO", &structured, &B, &n, &m, &o[0], &o[1], &o[2], &o[3],
+                          &o[4], &o[5], &o[6], &k, &o[7], &o[8], &o[9], &o[10], &o[11]))
         return NULL;
     bufs_t b = {.count = 0};
-    void *p[11];
-    static const int writable[11] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 1};
-    for (int i = 0; i < 11; ++i)
+    void *p[12];
+    static const int writable[12] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 1};
+    for (int i = 0; i < 12; ++i)
         if (getbuf(&b, o[i], writable[i], &p[i])) { release(&b); return NULL; }
     int rc;
     Py_BEGIN_ALLOW_THREADS
-    rc = ipm_sensitivity(B, n, m, structured, p[0], p[1], p[2], p[3], p[4], p[5], k, p[6], p[7], p[8], p[9],
-                         p[10]);
+    rc = ipm_sensitivity(B, n, m, structured, p[0], p[1], p[2], p[3], p[4], p[5], p[6], k, p[7], p[8], p[9],
+                         p[10], p[11]);
     Py_END_ALLOW_THREADS
     release(&b);
     if (rc != 0) return PyErr_NoMemory();
@@ -723,4 +817,9 @@ static PyMethodDef kernel_methods[] = {
 static struct PyModuleDef kernel_module = {PyModuleDef_HEAD_INIT, "_ipm_kernel",
                                            "Compiled interior-point LCP loop.", -1, kernel_methods};
 
-PyMODINIT_FUNC PyInit__ipm_kernel(void) { return PyModule_Create(&kernel_module); }
+/* interface version, checked by kernel.py (2: equilibration arrays) */
+PyMODINIT_FUNC PyInit__ipm_kernel(void) {
+    PyObject *mod = PyModule_Create(&kernel_module);
+    if (mod && PyModule_AddIntConstant(mod, "ABI", 2) != 0) { Py_DECREF(mod); return NULL; }
+    return mod;
+}

@@ -17,6 +17,8 @@ __all__ = ["available", "load_error", "run", "sensitivity", "check_arrays"]
 
 _mod = None
 _error: str | None = None
+#: interface version of the extension this loader expects
+ABI = 2
 
 
 def _load():
@@ -29,7 +31,7 @@ def _load():
     except ImportError as exc:
         _error = f"compiled kernel not built ({exc})"
         return
-    if not (hasattr(_ipm_kernel, "solve") and hasattr(_ipm_kernel, "sensitivity")):  # pragma: no cover
+    if getattr(_ipm_kernel, "ABI", 1) != ABI:  # pragma: no cover
         _error = "compiled kernel is out of date (reinstall the package)"
         return
     _mod = _ipm_kernel
@@ -63,8 +65,10 @@ def check_arrays(arrays) -> tuple:
 def run(structured: bool, consts: tuple, f, h, w, opts_vec) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
     """Run the iteration in place on ``w`` (B, N) for the vectors f (B, n), h (B, m).
 
-    ``consts`` = (A, Einv, GEinv, EinvF, S0) from :func:`check_arrays` (the last four
-    None for the dense solver).  Returns (code, status, iterations, summary) with
+    ``consts`` = (A, Einv, GEinv, EinvF, S0, sc) from :func:`check_arrays` (Einv ... S0
+    None for the dense solver; sc the scaling vector (B, 2(n + m)) of
+    :class:`~cimpc_drake.lcp.scaling.LcpScaling` or None; the other arrays in
+    scaled units, f, h and w in the caller's).  Returns (code, status, iterations, summary) with
     summary (B, 4) = [residual, max y∘z, mean y∘z, max |y∘z − κ|] and code 0, or
     ``NONFINITE_ITERATE`` (some row of w is not finite), ``NONFINITE_F`` /
     ``NONFINITE_H`` (the data is not finite; nothing was solved).
@@ -74,19 +78,20 @@ def run(structured: bool, consts: tuple, f, h, w, opts_vec) -> tuple[int, np.nda
     status = np.empty(B, dtype=np.int64)
     iters = np.empty(B, dtype=np.int64)
     res = np.empty((B, 4))
-    A, Einv, GEinv, EinvF, S0 = consts
-    code = _mod.solve(1 if structured else 0, B, n, m, A, f, h, Einv, GEinv, EinvF, S0, w, status, iters,
+    A, Einv, GEinv, EinvF, S0, sc = consts
+    code = _mod.solve(1 if structured else 0, B, n, m, A, f, h, Einv, GEinv, EinvF, S0, sc, w, status, iters,
                       opts_vec, res)
     return code, status, iters, res
 
 
-def sensitivity(structured: bool, A, pre, w, a1, a2, a3) -> tuple[np.ndarray, np.ndarray]:
+def sensitivity(structured: bool, A, pre, sc, w, a1, a2, a3) -> tuple[np.ndarray, np.ndarray]:
     """Newton solves at the points ``w`` (B, N) for right-hand sides a1 (B, n, k),
-    a2 (B, m, k), a3 (B, m, k) or None; returns (out (B, N, k), ok (B,) bool)."""
+    a2 (B, m, k), a3 (B, m, k) or None; returns (out (B, N, k), ok (B,) bool).
+    w, the right-hand sides and out are in the caller's units (``sc`` as in :func:`run`)."""
     B, N = w.shape
     n, m, k = a1.shape[1], a2.shape[1], a2.shape[2]
     out = np.empty((B, N, k))
     ok = np.empty(B, dtype=np.int64)
     Einv, GEinv, EinvF, S0 = pre if structured else (None,) * 4
-    _mod.sensitivity(1 if structured else 0, B, n, m, A, Einv, GEinv, EinvF, S0, w, k, a1, a2, a3, out, ok)
+    _mod.sensitivity(1 if structured else 0, B, n, m, A, Einv, GEinv, EinvF, S0, sc, w, k, a1, a2, a3, out, ok)
     return out, ok.astype(bool)

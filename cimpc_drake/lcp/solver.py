@@ -17,14 +17,31 @@ Algorithm 1 of the paper with a Mehrotra predictor-corrector (§III-C, §IV-C):
 Every iteration is vectorised over the batch; each problem has its own step
 length and convergence flag, and problems that finish leave the working set.
 
-Two modes (§IV-G):
+Equilibration (:mod:`cimpc_drake.lcp.scaling`): by default the iteration runs
+on the Ruiz-scaled problem Ê = D₁ E C_x, F̂ = D₁ F C_y, Ĝ = D₂ G C_x,
+Ĥ = D₂ H C_y, f̂ = D₁ f, ĥ = D₂ h (ŵ = (x/C_x, y/C_y, D₂ z), factors powers of
+two, chosen once per data set in :class:`FactoredLcp`), whose rows and columns
+of [[Ê, F̂], [Ĝ, Ĥ]] have ∞-norm about one.  Results, warm starts and
+derivatives are in the caller's units.
 
-* ``"converge"``: stop when ‖Ex+Fy+f, Gx+Hy+z+h‖∞ ≤ residual_tol and
-  max(y∘z) ≤ kappa_tol (the simulator's setting, κ → 0);
-* ``"relaxed"``: stop on the central path at a fixed κ = ``kappa``:
-  ‖equality residual‖∞ ≤ residual_tol and max|y∘z − κ| ≤ centrality_tol·κ.
-  The solution is then a smooth function of the data, differentiable by
-  :meth:`LcpResult.sensitivity` (eqs. 15-17).
+Two modes (§IV-G) and their scale-aware tolerances:
+
+* ``"converge"``: stop when the *scaled* equality residual
+  ‖D₁(Ex+Fy+f), D₂(Gx+Hy+z+h)‖∞ ≤ residual_tol and the scaled
+  complementarity max_i ω_i y_i z_i ≤ kappa_tol, ω = D₂/C_y (the simulator's
+  setting, κ → 0).  Each equation is thus measured relative to the size of
+  its coefficients and each product relative to its pair's units; for a
+  problem that is already equilibrated (all factors one) these are the plain
+  absolute tests.
+* ``"relaxed"``: stop on the central path at a fixed κ = ``kappa`` *in the
+  caller's units*, y_i z_i = κ for every pair (the scaled problem targets
+  ŷ_i ẑ_i = κ ω_i): scaled equality residual ≤ residual_tol and
+  max|y∘z − κ| ≤ centrality_tol·κ.  The solution is then a smooth function
+  of the data, differentiable by :meth:`LcpResult.sensitivity` (eqs. 15-17),
+  and it does not depend on the scaling.
+
+``FactoredLcp(..., scaling="none")`` turns equilibration off (all factors
+one: the tests are then absolute, as before the scaling existed).
 """
 
 from __future__ import annotations
@@ -38,6 +55,7 @@ import numpy as np
 from . import kernel as _kernel
 from .data import LcpMatrices, as_float_array, check_vector_batch
 from .kkt import make_kkt
+from .scaling import SCALING_METHODS, LcpScaling, identity_scaling, ruiz_scaling
 
 __all__ = [
     "LcpStatus",
@@ -68,8 +86,10 @@ class LcpSolverOptions:
         mode: ``"converge"`` (drive κ to ``kappa_tol``) or ``"relaxed"``
             (stop on the central path at ``kappa``).
         kappa: relaxed-mode central-path value κ (CI-MPC uses 1e-4 to 2e-4).
-        kappa_tol: converge-mode tolerance on max(y ∘ z).
-        residual_tol: tolerance on the equality residual ‖·‖∞.
+        kappa_tol: converge-mode tolerance on the scaled complementarity
+            max(ω ∘ y ∘ z) (see the module docstring; ω = 1 unscaled).
+        residual_tol: tolerance on the scaled equality residual ‖D r‖∞ (D
+            the row factors of the equilibration; D = 1 unscaled).
         centrality_tol: relaxed mode: tolerance on max|y∘z − κ| relative to κ.
         max_iterations: iteration limit.
         undercut: converge mode: the centring target never goes below
@@ -145,7 +165,8 @@ class LcpResult:
         x, y, z: the last iterate (the solution when converged); never NaN.
         status: :class:`LcpStatus` (one problem) or an int array of them.
         iterations: Newton iterations taken.
-        residual: ‖(Ex+Fy+f, Gx+Hy+z+h)‖∞ at the returned point.
+        residual: ‖(Ex+Fy+f, Gx+Hy+z+h)‖∞ at the returned point, in the caller's
+            units (the convergence test uses the scaled residual).
         complementarity: max(y ∘ z) at the returned point.
         centrality: max|y∘z − κ| (relaxed mode; equals complementarity in
             converge mode).
@@ -182,17 +203,24 @@ class LcpResult:
             W = np.concatenate([self.x, self.y, self.z], axis=-1)
             W = W if self.batched else W[None]
             c = np.ascontiguousarray
-            out, ok = _kernel.sensitivity(lcp.linear_solver == "structured", lcp._A, lcp._pre, c(W),
+            out, ok = _kernel.sensitivity(lcp.linear_solver == "structured", lcp._A, lcp._pre, lcp._sc, c(W),
                                           c(a1), c(a2), None if a3 is None else c(a3))
             return out, ok
+        n, sc = lcp.n, lcp._scale
         if self._factor is None:
-            y, z = (self.y, self.z) if self.batched else (self.y[None], self.z[None])
-            self._factor = lcp._kkt.factor(y, z)
+            W = np.concatenate([self.x, self.y, self.z], axis=-1)
+            W = sc.to_scaled(W if self.batched else W[None])
+            self._factor = lcp._kkt.factor(W[:, n : n + lcp.m], W[:, n + lcp.m :])
         fac = self._factor
         if a3 is None:
             a3 = np.zeros((a2.shape[0], lcp.m, a2.shape[2]))
+        # the Newton system in scaled units: rows times (D1, D2, ω), unknowns (x/Cx, y/Cy, D2 z)
+        a1 = a1 * sc.row[:, :n, None]
+        a2 = a2 * sc.row[:, n:, None]
+        a3 = a3 * sc.weights[:, :, None]
         dx, dy, dz = fac.solve(a1, a2, a3)
-        out = np.concatenate([dx, dy, dz], axis=1)
+        out = np.concatenate([dx * sc.col[:, :n, None], dy * sc.col[:, n:, None], dz / sc.row[:, n:, None]],
+                             axis=1)
         ok = fac.ok & np.isfinite(out).all(axis=(1, 2))
         out[~ok] = 0.0
         return out, ok
@@ -291,32 +319,43 @@ class FactoredLcp:
         backend: ``"auto"`` (the compiled loop when it is built, else numpy),
             ``"compiled"`` or ``"numpy"``.  Both run the same algorithm; the
             numpy one is the reference and supports ``trace``.
+        scaling: ``"ruiz"`` (default: equilibrate once here, see the module
+            docstring) or ``"none"``.
     """
 
     def __init__(self, E, F, G, H, *, batched: bool = False, linear_solver: str = "structured",
-                 backend: str = "auto"):
+                 backend: str = "auto", scaling: str = "ruiz"):
         if backend not in ("auto", "compiled", "numpy"):
             raise ValueError(f"backend must be 'auto', 'compiled' or 'numpy', got {backend!r}")
         if backend == "compiled" and not _kernel.available():
             raise ValueError(f"backend 'compiled' is not available: {_kernel.load_error()}")
+        if scaling not in SCALING_METHODS:
+            raise ValueError(f"scaling must be one of {SCALING_METHODS}, got {scaling!r}")
+        if linear_solver not in ("structured", "dense"):
+            raise ValueError(f"linear_solver must be 'structured' or 'dense', got {linear_solver!r}")
         self._mats = LcpMatrices.create(E, F, G, H, batched=batched)
         self.batched = batched
-        self._kkt = make_kkt(self._mats, linear_solver)
+        self.scaling = scaling
+        self._scale: LcpScaling = (ruiz_scaling(self._mats) if scaling == "ruiz"
+                                   else identity_scaling(self._mats))
+        # the iteration's data: the equilibrated blocks
+        mats = self._scale.apply(self._mats) if scaling == "ruiz" else self._mats
+        self._sc = self._scale.vector if scaling == "ruiz" else None
+        self._kkt = make_kkt(mats, linear_solver)
         self.linear_solver = linear_solver
         self.backend = "compiled" if backend == "auto" and _kernel.available() else (
             "numpy" if backend == "auto" else backend)
-        mats = self._mats
         B, n, m = mats.batch_size, mats.n, mats.m
         A = np.zeros((B, n + m, n + 2 * m))
         A[:, :n, :n], A[:, :n, n : n + m] = mats.E, mats.F
         A[:, n:, :n], A[:, n:, n : n + m] = mats.G, mats.H
         A[:, n:, n + m :] = np.eye(m)
-        self._A = A  # equality rows of r(w): [[E, F, 0], [G, H, I]]
+        self._A = A  # equality rows of the scaled r(ŵ): [[Ê, F̂, 0], [Ĝ, Ĥ, I]]
         self._pre = None
         if self.backend == "compiled":
             k = self._kkt
             self._pre = (k.Einv, k.GEinv, k.EinvF, k.S0) if linear_solver == "structured" else None
-            self._consts = _kernel.check_arrays((A,) + (self._pre or (None,) * 4))
+            self._consts = _kernel.check_arrays((A,) + (self._pre or (None,) * 4) + (self._sc,))
 
     def take(self, index) -> "FactoredLcp":
         """The sub-batch ``index`` (int array or slice), sharing nothing mutable and
@@ -326,6 +365,9 @@ class FactoredLcp:
         out = FactoredLcp.__new__(FactoredLcp)
         out._mats = self._mats.take(index)
         out.batched = True
+        out.scaling = self.scaling
+        out._scale = self._scale.take(index)
+        out._sc = None if self._sc is None else np.ascontiguousarray(self._sc[index])
         out._kkt = self._kkt.take(index)
         out.linear_solver, out.backend = self.linear_solver, self.backend
         out._A = np.ascontiguousarray(self._A[index])
@@ -335,7 +377,7 @@ class FactoredLcp:
             if out.linear_solver == "structured":
                 out._pre = tuple(np.ascontiguousarray(a) for a in (k.Einv, k.GEinv, k.EinvF, k.S0))
                 k.Einv, k.GEinv, k.EinvF, k.S0 = out._pre
-            out._consts = _kernel.check_arrays((out._A,) + (out._pre or (None,) * 4))
+            out._consts = _kernel.check_arrays((out._A,) + (out._pre or (None,) * 4) + (out._sc,))
         return out
 
     @property
@@ -352,7 +394,13 @@ class FactoredLcp:
 
     @property
     def matrices(self) -> LcpMatrices:
+        """The blocks (E, F, G, H) in the caller's units."""
         return self._mats
+
+    @property
+    def equilibration(self) -> LcpScaling:
+        """The row and column factors of the equilibration (all one with ``scaling="none"``)."""
+        return self._scale
 
     def solve(self, f, h, *, options: LcpSolverOptions | None = None, warm_start=None,
               trace: list | None = None) -> LcpResult:
@@ -364,8 +412,9 @@ class FactoredLcp:
             warm_start: optional (x, y, z) initial point (y, z are raised to
                 ``options.warm_start_floor``).
             trace: optional list; each iteration appends a tuple
-                (batch indices of the working set, their iterates w = (x, y, z))
-                before the Newton step (for diagnostics and tests).
+                (batch indices of the working set, their iterates w = (x, y, z)
+                in the caller's units) before the Newton step (for diagnostics
+                and tests).
         Returns:
             :class:`LcpResult`. Never raises on a numerical failure; the
             status says what happened and the arrays are finite.
@@ -397,7 +446,11 @@ class FactoredLcp:
         if compiled:
             return self._run_compiled(f, h, options, w0)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            return self._run(f, h, options, w0, trace)
+            sc = self._scale
+            fs, hs = f * sc.row[:, :n], h * sc.row[:, n:]
+            W = sc.to_caller(self._run(fs, hs, options, sc.to_scaled(w0), trace))
+            status, iters = self._last_status
+            return self._make_result(W, status, iters, f, h, options)
 
     def _run_compiled(self, f, h, opt: LcpSolverOptions, w0: np.ndarray) -> LcpResult:
         code, status, iters, summ = _kernel.run(self.linear_solver == "structured", self._consts, f, h, w0,
@@ -421,16 +474,21 @@ class FactoredLcp:
                          float(comp[0]), float(cen[0]), float(kap[0]), False, opt, self)
 
     # -- the iteration -----------------------------------------------------
-    def _run(self, f, h, opt: LcpSolverOptions, w0: np.ndarray, trace=None) -> LcpResult:
+    def _run(self, f, h, opt: LcpSolverOptions, w0: np.ndarray, trace=None) -> np.ndarray:
+        """The iteration on the scaled problem (f, h, w0 scaled); returns the scaled
+        iterates W and leaves (status, iterations) in ``self._last_status``."""
         B, n, m = self.batch_size, self.n, self.m
         relaxed = opt.mode == "relaxed"
-        kappa_target = opt.kappa if relaxed else 0.0
-        kappa_floor = opt.kappa if relaxed else opt.kappa_tol / opt.undercut
+        om = self._scale.weights  # ŷ ∘ ẑ = ω ∘ y ∘ z
+        # relaxed: per-pair target κ ω (y ∘ z = κ in the caller's units); converge: 0
+        kt = opt.kappa * om if relaxed else np.zeros((B, m))
+        kappa_floor = opt.kappa_tol / opt.undercut
         comp_tol = opt.centrality_tol * opt.kappa if relaxed else opt.kappa_tol
         rtol, inv_m = opt.residual_tol, 1.0 / m
+        scale = self._scale
 
-        def comp_violation(yz):
-            return np.abs(yz - kappa_target).max(axis=1) if relaxed else yz.max(axis=1)
+        def comp_violation(yz, kt, om):
+            return (np.abs(yz - kt) / om).max(axis=1) if relaxed else yz.max(axis=1)
 
         W = w0.copy()
         status = np.full(B, int(LcpStatus.ITERATION_LIMIT), dtype=np.int64)
@@ -441,7 +499,7 @@ class FactoredLcp:
         r = np.matmul(A, w[..., None])[..., 0] + b
         yz = w[:, n : n + m] * w[:, n + m :]
         eqv = np.abs(r).max(axis=1)
-        cv = comp_violation(yz)
+        cv = comp_violation(yz, kt, om)
 
         for it in range(opt.max_iterations + 1):
             # -- convergence: finished problems leave the working set -------
@@ -453,27 +511,33 @@ class FactoredLcp:
                 active = active[keep]
                 if active.size == 0:
                     break
-                w, r, b, A, yz, eqv, cv, kkt = _compact(keep, w, r, b, A, yz, eqv, cv, kkt)
+                w, r, b, A, yz, eqv, cv, kt, om, kkt = _compact(keep, w, r, b, A, yz, eqv, cv, kt, om, kkt)
             if it == opt.max_iterations:
                 break
 
             if trace is not None:
-                trace.append((active.copy(), w.copy()))
+                trace.append((active.copy(), scale.take(active).to_caller(w)))
             v = w[:, n:]  # (y, z) side by side
             y, z = v[:, :m], v[:, m:]
             fac = kkt.factor(y, z)
             fac.prepare(r[:, :n], r[:, n:])
             # predictor (affine) step: complementarity target κ_target
-            a3 = kappa_target - yz
+            a3 = kt - yz
             _, dya, dza = fac.step(a3, want_x=False)
             s = np.maximum((-np.concatenate([dya, dza], axis=1) / v).max(axis=1), 1.0)
             alpha_aff = (1.0 / s)[:, None]
-            mu = yz.sum(axis=1) * inv_m
-            mu_aff = ((y + alpha_aff * dya) * (z + alpha_aff * dza)).sum(axis=1) * inv_m
+            # relaxed mode: centring in the caller's units (products / ω), so that the
+            # target ω max(σμ, κ) meets the central path y ∘ z = κ
+            iw = 1.0 / om if relaxed else 1.0
+            mu = (yz * iw).sum(axis=1) * inv_m
+            mu_aff = ((y + alpha_aff * dya) * (z + alpha_aff * dza) * iw).sum(axis=1) * inv_m
             sigma = np.minimum(np.maximum(mu_aff / mu, 0.0), 1.0) ** 3
-            kap = np.maximum(sigma * mu, kappa_floor)
+            if relaxed:
+                kap = np.maximum(sigma * mu, opt.kappa)[:, None] * om
+            else:
+                kap = np.maximum(sigma * mu, kappa_floor)[:, None]
             # corrector: centring plus the second-order term, same factorisation
-            dx, dy, dz = fac.step(kap[:, None] - yz - dya * dza)
+            dx, dy, dz = fac.step(kap - yz - dya * dza)
             d = np.concatenate([dx, dy, dz], axis=1)
             bad = None
             if not (np.isfinite(d.sum()) and fac.ok.all()):
@@ -491,7 +555,7 @@ class FactoredLcp:
                 r_new = np.matmul(A, w_new[..., None])[..., 0] + b
                 yz_new = w_new[:, n : n + m] * w_new[:, n + m :]
                 eq_new = np.abs(r_new).max(axis=1)
-                cv_new = comp_violation(yz_new)
+                cv_new = comp_violation(yz_new, kt, om)
                 ok = (eq_new < eqv) | (cv_new < cv)
                 if k == opt.max_backtracks or ok.all():
                     break
@@ -520,7 +584,7 @@ class FactoredLcp:
                 active = active[keep]
                 if active.size == 0:
                     break
-                w, r, b, A, yz, eqv, cv, kkt = _compact(keep, w, r, b, A, yz, eqv, cv, kkt)
+                w, r, b, A, yz, eqv, cv, kt, om, kkt = _compact(keep, w, r, b, A, yz, eqv, cv, kt, om, kkt)
         if active.size:
             W[active] = w
 
@@ -529,13 +593,20 @@ class FactoredLcp:
             nonfinite = ~np.isfinite(W).all(axis=1)
             W[nonfinite] = np.nan_to_num(W[nonfinite], nan=0.0, posinf=0.0, neginf=0.0)
             status[nonfinite] = LcpStatus.NUMERICAL_FAILURE
-        return self._make_result(W, status, iters, f, h, opt)
+        self._last_status = (status, iters)
+        return W
 
     def _make_result(self, W, status, iters, f, h, opt, res=None) -> LcpResult:
+        """The result for iterates W in the caller's units (and the caller's f, h)."""
         n, m = self.n, self.m
         if res is None:
-            r = np.matmul(self._A, W[..., None])[..., 0] + np.concatenate([f, h], axis=1)
-            res = np.abs(r).max(axis=1)
+            mats = self._mats
+            x, y, z = W[:, :n, None], W[:, n : n + m, None], W[:, n + m :]
+            r1 = (mats.E @ x + mats.F @ y)[..., 0] + f
+            r2 = (mats.G @ x + mats.H @ y)[..., 0] + z + h
+            res = np.maximum(np.abs(r1).max(axis=1, initial=0.0), np.abs(r2).max(axis=1))
+            if not np.isfinite(res).all():
+                res = np.where(np.isfinite(res), res, np.finfo(float).max)
         x, y, z = W[:, :n], W[:, n : n + m], W[:, n + m :]
         yz = y * z
         comp = yz.max(axis=1)
@@ -574,7 +645,7 @@ def _options_vector(o: LcpSolverOptions) -> np.ndarray:
 
 
 def solve(E, F, G, H, f, h, *, options: LcpSolverOptions | None = None, warm_start=None,
-          linear_solver: str = "structured", backend: str = "auto") -> LcpResult:
+          linear_solver: str = "structured", backend: str = "auto", scaling: str = "ruiz") -> LcpResult:
     """Solve one LCP of form (13).
 
     Args:
@@ -584,17 +655,19 @@ def solve(E, F, G, H, f, h, *, options: LcpSolverOptions | None = None, warm_sta
         warm_start: optional initial point (x, y, z).
         linear_solver: ``"structured"`` or ``"dense"``.
         backend: ``"auto"``, ``"compiled"`` or ``"numpy"`` (see :class:`FactoredLcp`).
+        scaling: ``"ruiz"`` (equilibrate, default) or ``"none"``.
     Returns:
         :class:`LcpResult` with ``x``, ``y``, ``z``, ``status``,
         ``iterations``, ``residual``; ``result.derivatives()`` gives
         ∂(x, y, z)/∂(f, h).
     """
-    lcp = FactoredLcp(E, F, G, H, batched=False, linear_solver=linear_solver, backend=backend)
+    lcp = FactoredLcp(E, F, G, H, batched=False, linear_solver=linear_solver, backend=backend, scaling=scaling)
     return lcp.solve(f, h, options=options, warm_start=warm_start)
 
 
 def solve_batch(E, F, G, H, f, h, *, options: LcpSolverOptions | None = None, warm_start=None,
-                linear_solver: str = "structured", backend: str = "auto") -> LcpResult:
-    """Solve B LCPs of equal size at once; every argument has a leading batch axis B."""
-    lcp = FactoredLcp(E, F, G, H, batched=True, linear_solver=linear_solver, backend=backend)
+                linear_solver: str = "structured", backend: str = "auto", scaling: str = "ruiz") -> LcpResult:
+    """Solve B LCPs of equal size at once; every argument has a leading batch axis B
+    (keywords as :func:`solve`)."""
+    lcp = FactoredLcp(E, F, G, H, batched=True, linear_solver=linear_solver, backend=backend, scaling=scaling)
     return lcp.solve(f, h, options=options, warm_start=warm_start)
