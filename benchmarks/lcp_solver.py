@@ -16,6 +16,13 @@ of the complementarity pairs degenerate):
 in converge mode (κ → 1e-8) and relaxed mode (κ = 1e-4), with the mean
 iteration count and, for context, the time of one Newton linear solve
 (factorise + predictor + corrector) of each KKT implementation.
+
+Then the planted-solution set of :mod:`cimpc_drake.lcp.testing` (issue 15:
+sizes 2×8 … 30×40, cond(E) 1 … 1e4, 10 % degenerate pairs, 30 % of the rows
+of G, H, h scaled by 1e±3 in the "scaled" classes): per class the fraction
+solved in converge mode to a relative residual of 1e-6 with x within 1e-2 of
+the planted solution (``planted_success``), the status counts, the mean
+iterations, and the fraction converged in relaxed mode (κ = 1e-4).
 Methods are timed round-robin and the median of the repeats is reported.
 The clock is the thread's CPU time by default (``--clock cpu``: every method is
 single-threaded here, and CPU time ignores preemption by other processes on a
@@ -41,7 +48,7 @@ import numpy as np  # noqa: E402
 _clock = time.thread_time  # set by --clock
 
 from cimpc_drake.lcp import DenseKkt, FactoredLcp, LcpSolverOptions, StructuredKkt  # noqa: E402
-from cimpc_drake.lcp.testing import random_lcp_batch  # noqa: E402
+from cimpc_drake.lcp.testing import planted_problem_set, planted_success, random_lcp_batch  # noqa: E402
 
 SIZES = [(2, 8), (4, 4), (7, 6), (9, 16), (11, 16), (18, 24)]
 ROBOT = {(2, 8): "pushbot", (4, 4): "hopper", (7, 6): "hopper3d", (9, 16): "biped",
@@ -135,12 +142,36 @@ def bench_size(n: int, m: int, B: int, rng, reps: int, min_time: float) -> dict:
     return out
 
 
+def planted_rates(seed: int, per_class: int) -> dict:
+    """Success rate per class of the planted-solution set (see the module docstring)."""
+    from cimpc_drake.lcp import LcpStatus
+
+    out = {}
+    relaxed = LcpSolverOptions.relaxed(1e-4)
+    for c, P in planted_problem_set(seed, per_class):
+        lcp = FactoredLcp(P.E, P.F, P.G, P.H, batched=True)
+        R = lcp.solve(P.f, P.h)
+        ok = planted_success(P, R)
+        Rr = lcp.solve(P.f, P.h, options=relaxed)
+        out[c.name] = {
+            "n": c.n, "m": c.m, "cond": c.cond, "scaled": c.scaled, "problems": int(ok.size),
+            "success_fraction": float(ok.mean()),
+            "status_counts": {LcpStatus(s).name: int((R.status == s).sum()) for s in np.unique(R.status)},
+            "converged_but_failed_check": int((R.converged & ~ok).sum()),
+            "iterations": float(np.mean(R.iterations)),
+            "relaxed_converged_fraction": float(np.mean(Rr.converged)),
+        }
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--json", metavar="PATH", help="write the results here")
     ap.add_argument("--quick", action="store_true", help="11x16 only, B in {1, 10}, few repeats")
     ap.add_argument("--reps", type=int, default=7, help="repeats per measurement (default 7)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--planted-per-class", type=int, default=100,
+                    help="problems per class of the planted-solution set (0: skip; --quick: 10)")
     ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu",
                     help="cpu: thread CPU time (default; robust on a busy machine); wall: perf_counter")
     args = ap.parse_args(argv)
@@ -176,6 +207,9 @@ def main(argv=None) -> int:
         entry["converge"][str(B)] = r["converge"]
         entry["newton_solve_us"][str(B)] = r["newton_solve_us"]
     results["meta"]["wall_time_s"] = time.time() - t0
+    per_class = min(args.planted_per_class, 10) if args.quick else args.planted_per_class
+    if per_class > 0:
+        results["planted"] = planted_rates(args.seed, per_class)
 
     cols = ["dense_us", "structured_us", "dense_batched_us", "structured_batched_us",
             "structured_batched_grad_us", "lemke_us", "iterations"]
@@ -187,6 +221,18 @@ def main(argv=None) -> int:
                 print(f"{key:>6} {mode:>8} {B:>3} " + " ".join(f"{r[c]:14.1f}" for c in cols)
                       + f" {r['ratio_dense_over_structured_batched']:8.2f}"
                       + f" {entry['newton_solve_us'][B]['ratio']:8.2f}")
+    if "planted" in results:
+        pl = results["planted"]
+        print(f"\nplanted-solution set ({per_class} per class), converge mode: success = relative residual "
+              "<= 1e-6 and x within 1e-2")
+        print(f"{'class':>30} {'success':>8} {'iters':>6} {'relaxed conv':>12}  statuses")
+        for name, r in pl.items():
+            print(f"{name:>30} {r['success_fraction']:8.3f} {r['iterations']:6.1f} "
+                  f"{r['relaxed_converged_fraction']:12.3f}  {r['status_counts']}")
+        tot = sum(r["problems"] for r in pl.values())
+        ok = sum(r["success_fraction"] * r["problems"] for r in pl.values())
+        results["planted_overall_success_fraction"] = ok / tot
+        print(f"{'overall':>30} {ok / tot:8.4f}  ({tot} problems)")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(results, fh, indent=2)

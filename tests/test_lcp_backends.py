@@ -52,3 +52,25 @@ def test_compiled_general_sensitivity_with_a3():
         R = FactoredLcp(P.E, P.F, P.G, P.H, batched=True, backend=backend).solve(P.f, P.h, options=opts)
         out[backend] = R.sensitivity_general(dr)
     np.testing.assert_allclose(out["compiled"], out["numpy"], rtol=1e-7, atol=1e-9)
+
+
+@pytest.mark.parametrize("linear_solver", ["structured", "dense"])
+@pytest.mark.parametrize("mode", ["converge", "relaxed"])
+def test_compiled_matches_numpy_on_badly_scaled_problems(mode, linear_solver):
+    """The equilibration (scaling.py) is the same in both backends."""
+    from cimpc_drake.lcp.testing import planted_lcp_batch
+
+    P = planted_lcp_batch(np.random.default_rng(21), 11, 16, 40, cond=1e2)
+    opts = LcpSolverOptions(mode=mode)
+    res = {b: FactoredLcp(P.E, P.F, P.G, P.H, batched=True, linear_solver=linear_solver, backend=b).solve(
+        P.f, P.h, options=opts) for b in ("compiled", "numpy")}
+    c, p = res["compiled"], res["numpy"]
+    np.testing.assert_array_equal(c.status, p.status)
+    same = c.iterations == p.iterations
+    assert same.mean() > 0.9
+    for a in ("x", "y", "z"):
+        ref = getattr(p, a)[same]
+        np.testing.assert_allclose(getattr(c, a)[same], ref, atol=1e-7 * max(1.0, np.abs(ref).max()))
+    np.testing.assert_allclose(c.residual[same], p.residual[same], rtol=1e-3, atol=1e-9)
+    for a, b in zip(c.derivatives(), p.derivatives()):
+        np.testing.assert_allclose(a[same], b[same], atol=1e-6 * max(1.0, np.abs(b).max()))

@@ -417,13 +417,12 @@ static void solve_core(ctx_t *cx, double *w, const double *o, int64_t *status, i
                 t = -dza[i] / z[i];
                 if (t > s) s = t;
             }
-            /* relaxed mode: the centring in the caller's units (products over om_i),
-               so that the target om_i max(sigma mu, kappa) meets the central path */
+            /* mu: mean excess of the products over their targets kt (0 in converge mode);
+               relaxed mode follows the shifted central path y o z = kt + sigma mu 1 */
             double aa = 1.0 / s, mu = 0.0, mu_aff = 0.0;
             for (int i = 0; i < m; ++i) {
-                const double wt = relaxed ? 1.0 / om[i] : 1.0;
-                mu += y[i] * z[i] * wt;
-                mu_aff += (y[i] + aa * dya[i]) * (z[i] + aa * dza[i]) * wt;
+                mu += y[i] * z[i] - kt[i];
+                mu_aff += (y[i] + aa * dya[i]) * (z[i] + aa * dza[i]) - kt[i];
             }
             mu /= m;
             mu_aff /= m;
@@ -432,8 +431,8 @@ static void solve_core(ctx_t *cx, double *w, const double *o, int64_t *status, i
             if (ratio > 1.0) ratio = 1.0;
             double kap = ratio * ratio * ratio * mu;
             if (relaxed) {
-                if (kap < o[O_KAPPA]) kap = o[O_KAPPA];
-                for (int i = 0; i < m; ++i) a3[i] = kap * om[i] - y[i] * z[i] - dya[i] * dza[i];
+                if (!(kap > 0.0)) kap = 0.0;
+                for (int i = 0; i < m; ++i) a3[i] = kt[i] + kap - y[i] * z[i] - dya[i] * dza[i];
             } else {
                 if (kap < kappa_floor) kap = kappa_floor;
                 for (int i = 0; i < m; ++i) a3[i] = kap - y[i] * z[i] - dya[i] * dza[i];

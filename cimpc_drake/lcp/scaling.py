@@ -11,7 +11,9 @@ an LCP of the same form (the z coefficient D_2 is absorbed by ẑ = D_2 z)
 with the same solutions mapped one to one, and ŷ_i ẑ_i = ω_i y_i z_i with the
 pair weights ω = D_2 / C_y.  Row and column factors come from Ruiz's
 iteration (each pass divides every row and column by the square root of its
-∞-norm, so all of them tend to norm one); they are rounded to powers of two,
+∞-norm, so all of them tend to norm one), with the free common factor between
+rows and columns chosen so that the weights ω have geometric mean one; they
+are rounded to powers of two,
 so scaling and unscaling are exact in floating point.  They are chosen once
 per data set (per member of a batch) from the matrices alone and reused for
 every right-hand side (f, h), warm start and derivative.
@@ -97,6 +99,12 @@ def ruiz_scaling(mats: LcpMatrices, iterations: int = 12) -> LcpScaling:
         c /= np.sqrt(cn)
         if np.abs(rn - 1).max(initial=0.0) < 0.5 and np.abs(cn - 1).max(initial=0.0) < 0.5:
             break
+    # the split of a common factor between rows and columns is free (t r, c / t give the
+    # same scaled matrix); choose it so that the pair weights ω = D_2 / C_y have geometric
+    # mean one: the complementarity products keep their overall size
+    if m:
+        t = np.exp(-0.5 * np.mean(np.log(r[:, n:] / c[:, n:]), axis=1))[:, None]
+        r, c = r * t, c / t
     # powers of two: exact scaling; bounded so that the products stay representable
     r = np.exp2(np.clip(np.round(np.log2(r)), -400, 400))
     c = np.exp2(np.clip(np.round(np.log2(c)), -400, 400))

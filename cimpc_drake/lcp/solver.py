@@ -526,14 +526,13 @@ class FactoredLcp:
             _, dya, dza = fac.step(a3, want_x=False)
             s = np.maximum((-np.concatenate([dya, dza], axis=1) / v).max(axis=1), 1.0)
             alpha_aff = (1.0 / s)[:, None]
-            # relaxed mode: centring in the caller's units (products / ω), so that the
-            # target ω max(σμ, κ) meets the central path y ∘ z = κ
-            iw = 1.0 / om if relaxed else 1.0
-            mu = (yz * iw).sum(axis=1) * inv_m
-            mu_aff = ((y + alpha_aff * dya) * (z + alpha_aff * dza) * iw).sum(axis=1) * inv_m
+            # μ: mean excess of the products over their targets kt (0 in converge mode);
+            # relaxed mode follows the shifted central path ŷ ∘ ẑ = kt + σμ 1
+            mu = (yz - kt).sum(axis=1) * inv_m
+            mu_aff = ((y + alpha_aff * dya) * (z + alpha_aff * dza) - kt).sum(axis=1) * inv_m
             sigma = np.minimum(np.maximum(mu_aff / mu, 0.0), 1.0) ** 3
             if relaxed:
-                kap = np.maximum(sigma * mu, opt.kappa)[:, None] * om
+                kap = kt + np.maximum(sigma * mu, 0.0)[:, None]
             else:
                 kap = np.maximum(sigma * mu, kappa_floor)[:, None]
             # corrector: centring plus the second-order term, same factorisation
