@@ -30,6 +30,9 @@
 #include <stdlib.h>
 #include <string.h>
 
+/* a corrector step shorter than this is retried without the second-order term */
+#define CORRECTOR_MIN_STEP 0.1
+
 enum { ST_CONVERGED = 0, ST_ITERATION_LIMIT = 1, ST_LINE_SEARCH = 2, ST_NUMERICAL = 3, ST_DIVERGED = 4 };
 
 /* options vector layout (must match solver.py) */
@@ -261,7 +264,7 @@ typedef struct {
        (NULL: unscaled); scaled data fs = D1 f, hs = D2 h; pair weights om = D2 / Cy;
        per-pair complementarity targets kt (relaxed mode: kappa om) */
     const double *rs, *cs;
-    double *fs, *hs, *om, *kt;
+    double *fs, *hs, *om, *kt, *d2;
 } ctx_t;
 
 /* converge mode: max y_i z_i (scaled units); relaxed mode: max |y_i z_i - kt_i| / om_i, the
@@ -275,6 +278,18 @@ static double comp_violation(const double *y, const double *z, int m, int relaxe
         if (t > v) v = t;
     }
     return v;
+}
+
+/* largest alpha <= 1 with (y, z) + alpha (dy, dz) >= (1 - tau) (y, z); -1 if d is not finite */
+static double boundary_step(const double *w, const double *d, int n, int m, double tau) {
+    double smax = -INFINITY;
+    for (int i = 0; i < n + 2 * m; ++i)
+        if (!isfinite(d[i])) return -1.0;
+    for (int i = 0; i < 2 * m; ++i) {
+        double t = -d[n + i] / w[n + i];
+        if (t > smax) smax = t;
+    }
+    return smax > 0.0 ? (tau / smax < 1.0 ? tau / smax : 1.0) : 1.0;
 }
 
 /* r = [E F 0; G H I] w + b, skipping the zero block and the identity */
@@ -438,17 +453,20 @@ static void solve_core(ctx_t *cx, double *w, const double *o, int64_t *status, i
                 for (int i = 0; i < m; ++i) a3[i] = kap - y[i] * z[i] - dya[i] * dza[i];
             }
             step(cx, r, a3, 1, d, d + n, d + n + m);
-            double smax = -INFINITY;
-            for (int i = 0; i < N; ++i)
-                if (!isfinite(d[i])) { bad = 1; break; }
-            if (!bad) {
-                for (int i = 0; i < 2 * m; ++i) {
-                    double t = -d[n + i] / w[n + i];
-                    if (t > smax) smax = t;
-                }
-                double tau = 1.0 - cv;
-                if (tau < o[O_STEP_FRACTION]) tau = o[O_STEP_FRACTION];
-                alpha = smax > 0.0 ? (tau / smax < 1.0 ? tau / smax : 1.0) : 1.0;
+            /* relaxed mode: the distance to the central point relative to kappa (a
+               point far from it must not step to within 1 - tau of the boundary) */
+            double tau = 1.0 - (relaxed ? cv / o[O_KAPPA] : cv);
+            if (tau < o[O_STEP_FRACTION]) tau = o[O_STEP_FRACTION];
+            alpha = boundary_step(w, d, n, m, tau);
+            if (!(alpha >= 0.0)) bad = 1;
+            else if (alpha < CORRECTOR_MIN_STEP) {
+                /* safeguard: the second-order term can cancel the centring of a pair far
+                   below its target; try the plain centred Newton step */
+                double *d2 = cx->d2;
+                for (int i = 0; i < m; ++i) a3[i] += dya[i] * dza[i];
+                step(cx, r, a3, 1, d2, d2 + n, d2 + n + m);
+                double alpha2 = boundary_step(w, d2, n, m, tau);
+                if (alpha2 > alpha) { memcpy(d, d2, sizeof(double) * N); alpha = alpha2; }
             }
         }
         if (bad) { for (int i = 0; i < N; ++i) d[i] = 0.0; alpha = 0.0; }
@@ -544,7 +562,7 @@ static int make_ctx(ctx_t *cx, int n, int m, int structured, double **buf, int *
     const int N = n + 2 * m;
     const int k = structured ? m : N;
     const size_t kt = structured ? (size_t)m * m : 0;  /* S0T */
-    size_t nd = (size_t)k * k + kt + 16 * (size_t)N + 12 * (size_t)m + 16;
+    size_t nd = (size_t)k * k + kt + 17 * (size_t)N + 12 * (size_t)m + 16;
     *buf = (double *)malloc(sizeof(double) * nd);
     *piv = (int *)malloc(sizeof(int) * (size_t)(k + m + 1));
     if (!*buf || !*piv) { free(*buf); free(*piv); return -1; }
@@ -558,7 +576,7 @@ static int make_ctx(ctx_t *cx, int n, int m, int structured, double **buf, int *
     cx->ex = p; p += N; cx->rhs = p; p += N; cx->d = p; p += N; cx->wn = p; p += N;
     cx->rn = p; p += N; cx->r = p; p += N; cx->tmp = p; p += N; cx->tmp2 = p; p += N;
     cx->dinv = p; p += N;
-    cx->fs = p; p += N; cx->hs = p; p += m; cx->om = p; p += m; cx->kt = p; p += m;
+    cx->fs = p; p += N; cx->hs = p; p += m; cx->om = p; p += m; cx->kt = p; p += m; cx->d2 = p; p += N;
     cx->rs = cx->cs = NULL;
     cx->piv = *piv;
     cx->zidx = *piv + k;

@@ -10,7 +10,9 @@ Algorithm 1 of the paper with a Mehrotra predictor-corrector (§III-C, §IV-C):
 3. corrector: the complementarity right-hand side gets the second-order term
    Δy_aff ∘ Δz_aff, solved with the same factorisation;
 4. fraction to the boundary τ = max(τ_min, 1 − v_c) keeps y, z > 0
-   (v_c the complementarity violation);
+   (v_c the complementarity violation; in relaxed mode relative to κ); a
+   corrector step shorter than 0.1 is retried without the second-order term
+   (which can cancel the centring of a pair far below its target);
 5. backtracking: up to ``max_backtracks`` halvings while neither the equality
    violation nor the complementarity violation decreases.
 
@@ -543,11 +545,22 @@ class FactoredLcp:
                 bad = ~fac.ok | ~np.isfinite(d).all(axis=1)
                 d[bad] = 0.0
             # fraction to the boundary keeps (y, z) > 0
-            s = (-d[:, n:] / v).max(axis=1)
-            tau = np.maximum(opt.step_fraction, 1.0 - cv)
-            alpha = np.where(s > 0, np.minimum(1.0, tau / np.where(s > 0, s, 1.0)), 1.0)
+            # relaxed mode: the distance to the central point relative to κ
+            tau = np.maximum(opt.step_fraction, 1.0 - (cv / opt.kappa if relaxed else cv))
+            alpha = _boundary_step(d[:, n:], v, tau)
             if bad is not None:
                 alpha[bad] = 0.0
+            short = alpha < _CORRECTOR_MIN_STEP
+            if bad is not None:
+                short &= ~bad
+            if short.any():
+                # safeguard: the second-order term can cancel the centring of a pair far
+                # below its target; try the plain centred Newton step
+                d2 = np.concatenate(fac.step(kap - yz), axis=1)
+                alpha2 = _boundary_step(d2[:, n:], v, tau)
+                better = short & (alpha2 > alpha) & np.isfinite(d2).all(axis=1)
+                d[better] = d2[better]
+                alpha[better] = alpha2[better]
             # backtracking: halve while neither violation decreases
             for k in range(opt.max_backtracks + 1):
                 w_new = w + alpha[:, None] * d
@@ -617,6 +630,16 @@ class FactoredLcp:
             x[0], y[0], z[0], LcpStatus(int(status[0])), int(iters[0]), float(res[0]),
             float(comp[0]), float(cen[0]), float(kap[0]), False, opt, self,
         )
+
+
+#: a corrector step shorter than this is retried without the second-order term (as in the kernel)
+_CORRECTOR_MIN_STEP = 0.1
+
+
+def _boundary_step(dv: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """Largest α <= 1 with v + α dv >= (1 − τ) v, per row."""
+    s = (-dv / v).max(axis=1)
+    return np.where(s > 0, np.minimum(1.0, tau / np.where(s > 0, s, 1.0)), 1.0)
 
 
 def _as_kernel_vector(a, B: int, size: int, batched: bool):
