@@ -479,7 +479,9 @@ static void solve_core(ctx_t *cx, double *w, const double *o, int64_t *status, i
         double eq_new = eqv, cv_new = cv;
         int exact = 0;
         for (int k = 0; k <= max_bt; ++k) {
-            for (int i = 0; i < N; ++i) wn[i] = w[i] + alpha * d[i];
+            for (int i = 0; i < n; ++i) wn[i] = w[i] + alpha * d[i];
+            /* (y, z) stay >= 0 also when rounding undercuts the fraction to the boundary */
+            for (int i = n; i < N; ++i) { double t = w[i] + alpha * d[i]; wn[i] = t > 0.0 ? t : 0.0; }
             eq_new = 0.0;
             for (int i = 0; i < n + m; ++i) {
                 rn[i] = r[i] + alpha * ad[i];

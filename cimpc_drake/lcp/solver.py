@@ -198,6 +198,10 @@ class LcpResult:
 
     # -- implicit differentiation (eqs. 15-17) ------------------------------
     def _newton_solve(self, a1, a2, a3):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            return self._newton_solve_impl(a1, a2, a3)
+
+    def _newton_solve_impl(self, a1, a2, a3):
         """Solve ∂r/∂w Δ = (a1, a2, a3) at the returned point; batched (B, ., k) arrays
         (a3 may be None for zero).  Returns (Δ (B, N, k), ok (B,)), Δ = 0 where singular."""
         lcp = self._lcp
@@ -564,6 +568,8 @@ class FactoredLcp:
             # backtracking: halve while neither violation decreases
             for k in range(opt.max_backtracks + 1):
                 w_new = w + alpha[:, None] * d
+                # (y, z) stay >= 0 also when rounding undercuts the fraction to the boundary
+                np.maximum(w_new[:, n:], 0.0, out=w_new[:, n:])
                 r_new = np.matmul(A, w_new[..., None])[..., 0] + b
                 yz_new = w_new[:, n : n + m] * w_new[:, n + m :]
                 eq_new = np.abs(r_new).max(axis=1)
@@ -610,6 +616,10 @@ class FactoredLcp:
 
     def _make_result(self, W, status, iters, f, h, opt, res=None) -> LcpResult:
         """The result for iterates W in the caller's units (and the caller's f, h)."""
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            return self._make_result_impl(W, status, iters, f, h, opt, res)
+
+    def _make_result_impl(self, W, status, iters, f, h, opt, res) -> LcpResult:
         n, m = self.n, self.m
         if res is None:
             mats = self._mats
