@@ -714,6 +714,85 @@ static int ipm_sensitivity(int B, int n, int m, int structured, const double *A,
     return 0;
 }
 
+/* The derivatives of eq. 17 w.r.t. theta = (f, h) (caller units) at the points w: per problem
+ * out (N x k, k = n + m, row-major) = dw/d(f, h), columns [f | h].  In scaled units the
+ * right-hand sides are a1 = -[D1 0], a2 = -[0 D2], a3 = 0, so the structured solve needs no
+ * products with them: rho = a2 - G E^-1 a1 = [G E^-1 D1, -D2], U = K^-1 rho, dy = c U,
+ * dz = e U, dx = [-E^-1 D1, 0] - E^-1 F dy; then the rows are unscaled (Cx, Cy, 1 / D2). */
+static int ipm_derivatives(int B, int n, int m, int structured, const double *A,
+                           const double *Einv, const double *GEinv, const double *EinvF,
+                           const double *S0, const double *sc, const double *w, double *out, int64_t *ok) {
+    const int N = n + 2 * m, k = n + m;
+    ctx_t cx;
+    double *buf;
+    int *piv;
+    if (make_ctx(&cx, n, m, structured, &buf, &piv)) return -1;
+    for (int i = 0; i < B; ++i) {
+        bind(&cx, i, A, NULL, NULL, Einv, GEinv, EinvF, S0, sc);
+        const double *wi = w + (size_t)i * N;
+        if (sc) {
+            memcpy(cx.wn, wi, sizeof(double) * N);
+            to_scaled(&cx, cx.wn);
+            wi = cx.wn;
+        }
+        const double *rs = cx.rs, *cs = cx.cs;
+        double *oi = out + (size_t)i * N * k;
+        double *DX = oi, *DY = oi + (size_t)n * k, *DZ = oi + (size_t)(n + m) * k;
+        ok[i] = factor(&cx, wi + n, wi + n + m) == 0;
+        if (!ok[i]) {
+            memset(oi, 0, sizeof(double) * (size_t)N * k);
+            continue;
+        }
+        if (!structured) {
+            memset(oi, 0, sizeof(double) * (size_t)N * k);
+            for (int c = 0; c < k; ++c) oi[(size_t)c * k + c] = rs ? -rs[c] : -1.0;
+            lu_solve_multi(cx.K, N, N, 1, cx.piv, cx.dinv, oi, k);
+        } else {
+            for (int r = 0; r < m; ++r) {
+                double *dy = DY + (size_t)r * k;
+                const double *ge = cx.GEinv + (size_t)r * n;
+                for (int c = 0; c < n; ++c) dy[c] = rs ? ge[c] * rs[c] : ge[c];
+                for (int c = 0; c < m; ++c) dy[n + c] = 0.0;
+                dy[n + r] = rs ? -rs[n + r] : -1.0;
+            }
+            lu_solve_multi(cx.K, m, 1, m, cx.piv, cx.dinv, DY, k);
+            for (int r = 0; r < m; ++r) {
+                double *dz = DZ + (size_t)r * k, *dy = DY + (size_t)r * k;
+                const double cr = cx.c[r], er = cx.e[r];
+                for (int c = 0; c < k; ++c) {
+                    const double u = dy[c];
+                    dz[c] = er * u;
+                    dy[c] = cr * u;
+                }
+            }
+            if (n) {
+                for (int r = 0; r < n; ++r) {
+                    double *dx = DX + (size_t)r * k;
+                    const double *ei = cx.Einv + (size_t)r * n;
+                    for (int c = 0; c < n; ++c) dx[c] = rs ? -ei[c] * rs[c] : -ei[c];
+                    for (int c = n; c < k; ++c) dx[c] = 0.0;
+                }
+                matmul_sub(cx.EinvF, n, m, DY, k, DX);
+            }
+        }
+        if (sc) {
+            for (int r = 0; r < n + m; ++r) {
+                const double s = cs[r];
+                for (int c = 0; c < k; ++c) oi[(size_t)r * k + c] *= s;
+            }
+            for (int r = 0; r < m; ++r) {
+                const double s = 1.0 / rs[n + r];
+                for (int c = 0; c < k; ++c) DZ[(size_t)r * k + c] *= s;
+            }
+        }
+        for (size_t q = 0; q < (size_t)N * k; ++q)
+            if (!isfinite(oi[q])) { ok[i] = 0; memset(oi, 0, sizeof(double) * (size_t)N * k); break; }
+    }
+    free(buf);
+    free(piv);
+    return 0;
+}
+
 /* The batch loop.  Einv, GEinv, EinvF, S0 may be NULL for the dense solver.
  * Returns 0, or -1 if the workspace could not be allocated. */
 static int ipm_solve(int B, int n, int m, int structured, const double *A, const double *f, const double *h,
@@ -827,18 +906,40 @@ static PyObject *py_sensitivity(PyObject *self, PyObject *args) {
     Py_RETURN_NONE;
 }
 
+/* derivatives(structured, B, n, m, A, Einv, GEinv, EinvF, S0, sc, w, out, ok) -> None */
+static PyObject *py_derivatives(PyObject *self, PyObject *args) {
+    int structured, B, n, m;
+    PyObject *o[9];
+    if (!PyArg_ParseTuple(args, "iiiiOOOOOOOOO", &structured, &B, &n, &m, &o[0], &o[1], &o[2], &o[3],
+                          &o[4], &o[5], &o[6], &o[7], &o[8]))
+        return NULL;
+    bufs_t b = {.count = 0};
+    void *p[9];
+    static const int writable[9] = {0, 0, 0, 0, 0, 0, 0, 1, 1};
+    for (int i = 0; i < 9; ++i)
+        if (getbuf(&b, o[i], writable[i], &p[i])) { release(&b); return NULL; }
+    int rc;
+    Py_BEGIN_ALLOW_THREADS
+    rc = ipm_derivatives(B, n, m, structured, p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8]);
+    Py_END_ALLOW_THREADS
+    release(&b);
+    if (rc != 0) return PyErr_NoMemory();
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef kernel_methods[] = {
     {"solve", py_solve, METH_VARARGS, "Run the interior-point iteration on a batch in place (see kernel.py)."},
     {"sensitivity", py_sensitivity, METH_VARARGS, "Newton solves at given points (see kernel.py)."},
+    {"derivatives", py_derivatives, METH_VARARGS, "d(x, y, z)/d(f, h) at given points (see kernel.py)."},
     {NULL, NULL, 0, NULL},
 };
 
 static struct PyModuleDef kernel_module = {PyModuleDef_HEAD_INIT, "_ipm_kernel",
                                            "Compiled interior-point LCP loop.", -1, kernel_methods};
 
-/* interface version, checked by kernel.py (2: equilibration arrays) */
+/* interface version, checked by kernel.py (2: equilibration arrays; 3: derivatives) */
 PyMODINIT_FUNC PyInit__ipm_kernel(void) {
     PyObject *mod = PyModule_Create(&kernel_module);
-    if (mod && PyModule_AddIntConstant(mod, "ABI", 2) != 0) { Py_DECREF(mod); return NULL; }
+    if (mod && PyModule_AddIntConstant(mod, "ABI", 3) != 0) { Py_DECREF(mod); return NULL; }
     return mod;
 }

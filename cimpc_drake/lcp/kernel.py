@@ -13,12 +13,12 @@ import os
 
 import numpy as np
 
-__all__ = ["available", "load_error", "run", "sensitivity", "check_arrays"]
+__all__ = ["available", "load_error", "run", "sensitivity", "derivatives", "check_arrays"]
 
 _mod = None
 _error: str | None = None
 #: interface version of the extension this loader expects
-ABI = 2
+ABI = 3
 
 
 def _load():
@@ -94,4 +94,17 @@ def sensitivity(structured: bool, A, pre, sc, w, a1, a2, a3) -> tuple[np.ndarray
     ok = np.empty(B, dtype=np.int64)
     Einv, GEinv, EinvF, S0 = pre if structured else (None,) * 4
     _mod.sensitivity(1 if structured else 0, B, n, m, A, Einv, GEinv, EinvF, S0, sc, w, k, a1, a2, a3, out, ok)
+    return out, ok.astype(bool)
+
+
+def derivatives(structured: bool, A, pre, sc, w) -> tuple[np.ndarray, np.ndarray]:
+    """∂w/∂(f, h) at the points ``w`` (B, N) (caller units): (out (B, N, n + m) with the
+    columns [f | h], ok (B,) bool); zero where the Newton matrix is singular."""
+    B, N = w.shape
+    m = A.shape[2] - A.shape[1]  # A: (B, n + m, n + 2m)
+    n = A.shape[1] - m
+    out = np.empty((B, N, n + m))
+    ok = np.empty(B, dtype=np.int64)
+    Einv, GEinv, EinvF, S0 = pre if structured else (None,) * 4
+    _mod.derivatives(1 if structured else 0, B, n, m, A, Einv, GEinv, EinvF, S0, sc, w, out, ok)
     return out, ok.astype(bool)

@@ -303,6 +303,15 @@ class LcpResult:
         lcp = self._lcp
         n, m, B = lcp.n, lcp.m, lcp.batch_size
         k = n + m
+        if lcp.backend == "compiled":
+            # identity right-hand sides: the kernel's dedicated path (no products with them)
+            W = np.concatenate([self.x, self.y, self.z], axis=-1)
+            out, _ = _kernel.derivatives(lcp.linear_solver == "structured", lcp._A, lcp._pre, lcp._sc,
+                                         W if self.batched else W[None])
+            if not self.batched:
+                out = out[0]
+            dx, dy, dz = out[..., :n, :], out[..., n : n + m, :], out[..., n + m :, :]
+            return LcpDerivatives(dx[..., :n], dx[..., n:], dy[..., :n], dy[..., n:], dz[..., :n], dz[..., n:])
         eye = np.eye(k) if not self.batched else np.broadcast_to(np.eye(k), (B, k, k))
         dx, dy, dz = self.sensitivity(eye[..., :n, :], eye[..., n:, :])
         f_cols, h_cols = (Ellipsis, slice(0, n)), (Ellipsis, slice(n, k))
