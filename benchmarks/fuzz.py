@@ -94,8 +94,9 @@ def _matrices(data, rng, n: int, m: int, B: int):
             E[:, :, 0] = 0.0 if n == 1 else E[:, :, 1]
         H[:, 0, :] = 0.0
     elif kind == "huge_tiny":
-        for a in (E, F, G, H, f, h):
-            a *= _magnitude(data)
+        with np.errstate(over="ignore"):
+            for a in (E, F, G, H, f, h):
+                a *= _magnitude(data)
     elif kind == "infeasible":  # z = -H y - h with H = I, h > 0: z < 0 for every y >= 0
         F[:] = 0.0
         G[:] = 0.0
@@ -110,9 +111,15 @@ def _matrices(data, rng, n: int, m: int, B: int):
         if n:
             E += np.eye(n)
     if data.draw(st.booleans(), label="scale vectors"):
-        f *= _magnitude(data)
-        h *= _magnitude(data)
+        with np.errstate(over="ignore"):
+            f *= _magnitude(data)
+            h *= _magnitude(data)
     return E, F, G, H, f, h
+
+
+def _overflowed(**arrays):
+    """Names of generated arrays that overflowed to ±Inf (then the input *is* malformed)."""
+    return [k for k, a in arrays.items() if not np.isfinite(a).all()]
 
 
 def _options(data):
@@ -235,11 +242,12 @@ def _call(fn, bad, *, singular_ok: bool):
 
 
 def _bad_name(bad, args: dict):
-    """The names an error about argument ``bad`` may mention: itself, or for a wrong shape of
-    a block any block (the inconsistency is between two of them)."""
+    """The names an error about argument ``bad`` (a name or a list of them) may mention: itself,
+    or for a wrong shape of a block any block (the inconsistency is between two of them)."""
     if bad is None:
         return None
-    return [bad] + (["E", "F", "G", "H"] if bad in ("E", "F", "G", "H") else [])
+    bad = [bad] if isinstance(bad, str) else list(bad)
+    return bad + (["E", "F", "G", "H"] if set(bad) & {"E", "F", "G", "H"} else [])
 
 
 def check_solve(data, *, batched: bool = False) -> str:
@@ -257,7 +265,7 @@ def check_solve(data, *, batched: bool = False) -> str:
         G[k] = 0.0
     sl = (lambda a: a) if batched else (lambda a: a[0])
     args = dict(E=sl(E), F=sl(F), G=sl(G), H=sl(H), f=sl(f), h=sl(h))
-    bad = _malform(data, rng, args, batched)
+    bad = _malform(data, rng, args, batched) or (_overflowed(**args) or None)
     kw, bad_opt = _options(data)
     linear_solver = data.draw(st.sampled_from(["structured", "dense"]), label="linear_solver")
     backend = data.draw(st.sampled_from(BACKENDS), label="backend")
@@ -302,17 +310,21 @@ def check_factored(data) -> str:
     E, F, G, H, f, h = _matrices(data, rng, n, m, B)
     linear_solver = data.draw(st.sampled_from(["structured", "dense"]), label="linear_solver")
     backend = data.draw(st.sampled_from(BACKENDS), label="backend")
+    over = _overflowed(E=E, F=F, G=G, H=H) or None
     lcp, outcome = _call(lambda: FactoredLcp(E, F, G, H, batched=True, linear_solver=linear_solver,
-                                             backend=backend), None, singular_ok=True)
+                                             backend=backend), over, singular_ok=True)
     if outcome is not None:
         return outcome
+    if over is not None:
+        raise FuzzFailure("accepted_malformed", f"{over}")
     outcomes = []
     prev = None
     for _ in range(data.draw(st.integers(1, 3), label="solves")):
-        fk = f + _magnitude(data) * rng.standard_normal(f.shape)
-        hk = h + _magnitude(data) * rng.standard_normal(h.shape)
+        with np.errstate(over="ignore", invalid="ignore"):
+            fk = f + _magnitude(data) * rng.standard_normal(f.shape)
+            hk = h + _magnitude(data) * rng.standard_normal(h.shape)
         args = dict(f=fk, h=hk)
-        bad = _malform(data, rng, args, True)
+        bad = _malform(data, rng, args, True) or (_overflowed(f=fk, h=hk) or None)
         kw, _ = _options(data)
         kw.pop("mode")
         opts = LcpSolverOptions(mode=data.draw(st.sampled_from(["converge", "relaxed"])), **{

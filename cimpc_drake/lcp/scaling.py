@@ -89,25 +89,30 @@ def ruiz_scaling(mats: LcpMatrices, iterations: int = 12) -> LcpScaling:
     K = np.abs(np.concatenate([np.concatenate([E, F], axis=2), np.concatenate([G, H], axis=2)], axis=1))
     r = np.ones((B, n + m))
     c = np.ones((B, n + m))
-    for _ in range(iterations):
-        Ks = r[:, :, None] * K * c[:, None, :]
-        rn = Ks.max(axis=2)
-        cn = Ks.max(axis=1)
-        rn = np.where(rn > 0, rn, 1.0)
-        cn = np.where(cn > 0, cn, 1.0)
-        r /= np.sqrt(rn)
-        c /= np.sqrt(cn)
-        if np.abs(rn - 1).max(initial=0.0) < 0.5 and np.abs(cn - 1).max(initial=0.0) < 0.5:
-            break
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        for _ in range(iterations):
+            Ks = r[:, :, None] * K * c[:, None, :]
+            rn = Ks.max(axis=2)
+            cn = Ks.max(axis=1)
+            # zero (or overflowing) rows and columns keep their factor
+            rn = np.where((rn > 0) & np.isfinite(rn), rn, 1.0)
+            cn = np.where((cn > 0) & np.isfinite(cn), cn, 1.0)
+            r /= np.sqrt(rn)
+            c /= np.sqrt(cn)
+            if np.abs(rn - 1).max(initial=0.0) < 0.5 and np.abs(cn - 1).max(initial=0.0) < 0.5:
+                break
     # the split of a common factor between rows and columns is free (t r, c / t give the
     # same scaled matrix); choose it so that the pair weights ω = D_2 / C_y have geometric
     # mean one: the complementarity products keep their overall size
+    lr, lc = np.log2(r), np.log2(c)
     if m:
-        t = np.exp(-0.5 * np.mean(np.log(r[:, n:] / c[:, n:]), axis=1))[:, None]
-        r, c = r * t, c / t
+        t = -0.5 * np.mean(lr[:, n:] - lc[:, n:], axis=1, keepdims=True)
+        lr, lc = lr + t, lc - t
     # powers of two: exact scaling; bounded so that the products stay representable
-    r = np.exp2(np.clip(np.round(np.log2(r)), -400, 400))
-    c = np.exp2(np.clip(np.round(np.log2(c)), -400, 400))
+    lr = np.where(np.isfinite(lr), lr, 0.0)
+    lc = np.where(np.isfinite(lc), lc, 0.0)
+    r = np.exp2(np.clip(np.round(lr), -400, 400))
+    c = np.exp2(np.clip(np.round(lc), -400, 400))
     return LcpScaling(row=np.ascontiguousarray(r), col=np.ascontiguousarray(c), n=n)
 
 
