@@ -74,3 +74,25 @@ def test_compiled_matches_numpy_on_badly_scaled_problems(mode, linear_solver):
     np.testing.assert_allclose(c.residual[same], p.residual[same], rtol=1e-3, atol=1e-9)
     for a, b in zip(c.derivatives(), p.derivatives()):
         np.testing.assert_allclose(a[same], b[same], atol=1e-6 * max(1.0, np.abs(b).max()))
+
+
+@pytest.mark.parametrize("linear_solver", ["structured", "dense"])
+def test_dedicated_derivatives_path_matches_general_sensitivity(linear_solver):
+    """The kernel's ∂/∂(f, h) path (identity right-hand sides built in place) equals the
+    general sensitivity solve, on badly scaled problems and on one unbatched problem."""
+    from cimpc_drake.lcp.testing import planted_lcp_batch
+
+    P = planted_lcp_batch(np.random.default_rng(22), 7, 6, 12, cond=1e3)
+    n, m = 7, 6
+    for batched in (True, False):
+        sl = (lambda a: a) if batched else (lambda a: a[0])
+        lcp = FactoredLcp(sl(P.E), sl(P.F), sl(P.G), sl(P.H), batched=batched, linear_solver=linear_solver,
+                          backend="compiled")
+        R = lcp.solve(sl(P.f), sl(P.h), options=LcpSolverOptions.relaxed(1e-3))
+        D = R.derivatives()
+        eye = np.eye(n + m)
+        dx, dy, dz = R.sensitivity(eye[:n], eye[n:]) if not batched else R.sensitivity(
+            np.broadcast_to(eye[:n], (12, n, n + m)), np.broadcast_to(eye[n:], (12, m, n + m)))
+        for a, b in ((D.dx_df, dx[..., :n]), (D.dx_dh, dx[..., n:]), (D.dy_df, dy[..., :n]),
+                     (D.dy_dh, dy[..., n:]), (D.dz_df, dz[..., :n]), (D.dz_dh, dz[..., n:])):
+            np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12 * max(1.0, np.abs(b).max()))
