@@ -263,18 +263,18 @@ typedef struct {
     /* equilibration (scaling.py): row factors rs = [D1, D2], column factors cs = [Cx, Cy]
        (NULL: unscaled); scaled data fs = D1 f, hs = D2 h; pair weights om = D2 / Cy;
        per-pair complementarity targets kt (relaxed mode: kappa om) */
-    const double *rs, *cs;
-    double *fs, *hs, *om, *kt, *d2;
+    const double *rs, *cs, *irs, *ics, *om, *iom;  /* and their reciprocals (scaling.py) */
+    double *fs, *hs, *kt, *d2, *ones;
 } ctx_t;
 
 /* converge mode: max y_i z_i (scaled units); relaxed mode: max |y_i z_i - kt_i| / om_i, the
    distance to the central path in the caller's units */
 static double comp_violation(const double *y, const double *z, int m, int relaxed, const double *kt,
-                             const double *om) {
+                             const double *iom) {
     double v = 0.0;
     for (int i = 0; i < m; ++i) {
         double t = y[i] * z[i];
-        if (relaxed) t = fabs(t - kt[i]) / om[i];
+        if (relaxed) t = fabs(t - kt[i]) * iom[i];
         if (t > v) v = t;
     }
     return v;
@@ -401,7 +401,7 @@ static void solve_core(ctx_t *cx, double *w, const double *o, int64_t *status, i
                        double *res_out) {
     const int n = cx->n, m = cx->m, N = cx->N;
     const int relaxed = o[O_RELAXED] != 0.0;
-    const double *kt = cx->kt, *om = cx->om;
+    const double *kt = cx->kt, *iom = cx->iom;
     const double kappa_floor = o[O_KAPPA_TOL] / o[O_UNDERCUT];  /* converge mode */
     const double comp_tol = relaxed ? o[O_CENTRALITY_TOL] * o[O_KAPPA] : o[O_KAPPA_TOL];
     const double rtol = o[O_RESIDUAL_TOL];
@@ -411,7 +411,7 @@ static void solve_core(ctx_t *cx, double *w, const double *o, int64_t *status, i
 
     double eqv = residual(cx, w, r);
     int prepared = 0; /* rho, ex are up to date for the current r */
-    double cv = comp_violation(w + n, w + n + m, m, relaxed, kt, om);
+    double cv = comp_violation(w + n, w + n + m, m, relaxed, kt, iom);
     *status = ST_ITERATION_LIMIT;
     *iters = 0;
     for (int it = 0; it <= max_iter; ++it) {
@@ -488,7 +488,7 @@ static void solve_core(ctx_t *cx, double *w, const double *o, int64_t *status, i
                 double a = fabs(rn[i]);
                 if (!(a <= eq_new)) eq_new = isnan(a) ? INFINITY : a;
             }
-            cv_new = comp_violation(wn + n, wn + n + m, m, relaxed, kt, om);
+            cv_new = comp_violation(wn + n, wn + n + m, m, relaxed, kt, iom);
             /* confirm with the exact residual only when the estimate says "converged" */
             exact = eq_new <= 10.0 * rtol && cv_new <= comp_tol;
             if (exact) eq_new = residual(cx, wn, rn);
@@ -530,7 +530,7 @@ static void solve_core(ctx_t *cx, double *w, const double *o, int64_t *status, i
 static void to_scaled(const ctx_t *cx, double *w) {
     const int k = cx->n + cx->m, m = cx->m;
     if (!cx->rs) return;
-    for (int i = 0; i < k; ++i) w[i] /= cx->cs[i];
+    for (int i = 0; i < k; ++i) w[i] *= cx->ics[i];
     for (int i = 0; i < m; ++i) w[k + i] *= cx->rs[cx->n + i];
 }
 
@@ -538,7 +538,7 @@ static void to_caller(const ctx_t *cx, double *w) {
     const int k = cx->n + cx->m, m = cx->m;
     if (!cx->rs) return;
     for (int i = 0; i < k; ++i) w[i] *= cx->cs[i];
-    for (int i = 0; i < m; ++i) w[k + i] /= cx->rs[cx->n + i];
+    for (int i = 0; i < m; ++i) w[k + i] *= cx->irs[cx->n + i];
 }
 
 /* one problem: w in the caller's units on entry and exit; res_out the caller-unit residual */
@@ -553,7 +553,7 @@ static void solve_one(ctx_t *cx, double *w, const double *o, int64_t *status, in
     if (cx->rs) {
         double v = 0.0;
         for (int i = 0; i < nr; ++i) {
-            double a = fabs(cx->r[i] / cx->rs[i]);
+            double a = fabs(cx->r[i] * cx->irs[i]);
             if (!(a <= v)) v = isnan(a) ? INFINITY : a;
         }
         *res_out = v;
@@ -578,8 +578,10 @@ static int make_ctx(ctx_t *cx, int n, int m, int structured, double **buf, int *
     cx->ex = p; p += N; cx->rhs = p; p += N; cx->d = p; p += N; cx->wn = p; p += N;
     cx->rn = p; p += N; cx->r = p; p += N; cx->tmp = p; p += N; cx->tmp2 = p; p += N;
     cx->dinv = p; p += N;
-    cx->fs = p; p += N; cx->hs = p; p += m; cx->om = p; p += m; cx->kt = p; p += m; cx->d2 = p; p += N;
-    cx->rs = cx->cs = NULL;
+    cx->fs = p; p += N; cx->hs = p; p += m; cx->ones = p; p += m; cx->kt = p; p += m; cx->d2 = p; p += N;
+    for (int i = 0; i < m; ++i) cx->ones[i] = 1.0;
+    cx->rs = cx->cs = cx->irs = cx->ics = NULL;
+    cx->om = cx->iom = cx->ones;
     cx->piv = *piv;
     cx->zidx = *piv + k;
     cx->nz = 0;
@@ -594,9 +596,13 @@ static void bind(ctx_t *cx, int i, const double *A, const double *f, const doubl
     cx->f = f ? f + (size_t)i * n : NULL;
     cx->h = h ? h + (size_t)i * m : NULL;
     if (sc) {
-        cx->rs = sc + (size_t)i * 2 * nr;
+        /* per problem: [D1 D2 | Cx Cy | 1/D1 1/D2 | 1/Cx 1/Cy | om | 1/om] (scaling.py) */
+        cx->rs = sc + (size_t)i * (4 * nr + 2 * (size_t)m);
         cx->cs = cx->rs + nr;
-        for (int j = 0; j < m; ++j) cx->om[j] = cx->rs[n + j] / cx->cs[n + j];
+        cx->irs = cx->cs + nr;
+        cx->ics = cx->irs + nr;
+        cx->om = cx->ics + nr;
+        cx->iom = cx->om + m;
         if (cx->f) {
             for (int j = 0; j < n; ++j) cx->fs[j] = cx->rs[j] * cx->f[j];
             for (int j = 0; j < m; ++j) cx->hs[j] = cx->rs[n + j] * cx->h[j];
@@ -604,8 +610,8 @@ static void bind(ctx_t *cx, int i, const double *A, const double *f, const doubl
             cx->h = cx->hs;
         }
     } else {
-        cx->rs = cx->cs = NULL;
-        for (int j = 0; j < m; ++j) cx->om[j] = 1.0;
+        cx->rs = cx->cs = cx->irs = cx->ics = NULL;
+        cx->om = cx->iom = cx->ones;
     }
     if (cx->structured) {
         cx->Einv = Einv + (size_t)i * n * n;
@@ -701,7 +707,7 @@ static int ipm_sensitivity(int B, int n, int m, int structured, const double *A,
                 for (int c = 0; c < k; ++c) oi[(size_t)r * k + c] *= s;
             }
             for (int r = 0; r < m; ++r) {
-                const double s = 1.0 / cx.rs[n + r];
+                const double s = cx.irs[n + r];
                 for (int c = 0; c < k; ++c) DZ[(size_t)r * k + c] *= s;
             }
         }
@@ -781,7 +787,7 @@ static int ipm_derivatives(int B, int n, int m, int structured, const double *A,
                 for (int c = 0; c < k; ++c) oi[(size_t)r * k + c] *= s;
             }
             for (int r = 0; r < m; ++r) {
-                const double s = 1.0 / rs[n + r];
+                const double s = cx.irs[n + r];
                 for (int c = 0; c < k; ++c) DZ[(size_t)r * k + c] *= s;
             }
         }
@@ -937,9 +943,9 @@ static PyMethodDef kernel_methods[] = {
 static struct PyModuleDef kernel_module = {PyModuleDef_HEAD_INIT, "_ipm_kernel",
                                            "Compiled interior-point LCP loop.", -1, kernel_methods};
 
-/* interface version, checked by kernel.py (2: equilibration arrays; 3: derivatives) */
+/* interface version, checked by kernel.py (2: equilibration arrays; 3: derivatives; 4: reciprocals in sc) */
 PyMODINIT_FUNC PyInit__ipm_kernel(void) {
     PyObject *mod = PyModule_Create(&kernel_module);
-    if (mod && PyModule_AddIntConstant(mod, "ABI", 3) != 0) { Py_DECREF(mod); return NULL; }
+    if (mod && PyModule_AddIntConstant(mod, "ABI", 4) != 0) { Py_DECREF(mod); return NULL; }
     return mod;
 }

@@ -18,7 +18,7 @@ __all__ = ["available", "load_error", "run", "sensitivity", "derivatives", "chec
 _mod = None
 _error: str | None = None
 #: interface version of the extension this loader expects
-ABI = 3
+ABI = 4
 
 
 def _load():
@@ -66,7 +66,7 @@ def run(structured: bool, consts: tuple, f, h, w, opts_vec) -> tuple[int, np.nda
     """Run the iteration in place on ``w`` (B, N) for the vectors f (B, n), h (B, m).
 
     ``consts`` = (A, Einv, GEinv, EinvF, S0, sc) from :func:`check_arrays` (Einv ... S0
-    None for the dense solver; sc the scaling vector (B, 2(n + m)) of
+    None for the dense solver; sc the scaling vector (B, 4(n + m) + 2m) of
     :class:`~cimpc_drake.lcp.scaling.LcpScaling` or None; the other arrays in
     scaled units, f, h and w in the caller's).  Returns (code, status, iterations, summary) with
     summary (B, 4) = [residual, max y∘z, mean y∘z, max |y∘z − κ|] and code 0, or

@@ -35,8 +35,8 @@ SCALING_METHODS = ("ruiz", "none")
 @dataclass(frozen=True)
 class LcpScaling:
     """Row factors ``row`` = [D_1, D_2] and column factors ``col`` = [C_x, C_y],
-    shapes (B, n + m); ``vector`` = [row, col] (B, 2(n + m)) in the compiled
-    kernel's layout."""
+    shapes (B, n + m); ``vector`` = [row, col, 1/row, 1/col, ω, 1/ω]
+    (B, 4(n + m) + 2m) in the compiled kernel's layout."""
 
     row: np.ndarray
     col: np.ndarray
@@ -44,7 +44,9 @@ class LcpScaling:
 
     @property
     def vector(self) -> np.ndarray:
-        return np.ascontiguousarray(np.concatenate([self.row, self.col], axis=1))
+        om = self.weights
+        return np.ascontiguousarray(np.concatenate([self.row, self.col, 1.0 / self.row, 1.0 / self.col, om,
+                                                    1.0 / om], axis=1))
 
     @property
     def weights(self) -> np.ndarray:

@@ -349,6 +349,8 @@ class FactoredLcp:
         if linear_solver not in ("structured", "dense"):
             raise ValueError(f"linear_solver must be 'structured' or 'dense', got {linear_solver!r}")
         self._mats = LcpMatrices.create(E, F, G, H, batched=batched)
+        self._dims = (self._mats.batch_size, self._mats.n, self._mats.m)
+        self._cold = None
         self.batched = batched
         self.scaling = scaling
         self._scale: LcpScaling = (ruiz_scaling(self._mats) if scaling == "ruiz"
@@ -379,6 +381,8 @@ class FactoredLcp:
             raise ValueError("take: only a batched FactoredLcp has sub-batches")
         out = FactoredLcp.__new__(FactoredLcp)
         out._mats = self._mats.take(index)
+        out._dims = (out._mats.batch_size, out._mats.n, out._mats.m)
+        out._cold = None
         out.batched = True
         out.scaling = self.scaling
         out._scale = self._scale.take(index)
@@ -397,15 +401,26 @@ class FactoredLcp:
 
     @property
     def n(self) -> int:
-        return self._mats.n
+        return self._dims[1]
 
     @property
     def m(self) -> int:
-        return self._mats.m
+        return self._dims[2]
 
     @property
     def batch_size(self) -> int:
-        return self._mats.batch_size
+        return self._dims[0]
+
+    def _cold_start(self, slack: float) -> np.ndarray:
+        """A fresh cold-start point (x = 0, y = z = ``slack``), copied from a cached one."""
+        c = self._cold
+        if c is None or c[0] != slack:
+            B, n, m = self._dims
+            w = np.empty((B, n + 2 * m))
+            w[:, :n] = 0.0
+            w[:, n:] = slack
+            self._cold = c = (slack, w)
+        return c[1].copy()
 
     @property
     def matrices(self) -> LcpMatrices:
@@ -438,7 +453,7 @@ class FactoredLcp:
             options = LcpSolverOptions()
         elif not isinstance(options, LcpSolverOptions):
             raise TypeError(f"options must be LcpSolverOptions, got {type(options).__name__}")
-        B, n, m = self.batch_size, self.n, self.m
+        B, n, m = self._dims
         bt = self.batched
         compiled = self.backend == "compiled" and trace is None
         # the compiled kernel checks finiteness itself (before solving), so well-formed
@@ -447,11 +462,10 @@ class FactoredLcp:
         hk = _as_kernel_vector(h, B, m, bt) if compiled else None
         f = check_vector_batch("f", f, B, n, bt) if fk is None else fk
         h = check_vector_batch("h", h, B, m, bt) if hk is None else hk
-        w0 = np.empty((B, n + 2 * m))
         if warm_start is None:
-            w0[:, :n] = 0.0
-            w0[:, n:] = options.initial_slack
+            w0 = self._cold_start(options.initial_slack)
         else:
+            w0 = np.empty((B, n + 2 * m))
             if len(warm_start) != 3:
                 raise ValueError("warm_start must be a tuple (x, y, z)")
             xs, ys, zs = warm_start
@@ -479,7 +493,7 @@ class FactoredLcp:
             w0[nonfinite] = np.nan_to_num(w0[nonfinite], nan=0.0, posinf=0.0, neginf=0.0)
             status[nonfinite] = LcpStatus.NUMERICAL_FAILURE
             return self._make_result(w0, status, iters, f, h, opt)
-        n, m = self.n, self.m
+        _, n, m = self._dims
         x, y, z = w0[:, :n], w0[:, n : n + m], w0[:, n + m :]
         res, comp, kap = summ[:, 0], summ[:, 1], summ[:, 2]
         cen = summ[:, 3] if opt.mode == "relaxed" else comp
