@@ -11,7 +11,9 @@ setup(
         Extension(
             "cimpc_drake.lcp._ipm_kernel",
             sources=["cimpc_drake/lcp/_ipm_kernel.c"],
-            extra_compile_args=["-O3", "-std=c99"],
+            # loop and function alignment: the small LU loops otherwise run up to 30 % slower
+            # depending on where the linker happens to place them
+            extra_compile_args=["-O3", "-std=c99", "-falign-functions=64", "-falign-loops=32"],
             optional=True,
         )
     ]
