@@ -105,3 +105,17 @@ def test_planted_relaxed_mode_and_derivatives_in_caller_units(backend):
 
 def test_planted_class_name():
     assert PlantedClass(11, 16, 1e4, True).name == "11x16 cond=1e+04 scaled"
+
+
+def test_warm_start_in_caller_units_on_a_scaled_problem():
+    """A warm start (caller's units) at a nearby solution saves iterations after scaling."""
+    P = planted_lcp_batch(np.random.default_rng(6), 11, 16, 30, cond=1e2)
+    lcp = FactoredLcp(P.E, P.F, P.G, P.H, batched=True)
+    opts = LcpSolverOptions.relaxed(1e-4, centrality_tol=1e-9, residual_tol=1e-12)
+    R0 = lcp.solve(P.f, P.h, options=opts)
+    df = 1e-4 * np.abs(P.f).max(axis=1, keepdims=True)
+    warm = lcp.solve(P.f + df, P.h, options=opts, warm_start=(R0.x, R0.y, R0.z))
+    cold = lcp.solve(P.f + df, P.h, options=opts)
+    assert warm.converged.all() and cold.converged.all()
+    assert warm.iterations.mean() < cold.iterations.mean()
+    np.testing.assert_allclose(warm.x, cold.x, rtol=1e-5, atol=1e-7)

@@ -8,12 +8,14 @@ Main entry points: :func:`solve` (one problem), :func:`solve_batch` (a stack
 with a leading batch axis), :class:`FactoredLcp` (fixed matrices factorised
 once, new vectors per call: the CI-MPC pattern), and
 :meth:`LcpResult.sensitivity` / :meth:`LcpResult.derivatives` for implicit
-derivatives (eqs. 15-17).
+derivatives (eqs. 15-17).  Every data set is equilibrated once (Ruiz scaling,
+:mod:`cimpc_drake.lcp.scaling`); results are in the caller's units.
 """
 
 from .data import LcpMatrices, residual
 from .kkt import DenseKkt, StructuredKkt
 from .polish import polish
+from .scaling import LcpScaling, ruiz_scaling
 from .solver import (
     FactoredLcp,
     LcpDerivatives,
@@ -30,11 +32,13 @@ __all__ = [
     "LcpDerivatives",
     "LcpMatrices",
     "LcpResult",
+    "LcpScaling",
     "LcpSolverOptions",
     "LcpStatus",
     "StructuredKkt",
     "polish",
     "residual",
+    "ruiz_scaling",
     "solve",
     "solve_batch",
 ]
