@@ -392,6 +392,8 @@ def check_tvlcp(data, *, strings: bool = True) -> str:
     if offsets is not None:
         args["offsets"] = offsets
     bad = _malform(data, rng, args, True, strings=strings)
+    if bad == "offsets" and args["offsets"] is None:
+        bad = None  # no offsets is a valid call
     if bad == "knots":
         a = args["knots"]
         # NaN / inf knots are not integers: numpy's cast error is accepted when it says so

@@ -142,6 +142,8 @@ class TimeVaryingLcp:
     def knot_index(self, knots) -> tuple[np.ndarray, np.ndarray]:
         """(knot in [0, T), number of whole periods) for absolute knot indices."""
         k = np.asarray(knots, dtype=np.int64)
+        if k.ndim != 1:
+            raise ValueError(f"knots must be a 1-D array of knot indices, got shape {k.shape}")
         if np.any(k < 0):
             raise ValueError("knots must be non-negative")
         if self.stride is None:

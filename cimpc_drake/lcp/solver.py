@@ -479,6 +479,10 @@ class FactoredLcp:
             fs, hs = f * sc.row[:, :n], h * sc.row[:, n:]
             W = sc.to_caller(self._run(fs, hs, options, sc.to_scaled(w0), trace))
             status, iters = self._last_status
+            if not np.isfinite(W).all():  # unscaling overflowed: a numerical failure, no Inf out
+                bad = ~np.isfinite(W).all(axis=1)
+                W[bad] = np.nan_to_num(W[bad], nan=0.0, posinf=0.0, neginf=0.0)
+                status[bad] = LcpStatus.NUMERICAL_FAILURE
             return self._make_result(W, status, iters, f, h, options)
 
     def _run_compiled(self, f, h, opt: LcpSolverOptions, w0: np.ndarray) -> LcpResult:
