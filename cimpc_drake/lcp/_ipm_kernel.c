@@ -242,6 +242,19 @@ static void matmul_sub(const double *M, int rows, int inner, const double *X, in
     }
 }
 
+/* Y (m x nc) -= M X for M given by its transpose MT (m x m, row-major) */
+static void matmul_sub_t(const double *MT, int m, const double *X, int nc, double *Y) {
+    for (int j = 0; j < m; ++j) {
+        const double *mj = MT + (size_t)j * m, *xj = X + (size_t)j * nc;
+        for (int i = 0; i < m; ++i) {
+            const double v = mj[i];
+            if (v == 0.0) continue;
+            double *yi = Y + (size_t)i * nc;
+            for (int c = 0; c < nc; ++c) yi[c] -= v * xj[c];
+        }
+    }
+}
+
 /* out = M v (+ add), M rows x cols */
 static void matvec(const double *M, int rows, int cols, const double *v, double *out) {
     for (int i = 0; i < rows; ++i) {
@@ -255,7 +268,7 @@ typedef struct {
     const double *A, *f, *h, *Einv, *GEinv, *EinvF, *S0;
     /* workspace */
     double *K;            /* factorised matrix: m*m column-major (structured) or N*N row-major (dense) */
-    double *S0T;          /* transpose of S0 (structured), made at bind() */
+    const double *S0T;    /* transpose of S0 (structured), precomputed by the caller */
     int *piv;
     int *zidx, nz;        /* pairs that keep dz (y_i < z_i), from factor() */
     double *c, *e, *iy, *iz, *rho, *ex, *rhs;
@@ -571,7 +584,7 @@ static int make_ctx(ctx_t *cx, int n, int m, int structured, double **buf, int *
     cx->n = n; cx->m = m; cx->N = N; cx->structured = structured;
     double *p = *buf;
     cx->K = p; p += (size_t)k * k;
-    cx->S0T = structured ? p : NULL;
+    cx->S0T = NULL;
     p += kt;
     cx->c = p; p += m; cx->e = p; p += m; cx->iy = p; p += m; cx->iz = p; p += m;
     cx->rho = p; p += m; cx->dya = p; p += m; cx->dza = p; p += m; cx->a3 = p; p += m;
@@ -617,9 +630,7 @@ static void bind(ctx_t *cx, int i, const double *A, const double *f, const doubl
         cx->Einv = Einv + (size_t)i * n * n;
         cx->GEinv = GEinv + (size_t)i * m * n;
         cx->EinvF = EinvF + (size_t)i * n * m;
-        cx->S0 = S0 + (size_t)i * m * m;
-        for (int r = 0; r < m; ++r)
-            for (int c = 0; c < m; ++c) cx->S0T[(size_t)c * m + r] = cx->S0[(size_t)r * m + c];
+        cx->S0T = S0 + (size_t)i * m * m;  /* the caller passes S0 transposed (kernel.py) */
     }
 }
 
@@ -679,7 +690,7 @@ static int ipm_sensitivity(int B, int n, int m, int structured, const double *A,
             if (A3) {
                 for (int r = 0; r < m; ++r)
                     for (int c = 0; c < k; ++c) P[(size_t)r * k + c] = A3[(size_t)r * k + c] * cx.iz[r];
-                matmul_sub(cx.S0, m, m, P, k, DY);
+                matmul_sub_t(cx.S0T, m, P, k, DY);
                 for (int r = 0; r < m; ++r)
                     for (int c = 0; c < k; ++c) DY[(size_t)r * k + c] -= A3[(size_t)r * k + c] * cx.iy[r];
             }
@@ -943,9 +954,9 @@ static PyMethodDef kernel_methods[] = {
 static struct PyModuleDef kernel_module = {PyModuleDef_HEAD_INIT, "_ipm_kernel",
                                            "Compiled interior-point LCP loop.", -1, kernel_methods};
 
-/* interface version, checked by kernel.py (2: equilibration arrays; 3: derivatives; 4: reciprocals in sc) */
+/* interface version, checked by kernel.py (2: equilibration arrays; 3: derivatives; 4: reciprocals in sc; 5: S0 passed transposed) */
 PyMODINIT_FUNC PyInit__ipm_kernel(void) {
     PyObject *mod = PyModule_Create(&kernel_module);
-    if (mod && PyModule_AddIntConstant(mod, "ABI", 4) != 0) { Py_DECREF(mod); return NULL; }
+    if (mod && PyModule_AddIntConstant(mod, "ABI", 5) != 0) { Py_DECREF(mod); return NULL; }
     return mod;
 }

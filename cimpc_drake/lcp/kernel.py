@@ -18,7 +18,7 @@ __all__ = ["available", "load_error", "run", "sensitivity", "derivatives", "chec
 _mod = None
 _error: str | None = None
 #: interface version of the extension this loader expects
-ABI = 4
+ABI = 5
 
 
 def _load():
@@ -65,8 +65,8 @@ def check_arrays(arrays) -> tuple:
 def run(structured: bool, consts: tuple, f, h, w, opts_vec) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
     """Run the iteration in place on ``w`` (B, N) for the vectors f (B, n), h (B, m).
 
-    ``consts`` = (A, Einv, GEinv, EinvF, S0, sc) from :func:`check_arrays` (Einv ... S0
-    None for the dense solver; sc the scaling vector (B, 4(n + m) + 2m) of
+    ``consts`` = (A, Einv, GEinv, EinvF, S0ᵀ, sc) from :func:`check_arrays` (S0ᵀ the
+    transpose of S0 = H − G E⁻¹ F, C-contiguous; Einv ... S0ᵀ None for the dense solver; sc the scaling vector (B, 4(n + m) + 2m) of
     :class:`~cimpc_drake.lcp.scaling.LcpScaling` or None; the other arrays in
     scaled units, f, h and w in the caller's).  Returns (code, status, iterations, summary) with
     summary (B, 4) = [residual, max y∘z, mean y∘z, max |y∘z − κ|] and code 0, or

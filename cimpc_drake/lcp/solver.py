@@ -371,7 +371,9 @@ class FactoredLcp:
         self._pre = None
         if self.backend == "compiled":
             k = self._kkt
-            self._pre = (k.Einv, k.GEinv, k.EinvF, k.S0) if linear_solver == "structured" else None
+            # the kernel takes S0 transposed (its columns are read contiguously)
+            self._pre = ((k.Einv, k.GEinv, k.EinvF, np.ascontiguousarray(k.S0.transpose(0, 2, 1)))
+                         if linear_solver == "structured" else None)
             self._consts = _kernel.check_arrays((A,) + (self._pre or (None,) * 4) + (self._sc,))
 
     def take(self, index) -> "FactoredLcp":
@@ -394,8 +396,9 @@ class FactoredLcp:
         if out.backend == "compiled":
             k = out._kkt
             if out.linear_solver == "structured":
-                out._pre = tuple(np.ascontiguousarray(a) for a in (k.Einv, k.GEinv, k.EinvF, k.S0))
-                k.Einv, k.GEinv, k.EinvF, k.S0 = out._pre
+                out._pre = tuple(np.ascontiguousarray(a) for a in (k.Einv, k.GEinv, k.EinvF,
+                                                                    k.S0.transpose(0, 2, 1)))
+                k.Einv, k.GEinv, k.EinvF = out._pre[:3]
             out._consts = _kernel.check_arrays((out._A,) + (out._pre or (None,) * 4) + (out._sc,))
         return out
 
