@@ -30,6 +30,9 @@
 #include <stdlib.h>
 #include <string.h>
 
+/* a corrector step shorter than this is retried without the second-order term */
+#define CORRECTOR_MIN_STEP 0.1
+
 enum { ST_CONVERGED = 0, ST_ITERATION_LIMIT = 1, ST_LINE_SEARCH = 2, ST_NUMERICAL = 3, ST_DIVERGED = 4 };
 
 /* options vector layout (must match solver.py) */
@@ -239,6 +242,19 @@ static void matmul_sub(const double *M, int rows, int inner, const double *X, in
     }
 }
 
+/* Y (m x nc) -= M X for M given by its transpose MT (m x m, row-major) */
+static void matmul_sub_t(const double *MT, int m, const double *X, int nc, double *Y) {
+    for (int j = 0; j < m; ++j) {
+        const double *mj = MT + (size_t)j * m, *xj = X + (size_t)j * nc;
+        for (int i = 0; i < m; ++i) {
+            const double v = mj[i];
+            if (v == 0.0) continue;
+            double *yi = Y + (size_t)i * nc;
+            for (int c = 0; c < nc; ++c) yi[c] -= v * xj[c];
+        }
+    }
+}
+
 /* out = M v (+ add), M rows x cols */
 static void matvec(const double *M, int rows, int cols, const double *v, double *out) {
     for (int i = 0; i < rows; ++i) {
@@ -252,21 +268,41 @@ typedef struct {
     const double *A, *f, *h, *Einv, *GEinv, *EinvF, *S0;
     /* workspace */
     double *K;            /* factorised matrix: m*m column-major (structured) or N*N row-major (dense) */
-    double *S0T;          /* transpose of S0 (structured), made at bind() */
+    const double *S0T;    /* transpose of S0 (structured), precomputed by the caller */
     int *piv;
     int *zidx, nz;        /* pairs that keep dz (y_i < z_i), from factor() */
     double *c, *e, *iy, *iz, *rho, *ex, *rhs;
     double *dya, *dza, *d, *wn, *rn, *r, *a3, *tmp, *tmp2, *dinv;
+    /* equilibration (scaling.py): row factors rs = [D1, D2], column factors cs = [Cx, Cy]
+       (NULL: unscaled); scaled data fs = D1 f, hs = D2 h; pair weights om = D2 / Cy;
+       per-pair complementarity targets kt (relaxed mode: kappa om) */
+    const double *rs, *cs, *irs, *ics, *om, *iom;  /* and their reciprocals (scaling.py) */
+    double *fs, *hs, *kt, *d2, *ones;
 } ctx_t;
 
-static double comp_violation(const double *y, const double *z, int m, int relaxed, double kappa) {
+/* converge mode: max y_i z_i (scaled units); relaxed mode: max |y_i z_i - kt_i| / om_i, the
+   distance to the central path in the caller's units */
+static double comp_violation(const double *y, const double *z, int m, int relaxed, const double *kt,
+                             const double *iom) {
     double v = 0.0;
     for (int i = 0; i < m; ++i) {
         double t = y[i] * z[i];
-        if (relaxed) t = fabs(t - kappa);
+        if (relaxed) t = fabs(t - kt[i]) * iom[i];
         if (t > v) v = t;
     }
     return v;
+}
+
+/* largest alpha <= 1 with (y, z) + alpha (dy, dz) >= (1 - tau) (y, z); -1 if d is not finite */
+static double boundary_step(const double *w, const double *d, int n, int m, double tau) {
+    double smax = -INFINITY;
+    for (int i = 0; i < n + 2 * m; ++i)
+        if (!isfinite(d[i])) return -1.0;
+    for (int i = 0; i < 2 * m; ++i) {
+        double t = -d[n + i] / w[n + i];
+        if (t > smax) smax = t;
+    }
+    return smax > 0.0 ? (tau / smax < 1.0 ? tau / smax : 1.0) : 1.0;
 }
 
 /* r = [E F 0; G H I] w + b, skipping the zero block and the identity */
@@ -374,12 +410,12 @@ static void step(ctx_t *cx, const double *r, const double *a3, int want_x, doubl
     memcpy(dz, x + n + m, sizeof(double) * m);
 }
 
-static void solve_one(ctx_t *cx, double *w, const double *o, int64_t *status, int64_t *iters,
-                      double *res_out) {
+static void solve_core(ctx_t *cx, double *w, const double *o, int64_t *status, int64_t *iters,
+                       double *res_out) {
     const int n = cx->n, m = cx->m, N = cx->N;
     const int relaxed = o[O_RELAXED] != 0.0;
-    const double kappa_target = relaxed ? o[O_KAPPA] : 0.0;
-    const double kappa_floor = relaxed ? o[O_KAPPA] : o[O_KAPPA_TOL] / o[O_UNDERCUT];
+    const double *kt = cx->kt, *iom = cx->iom;
+    const double kappa_floor = o[O_KAPPA_TOL] / o[O_UNDERCUT];  /* converge mode */
     const double comp_tol = relaxed ? o[O_CENTRALITY_TOL] * o[O_KAPPA] : o[O_KAPPA_TOL];
     const double rtol = o[O_RESIDUAL_TOL];
     const int max_iter = (int)o[O_MAX_ITER], max_bt = (int)o[O_MAX_BACKTRACKS];
@@ -388,7 +424,7 @@ static void solve_one(ctx_t *cx, double *w, const double *o, int64_t *status, in
 
     double eqv = residual(cx, w, r);
     int prepared = 0; /* rho, ex are up to date for the current r */
-    double cv = comp_violation(w + n, w + n + m, m, relaxed, kappa_target);
+    double cv = comp_violation(w + n, w + n + m, m, relaxed, kt, iom);
     *status = ST_ITERATION_LIMIT;
     *iters = 0;
     for (int it = 0; it <= max_iter; ++it) {
@@ -400,7 +436,7 @@ static void solve_one(ctx_t *cx, double *w, const double *o, int64_t *status, in
         double alpha = 0.0;
         if (!bad) {
             if (!prepared) prepare(cx, r);
-            for (int i = 0; i < m; ++i) a3[i] = kappa_target - y[i] * z[i];
+            for (int i = 0; i < m; ++i) a3[i] = kt[i] - y[i] * z[i];
             step(cx, r, a3, 0, NULL, dya, dza);
             double s = 1.0;
             for (int i = 0; i < m; ++i) {
@@ -409,10 +445,12 @@ static void solve_one(ctx_t *cx, double *w, const double *o, int64_t *status, in
                 t = -dza[i] / z[i];
                 if (t > s) s = t;
             }
+            /* mu: mean excess of the products over their targets kt (0 in converge mode);
+               relaxed mode follows the shifted central path y o z = kt + sigma mu 1 */
             double aa = 1.0 / s, mu = 0.0, mu_aff = 0.0;
             for (int i = 0; i < m; ++i) {
-                mu += y[i] * z[i];
-                mu_aff += (y[i] + aa * dya[i]) * (z[i] + aa * dza[i]);
+                mu += y[i] * z[i] - kt[i];
+                mu_aff += (y[i] + aa * dya[i]) * (z[i] + aa * dza[i]) - kt[i];
             }
             mu /= m;
             mu_aff /= m;
@@ -420,20 +458,28 @@ static void solve_one(ctx_t *cx, double *w, const double *o, int64_t *status, in
             if (!(ratio > 0.0)) ratio = 0.0;
             if (ratio > 1.0) ratio = 1.0;
             double kap = ratio * ratio * ratio * mu;
-            if (kap < kappa_floor) kap = kappa_floor;
-            for (int i = 0; i < m; ++i) a3[i] = kap - y[i] * z[i] - dya[i] * dza[i];
+            if (relaxed) {
+                if (!(kap > 0.0)) kap = 0.0;
+                for (int i = 0; i < m; ++i) a3[i] = kt[i] + kap - y[i] * z[i] - dya[i] * dza[i];
+            } else {
+                if (kap < kappa_floor) kap = kappa_floor;
+                for (int i = 0; i < m; ++i) a3[i] = kap - y[i] * z[i] - dya[i] * dza[i];
+            }
             step(cx, r, a3, 1, d, d + n, d + n + m);
-            double smax = -INFINITY;
-            for (int i = 0; i < N; ++i)
-                if (!isfinite(d[i])) { bad = 1; break; }
-            if (!bad) {
-                for (int i = 0; i < 2 * m; ++i) {
-                    double t = -d[n + i] / w[n + i];
-                    if (t > smax) smax = t;
-                }
-                double tau = 1.0 - cv;
-                if (tau < o[O_STEP_FRACTION]) tau = o[O_STEP_FRACTION];
-                alpha = smax > 0.0 ? (tau / smax < 1.0 ? tau / smax : 1.0) : 1.0;
+            /* relaxed mode: the distance to the central point relative to kappa (a
+               point far from it must not step to within 1 - tau of the boundary) */
+            double tau = 1.0 - (relaxed ? cv / o[O_KAPPA] : cv);
+            if (tau < o[O_STEP_FRACTION]) tau = o[O_STEP_FRACTION];
+            alpha = boundary_step(w, d, n, m, tau);
+            if (!(alpha >= 0.0)) bad = 1;
+            else if (alpha < CORRECTOR_MIN_STEP) {
+                /* safeguard: the second-order term can cancel the centring of a pair far
+                   below its target; try the plain centred Newton step */
+                double *d2 = cx->d2;
+                for (int i = 0; i < m; ++i) a3[i] += dya[i] * dza[i];
+                step(cx, r, a3, 1, d2, d2 + n, d2 + n + m);
+                double alpha2 = boundary_step(w, d2, n, m, tau);
+                if (alpha2 > alpha) { memcpy(d, d2, sizeof(double) * N); alpha = alpha2; }
             }
         }
         if (bad) { for (int i = 0; i < N; ++i) d[i] = 0.0; alpha = 0.0; }
@@ -446,14 +492,16 @@ static void solve_one(ctx_t *cx, double *w, const double *o, int64_t *status, in
         double eq_new = eqv, cv_new = cv;
         int exact = 0;
         for (int k = 0; k <= max_bt; ++k) {
-            for (int i = 0; i < N; ++i) wn[i] = w[i] + alpha * d[i];
+            for (int i = 0; i < n; ++i) wn[i] = w[i] + alpha * d[i];
+            /* (y, z) stay >= 0 also when rounding undercuts the fraction to the boundary */
+            for (int i = n; i < N; ++i) { double t = w[i] + alpha * d[i]; wn[i] = t > 0.0 ? t : 0.0; }
             eq_new = 0.0;
             for (int i = 0; i < n + m; ++i) {
                 rn[i] = r[i] + alpha * ad[i];
                 double a = fabs(rn[i]);
                 if (!(a <= eq_new)) eq_new = isnan(a) ? INFINITY : a;
             }
-            cv_new = comp_violation(wn + n, wn + n + m, m, relaxed, kappa_target);
+            cv_new = comp_violation(wn + n, wn + n + m, m, relaxed, kt, iom);
             /* confirm with the exact residual only when the estimate says "converged" */
             exact = eq_new <= 10.0 * rtol && cv_new <= comp_tol;
             if (exact) eq_new = residual(cx, wn, rn);
@@ -491,24 +539,62 @@ static void solve_one(ctx_t *cx, double *w, const double *o, int64_t *status, in
     }
 }
 
+/* w (caller units) <-> scaled units: x / Cx, y / Cy, D2 z */
+static void to_scaled(const ctx_t *cx, double *w) {
+    const int k = cx->n + cx->m, m = cx->m;
+    if (!cx->rs) return;
+    for (int i = 0; i < k; ++i) w[i] *= cx->ics[i];
+    for (int i = 0; i < m; ++i) w[k + i] *= cx->rs[cx->n + i];
+}
+
+static void to_caller(const ctx_t *cx, double *w) {
+    const int k = cx->n + cx->m, m = cx->m;
+    if (!cx->rs) return;
+    for (int i = 0; i < k; ++i) w[i] *= cx->cs[i];
+    for (int i = 0; i < m; ++i) w[k + i] *= cx->irs[cx->n + i];
+}
+
+/* one problem: w in the caller's units on entry and exit; res_out the caller-unit residual */
+static void solve_one(ctx_t *cx, double *w, const double *o, int64_t *status, int64_t *iters,
+                      double *res_out) {
+    const int m = cx->m, nr = cx->n + cx->m;
+    const int relaxed = o[O_RELAXED] != 0.0;
+    for (int i = 0; i < m; ++i) cx->kt[i] = relaxed ? o[O_KAPPA] * cx->om[i] : 0.0;
+    to_scaled(cx, w);
+    solve_core(cx, w, o, status, iters, res_out);
+    to_caller(cx, w);
+    if (cx->rs) {
+        double v = 0.0;
+        for (int i = 0; i < nr; ++i) {
+            double a = fabs(cx->r[i] * cx->irs[i]);
+            if (!(a <= v)) v = isnan(a) ? INFINITY : a;
+        }
+        *res_out = v;
+    }
+}
+
 static int make_ctx(ctx_t *cx, int n, int m, int structured, double **buf, int **piv) {
     const int N = n + 2 * m;
     const int k = structured ? m : N;
     const size_t kt = structured ? (size_t)m * m : 0;  /* S0T */
-    size_t nd = (size_t)k * k + kt + 15 * (size_t)N + 8 * (size_t)m + 16;
+    size_t nd = (size_t)k * k + kt + 17 * (size_t)N + 12 * (size_t)m + 16;
     *buf = (double *)malloc(sizeof(double) * nd);
     *piv = (int *)malloc(sizeof(int) * (size_t)(k + m + 1));
     if (!*buf || !*piv) { free(*buf); free(*piv); return -1; }
     cx->n = n; cx->m = m; cx->N = N; cx->structured = structured;
     double *p = *buf;
     cx->K = p; p += (size_t)k * k;
-    cx->S0T = structured ? p : NULL;
+    cx->S0T = NULL;
     p += kt;
     cx->c = p; p += m; cx->e = p; p += m; cx->iy = p; p += m; cx->iz = p; p += m;
     cx->rho = p; p += m; cx->dya = p; p += m; cx->dza = p; p += m; cx->a3 = p; p += m;
     cx->ex = p; p += N; cx->rhs = p; p += N; cx->d = p; p += N; cx->wn = p; p += N;
     cx->rn = p; p += N; cx->r = p; p += N; cx->tmp = p; p += N; cx->tmp2 = p; p += N;
     cx->dinv = p; p += N;
+    cx->fs = p; p += N; cx->hs = p; p += m; cx->ones = p; p += m; cx->kt = p; p += m; cx->d2 = p; p += N;
+    for (int i = 0; i < m; ++i) cx->ones[i] = 1.0;
+    cx->rs = cx->cs = cx->irs = cx->ics = NULL;
+    cx->om = cx->iom = cx->ones;
     cx->piv = *piv;
     cx->zidx = *piv + k;
     cx->nz = 0;
@@ -516,19 +602,35 @@ static int make_ctx(ctx_t *cx, int n, int m, int structured, double **buf, int *
 }
 
 static void bind(ctx_t *cx, int i, const double *A, const double *f, const double *h, const double *Einv,
-                 const double *GEinv, const double *EinvF, const double *S0) {
+                 const double *GEinv, const double *EinvF, const double *S0, const double *sc) {
     const int n = cx->n, m = cx->m, N = cx->N;
     const size_t nr = (size_t)(n + m);
     cx->A = A + (size_t)i * nr * N;
     cx->f = f ? f + (size_t)i * n : NULL;
     cx->h = h ? h + (size_t)i * m : NULL;
+    if (sc) {
+        /* per problem: [D1 D2 | Cx Cy | 1/D1 1/D2 | 1/Cx 1/Cy | om | 1/om] (scaling.py) */
+        cx->rs = sc + (size_t)i * (4 * nr + 2 * (size_t)m);
+        cx->cs = cx->rs + nr;
+        cx->irs = cx->cs + nr;
+        cx->ics = cx->irs + nr;
+        cx->om = cx->ics + nr;
+        cx->iom = cx->om + m;
+        if (cx->f) {
+            for (int j = 0; j < n; ++j) cx->fs[j] = cx->rs[j] * cx->f[j];
+            for (int j = 0; j < m; ++j) cx->hs[j] = cx->rs[n + j] * cx->h[j];
+            cx->f = cx->fs;
+            cx->h = cx->hs;
+        }
+    } else {
+        cx->rs = cx->cs = cx->irs = cx->ics = NULL;
+        cx->om = cx->iom = cx->ones;
+    }
     if (cx->structured) {
         cx->Einv = Einv + (size_t)i * n * n;
         cx->GEinv = GEinv + (size_t)i * m * n;
         cx->EinvF = EinvF + (size_t)i * n * m;
-        cx->S0 = S0 + (size_t)i * m * m;
-        for (int r = 0; r < m; ++r)
-            for (int c = 0; c < m; ++c) cx->S0T[(size_t)c * m + r] = cx->S0[(size_t)r * m + c];
+        cx->S0T = S0 + (size_t)i * m * m;  /* the caller passes S0 transposed (kernel.py) */
     }
 }
 
@@ -537,20 +639,37 @@ static void bind(ctx_t *cx, int i, const double *A, const double *f, const doubl
  * a1: (B, n, k), a2: (B, m, k), a3: (B, m, k), out: (B, N, k); ok[i] = 0 if singular. */
 static int ipm_sensitivity(int B, int n, int m, int structured, const double *A,
                           const double *Einv, const double *GEinv, const double *EinvF,
-                          const double *S0, const double *w, int k, const double *a1,
+                          const double *S0, const double *sc, const double *w, int k, const double *a1,
                           const double *a2, const double *a3, double *out, int64_t *ok) {
     const int N = n + 2 * m;
     ctx_t cx;
     double *buf;
     int *piv;
     if (make_ctx(&cx, n, m, structured, &buf, &piv)) return -1;
-    double *P = (double *)malloc(sizeof(double) * ((size_t)m * k + 1));
+    double *P = (double *)malloc(sizeof(double) * ((size_t)m * k + (sc ? (size_t)N * k : 0) + 1));
     if (!P) { free(buf); free(piv); return -1; }
+    double *SA = P + (size_t)m * k;  /* scaled right-hand sides (sc only) */
     for (int i = 0; i < B; ++i) {
-        bind(&cx, i, A, NULL, NULL, Einv, GEinv, EinvF, S0);
+        bind(&cx, i, A, NULL, NULL, Einv, GEinv, EinvF, S0, sc);
         const double *wi = w + (size_t)i * N;
         const double *A1 = a1 + (size_t)i * n * k, *A2 = a2 + (size_t)i * m * k;
         const double *A3 = a3 ? a3 + (size_t)i * m * k : NULL;
+        if (sc) {
+            /* the Newton system in scaled units: rows times (D1, D2, om), unknowns
+               (x / Cx, y / Cy, D2 z), at the scaled point */
+            memcpy(cx.wn, wi, sizeof(double) * N);
+            to_scaled(&cx, cx.wn);
+            wi = cx.wn;
+            double *S1 = SA, *S2 = SA + (size_t)n * k, *S3 = SA + (size_t)(n + m) * k;
+            for (int r = 0; r < n; ++r)
+                for (int c = 0; c < k; ++c) S1[(size_t)r * k + c] = A1[(size_t)r * k + c] * cx.rs[r];
+            for (int r = 0; r < m; ++r)
+                for (int c = 0; c < k; ++c) S2[(size_t)r * k + c] = A2[(size_t)r * k + c] * cx.rs[n + r];
+            if (A3)
+                for (int r = 0; r < m; ++r)
+                    for (int c = 0; c < k; ++c) S3[(size_t)r * k + c] = A3[(size_t)r * k + c] * cx.om[r];
+            A1 = S1; A2 = S2; A3 = A3 ? S3 : NULL;
+        }
         double *oi = out + (size_t)i * N * k;
         double *DX = oi, *DY = oi + (size_t)n * k, *DZ = oi + (size_t)(n + m) * k;
         ok[i] = factor(&cx, wi + n, wi + n + m) == 0;
@@ -571,7 +690,7 @@ static int ipm_sensitivity(int B, int n, int m, int structured, const double *A,
             if (A3) {
                 for (int r = 0; r < m; ++r)
                     for (int c = 0; c < k; ++c) P[(size_t)r * k + c] = A3[(size_t)r * k + c] * cx.iz[r];
-                matmul_sub(cx.S0, m, m, P, k, DY);
+                matmul_sub_t(cx.S0T, m, P, k, DY);
                 for (int r = 0; r < m; ++r)
                     for (int c = 0; c < k; ++c) DY[(size_t)r * k + c] -= A3[(size_t)r * k + c] * cx.iy[r];
             }
@@ -593,6 +712,16 @@ static int ipm_sensitivity(int B, int n, int m, int structured, const double *A,
                 matmul_sub(cx.EinvF, n, m, DY, k, DX);
             }
         }
+        if (sc) {
+            for (int r = 0; r < n + m; ++r) {
+                const double s = cx.cs[r];
+                for (int c = 0; c < k; ++c) oi[(size_t)r * k + c] *= s;
+            }
+            for (int r = 0; r < m; ++r) {
+                const double s = cx.irs[n + r];
+                for (int c = 0; c < k; ++c) DZ[(size_t)r * k + c] *= s;
+            }
+        }
         for (size_t q = 0; q < (size_t)N * k; ++q)
             if (!isfinite(oi[q])) { ok[i] = 0; memset(oi, 0, sizeof(double) * (size_t)N * k); break; }
     }
@@ -602,18 +731,98 @@ static int ipm_sensitivity(int B, int n, int m, int structured, const double *A,
     return 0;
 }
 
+/* The derivatives of eq. 17 w.r.t. theta = (f, h) (caller units) at the points w: per problem
+ * out (N x k, k = n + m, row-major) = dw/d(f, h), columns [f | h].  In scaled units the
+ * right-hand sides are a1 = -[D1 0], a2 = -[0 D2], a3 = 0, so the structured solve needs no
+ * products with them: rho = a2 - G E^-1 a1 = [G E^-1 D1, -D2], U = K^-1 rho, dy = c U,
+ * dz = e U, dx = [-E^-1 D1, 0] - E^-1 F dy; then the rows are unscaled (Cx, Cy, 1 / D2). */
+static int ipm_derivatives(int B, int n, int m, int structured, const double *A,
+                           const double *Einv, const double *GEinv, const double *EinvF,
+                           const double *S0, const double *sc, const double *w, double *out, int64_t *ok) {
+    const int N = n + 2 * m, k = n + m;
+    ctx_t cx;
+    double *buf;
+    int *piv;
+    if (make_ctx(&cx, n, m, structured, &buf, &piv)) return -1;
+    for (int i = 0; i < B; ++i) {
+        bind(&cx, i, A, NULL, NULL, Einv, GEinv, EinvF, S0, sc);
+        const double *wi = w + (size_t)i * N;
+        if (sc) {
+            memcpy(cx.wn, wi, sizeof(double) * N);
+            to_scaled(&cx, cx.wn);
+            wi = cx.wn;
+        }
+        const double *rs = cx.rs, *cs = cx.cs;
+        double *oi = out + (size_t)i * N * k;
+        double *DX = oi, *DY = oi + (size_t)n * k, *DZ = oi + (size_t)(n + m) * k;
+        ok[i] = factor(&cx, wi + n, wi + n + m) == 0;
+        if (!ok[i]) {
+            memset(oi, 0, sizeof(double) * (size_t)N * k);
+            continue;
+        }
+        if (!structured) {
+            memset(oi, 0, sizeof(double) * (size_t)N * k);
+            for (int c = 0; c < k; ++c) oi[(size_t)c * k + c] = rs ? -rs[c] : -1.0;
+            lu_solve_multi(cx.K, N, N, 1, cx.piv, cx.dinv, oi, k);
+        } else {
+            for (int r = 0; r < m; ++r) {
+                double *dy = DY + (size_t)r * k;
+                const double *ge = cx.GEinv + (size_t)r * n;
+                for (int c = 0; c < n; ++c) dy[c] = rs ? ge[c] * rs[c] : ge[c];
+                for (int c = 0; c < m; ++c) dy[n + c] = 0.0;
+                dy[n + r] = rs ? -rs[n + r] : -1.0;
+            }
+            lu_solve_multi(cx.K, m, 1, m, cx.piv, cx.dinv, DY, k);
+            for (int r = 0; r < m; ++r) {
+                double *dz = DZ + (size_t)r * k, *dy = DY + (size_t)r * k;
+                const double cr = cx.c[r], er = cx.e[r];
+                for (int c = 0; c < k; ++c) {
+                    const double u = dy[c];
+                    dz[c] = er * u;
+                    dy[c] = cr * u;
+                }
+            }
+            if (n) {
+                for (int r = 0; r < n; ++r) {
+                    double *dx = DX + (size_t)r * k;
+                    const double *ei = cx.Einv + (size_t)r * n;
+                    for (int c = 0; c < n; ++c) dx[c] = rs ? -ei[c] * rs[c] : -ei[c];
+                    for (int c = n; c < k; ++c) dx[c] = 0.0;
+                }
+                matmul_sub(cx.EinvF, n, m, DY, k, DX);
+            }
+        }
+        if (sc) {
+            for (int r = 0; r < n + m; ++r) {
+                const double s = cs[r];
+                for (int c = 0; c < k; ++c) oi[(size_t)r * k + c] *= s;
+            }
+            for (int r = 0; r < m; ++r) {
+                const double s = cx.irs[n + r];
+                for (int c = 0; c < k; ++c) DZ[(size_t)r * k + c] *= s;
+            }
+        }
+        for (size_t q = 0; q < (size_t)N * k; ++q)
+            if (!isfinite(oi[q])) { ok[i] = 0; memset(oi, 0, sizeof(double) * (size_t)N * k); break; }
+    }
+    free(buf);
+    free(piv);
+    return 0;
+}
+
 /* The batch loop.  Einv, GEinv, EinvF, S0 may be NULL for the dense solver.
  * Returns 0, or -1 if the workspace could not be allocated. */
 static int ipm_solve(int B, int n, int m, int structured, const double *A, const double *f, const double *h,
                     const double *Einv, const double *GEinv, const double *EinvF, const double *S0,
-                    double *w, int64_t *status, int64_t *iters, const double *opts, double *res) {
+                    const double *sc, double *w, int64_t *status, int64_t *iters, const double *opts,
+                    double *res) {
     const int N = n + 2 * m;
     ctx_t cx;
     double *buf;
     int *piv;
     if (make_ctx(&cx, n, m, structured, &buf, &piv)) return -1;
     for (int i = 0; i < B; ++i) {
-        bind(&cx, i, A, f, h, Einv, GEinv, EinvF, S0);
+        bind(&cx, i, A, f, h, Einv, GEinv, EinvF, S0, sc);
         double *wi = w + (size_t)i * N, *ri = res + 4 * (size_t)i;
         solve_one(&cx, wi, opts, status + i, iters + i, ri);
         /* summary: [residual, max y∘z, mean y∘z, max |y∘z − κ|] */
@@ -662,18 +871,18 @@ static int all_finite(const double *a, size_t k) {
     return s == 0.0;
 }
 
-/* solve(structured, B, n, m, A, f, h, Einv, GEinv, EinvF, S0, w, status, iters, opts, res) -> code
+/* solve(structured, B, n, m, A, f, h, Einv, GEinv, EinvF, S0, sc, w, status, iters, opts, res) -> code
  * code: 0 done; 1 done, some iterate not finite; 2 f not finite; 3 h not finite (nothing solved). */
 static PyObject *py_solve(PyObject *self, PyObject *args) {
     int structured, B, n, m;
-    PyObject *o[12];
-    if (!PyArg_ParseTuple(args, "iiiiOOOOOOOOOOOO", &structured, &B, &n, &m, &o[0], &o[1], &o[2], &o[3],
-                          &o[4], &o[5], &o[6], &o[7], &o[8], &o[9], &o[10], &o[11]))
+    PyObject *o[13];
+    if (!PyArg_ParseTuple(args, "iiiiOOOOOOOOOOOOO", &structured, &B, &n, &m, &o[0], &o[1], &o[2], &o[3],
+                          &o[4], &o[5], &o[6], &o[7], &o[8], &o[9], &o[10], &o[11], &o[12]))
         return NULL;
     bufs_t b = {.count = 0};
-    void *p[12];
-    static const int writable[12] = {0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 0, 1};
-    for (int i = 0; i < 12; ++i)
+    void *p[13];
+    static const int writable[13] = {0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 0, 1};
+    for (int i = 0; i < 13; ++i)
         if (getbuf(&b, o[i], writable[i], &p[i])) { release(&b); return NULL; }
     const int N = n + 2 * m;
     long code = 0;
@@ -683,8 +892,8 @@ static PyObject *py_solve(PyObject *self, PyObject *args) {
     else if (!all_finite((const double *)p[2], (size_t)B * m)) code = 3;
     else {
         rc = ipm_solve(B, n, m, structured, p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9],
-                       p[10], p[11]);
-        if (!all_finite((const double *)p[7], (size_t)B * N)) code = 1;
+                       p[10], p[11], p[12]);
+        if (!all_finite((const double *)p[8], (size_t)B * N)) code = 1;
     }
     Py_END_ALLOW_THREADS
     release(&b);
@@ -692,22 +901,43 @@ static PyObject *py_solve(PyObject *self, PyObject *args) {
     return PyLong_FromLong(code);
 }
 
-/* sensitivity(structured, B, n, m, A, Einv, GEinv, EinvF, S0, w, k, a1, a2, a3, out, ok) -> None */
+/* sensitivity(structured, B, n, m, A, Einv, GEinv, EinvF, S0, sc, w, k, a1, a2, a3, out, ok) -> None */
 static PyObject *py_sensitivity(PyObject *self, PyObject *args) {
     int structured, B, n, m, k;
-    PyObject *o[11];
-    if (!PyArg_ParseTuple(args, "iiiiOOOOOOiOOOOO", &structured, &B, &n, &m, &o[0], &o[1], &o[2], &o[3],
-                          &o[4], &o[5], &k, &o[6], &o[7], &o[8], &o[9], &o[10]))
+    PyObject *o[12];
+    if (!PyArg_ParseTuple(args, "iiiiOOOOOOOiOOOOO", &structured, &B, &n, &m, &o[0], &o[1], &o[2], &o[3],
+                          &o[4], &o[5], &o[6], &k, &o[7], &o[8], &o[9], &o[10], &o[11]))
         return NULL;
     bufs_t b = {.count = 0};
-    void *p[11];
-    static const int writable[11] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 1};
-    for (int i = 0; i < 11; ++i)
+    void *p[12];
+    static const int writable[12] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 1};
+    for (int i = 0; i < 12; ++i)
         if (getbuf(&b, o[i], writable[i], &p[i])) { release(&b); return NULL; }
     int rc;
     Py_BEGIN_ALLOW_THREADS
-    rc = ipm_sensitivity(B, n, m, structured, p[0], p[1], p[2], p[3], p[4], p[5], k, p[6], p[7], p[8], p[9],
-                         p[10]);
+    rc = ipm_sensitivity(B, n, m, structured, p[0], p[1], p[2], p[3], p[4], p[5], p[6], k, p[7], p[8], p[9],
+                         p[10], p[11]);
+    Py_END_ALLOW_THREADS
+    release(&b);
+    if (rc != 0) return PyErr_NoMemory();
+    Py_RETURN_NONE;
+}
+
+/* derivatives(structured, B, n, m, A, Einv, GEinv, EinvF, S0, sc, w, out, ok) -> None */
+static PyObject *py_derivatives(PyObject *self, PyObject *args) {
+    int structured, B, n, m;
+    PyObject *o[9];
+    if (!PyArg_ParseTuple(args, "iiiiOOOOOOOOO", &structured, &B, &n, &m, &o[0], &o[1], &o[2], &o[3],
+                          &o[4], &o[5], &o[6], &o[7], &o[8]))
+        return NULL;
+    bufs_t b = {.count = 0};
+    void *p[9];
+    static const int writable[9] = {0, 0, 0, 0, 0, 0, 0, 1, 1};
+    for (int i = 0; i < 9; ++i)
+        if (getbuf(&b, o[i], writable[i], &p[i])) { release(&b); return NULL; }
+    int rc;
+    Py_BEGIN_ALLOW_THREADS
+    rc = ipm_derivatives(B, n, m, structured, p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8]);
     Py_END_ALLOW_THREADS
     release(&b);
     if (rc != 0) return PyErr_NoMemory();
@@ -717,10 +947,16 @@ static PyObject *py_sensitivity(PyObject *self, PyObject *args) {
 static PyMethodDef kernel_methods[] = {
     {"solve", py_solve, METH_VARARGS, "Run the interior-point iteration on a batch in place (see kernel.py)."},
     {"sensitivity", py_sensitivity, METH_VARARGS, "Newton solves at given points (see kernel.py)."},
+    {"derivatives", py_derivatives, METH_VARARGS, "d(x, y, z)/d(f, h) at given points (see kernel.py)."},
     {NULL, NULL, 0, NULL},
 };
 
 static struct PyModuleDef kernel_module = {PyModuleDef_HEAD_INIT, "_ipm_kernel",
                                            "Compiled interior-point LCP loop.", -1, kernel_methods};
 
-PyMODINIT_FUNC PyInit__ipm_kernel(void) { return PyModule_Create(&kernel_module); }
+/* interface version, checked by kernel.py (2: equilibration arrays; 3: derivatives; 4: reciprocals in sc; 5: S0 passed transposed) */
+PyMODINIT_FUNC PyInit__ipm_kernel(void) {
+    PyObject *mod = PyModule_Create(&kernel_module);
+    if (mod && PyModule_AddIntConstant(mod, "ABI", 5) != 0) { Py_DECREF(mod); return NULL; }
+    return mod;
+}

@@ -10,21 +10,40 @@ Algorithm 1 of the paper with a Mehrotra predictor-corrector (§III-C, §IV-C):
 3. corrector: the complementarity right-hand side gets the second-order term
    Δy_aff ∘ Δz_aff, solved with the same factorisation;
 4. fraction to the boundary τ = max(τ_min, 1 − v_c) keeps y, z > 0
-   (v_c the complementarity violation);
+   (v_c the complementarity violation; in relaxed mode relative to κ); a
+   corrector step shorter than 0.1 is retried without the second-order term
+   (which can cancel the centring of a pair far below its target);
 5. backtracking: up to ``max_backtracks`` halvings while neither the equality
    violation nor the complementarity violation decreases.
 
 Every iteration is vectorised over the batch; each problem has its own step
 length and convergence flag, and problems that finish leave the working set.
 
-Two modes (§IV-G):
+Equilibration (:mod:`cimpc_drake.lcp.scaling`): by default the iteration runs
+on the Ruiz-scaled problem Ê = D₁ E C_x, F̂ = D₁ F C_y, Ĝ = D₂ G C_x,
+Ĥ = D₂ H C_y, f̂ = D₁ f, ĥ = D₂ h (ŵ = (x/C_x, y/C_y, D₂ z), factors powers of
+two, chosen once per data set in :class:`FactoredLcp`), whose rows and columns
+of [[Ê, F̂], [Ĝ, Ĥ]] have ∞-norm about one.  Results, warm starts and
+derivatives are in the caller's units.
 
-* ``"converge"``: stop when ‖Ex+Fy+f, Gx+Hy+z+h‖∞ ≤ residual_tol and
-  max(y∘z) ≤ kappa_tol (the simulator's setting, κ → 0);
-* ``"relaxed"``: stop on the central path at a fixed κ = ``kappa``:
-  ‖equality residual‖∞ ≤ residual_tol and max|y∘z − κ| ≤ centrality_tol·κ.
-  The solution is then a smooth function of the data, differentiable by
-  :meth:`LcpResult.sensitivity` (eqs. 15-17).
+Two modes (§IV-G) and their scale-aware tolerances:
+
+* ``"converge"``: stop when the *scaled* equality residual
+  ‖D₁(Ex+Fy+f), D₂(Gx+Hy+z+h)‖∞ ≤ residual_tol and the scaled
+  complementarity max_i ω_i y_i z_i ≤ kappa_tol, ω = D₂/C_y (the simulator's
+  setting, κ → 0).  Each equation is thus measured relative to the size of
+  its coefficients and each product relative to its pair's units; for a
+  problem that is already equilibrated (all factors one) these are the plain
+  absolute tests.
+* ``"relaxed"``: stop on the central path at a fixed κ = ``kappa`` *in the
+  caller's units*, y_i z_i = κ for every pair (the scaled problem targets
+  ŷ_i ẑ_i = κ ω_i): scaled equality residual ≤ residual_tol and
+  max|y∘z − κ| ≤ centrality_tol·κ.  The solution is then a smooth function
+  of the data, differentiable by :meth:`LcpResult.sensitivity` (eqs. 15-17),
+  and it does not depend on the scaling.
+
+``FactoredLcp(..., scaling="none")`` turns equilibration off (all factors
+one: the tests are then absolute, as before the scaling existed).
 """
 
 from __future__ import annotations
@@ -38,6 +57,7 @@ import numpy as np
 from . import kernel as _kernel
 from .data import LcpMatrices, as_float_array, check_vector_batch
 from .kkt import make_kkt
+from .scaling import SCALING_METHODS, LcpScaling, identity_scaling, ruiz_scaling
 
 __all__ = [
     "LcpStatus",
@@ -68,8 +88,10 @@ class LcpSolverOptions:
         mode: ``"converge"`` (drive κ to ``kappa_tol``) or ``"relaxed"``
             (stop on the central path at ``kappa``).
         kappa: relaxed-mode central-path value κ (CI-MPC uses 1e-4 to 2e-4).
-        kappa_tol: converge-mode tolerance on max(y ∘ z).
-        residual_tol: tolerance on the equality residual ‖·‖∞.
+        kappa_tol: converge-mode tolerance on the scaled complementarity
+            max(ω ∘ y ∘ z) (see the module docstring; ω = 1 unscaled).
+        residual_tol: tolerance on the scaled equality residual ‖D r‖∞ (D
+            the row factors of the equilibration; D = 1 unscaled).
         centrality_tol: relaxed mode: tolerance on max|y∘z − κ| relative to κ.
         max_iterations: iteration limit.
         undercut: converge mode: the centring target never goes below
@@ -145,7 +167,8 @@ class LcpResult:
         x, y, z: the last iterate (the solution when converged); never NaN.
         status: :class:`LcpStatus` (one problem) or an int array of them.
         iterations: Newton iterations taken.
-        residual: ‖(Ex+Fy+f, Gx+Hy+z+h)‖∞ at the returned point.
+        residual: ‖(Ex+Fy+f, Gx+Hy+z+h)‖∞ at the returned point, in the caller's
+            units (the convergence test uses the scaled residual).
         complementarity: max(y ∘ z) at the returned point.
         centrality: max|y∘z − κ| (relaxed mode; equals complementarity in
             converge mode).
@@ -175,6 +198,10 @@ class LcpResult:
 
     # -- implicit differentiation (eqs. 15-17) ------------------------------
     def _newton_solve(self, a1, a2, a3):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            return self._newton_solve_impl(a1, a2, a3)
+
+    def _newton_solve_impl(self, a1, a2, a3):
         """Solve ∂r/∂w Δ = (a1, a2, a3) at the returned point; batched (B, ., k) arrays
         (a3 may be None for zero).  Returns (Δ (B, N, k), ok (B,)), Δ = 0 where singular."""
         lcp = self._lcp
@@ -182,17 +209,24 @@ class LcpResult:
             W = np.concatenate([self.x, self.y, self.z], axis=-1)
             W = W if self.batched else W[None]
             c = np.ascontiguousarray
-            out, ok = _kernel.sensitivity(lcp.linear_solver == "structured", lcp._A, lcp._pre, c(W),
+            out, ok = _kernel.sensitivity(lcp.linear_solver == "structured", lcp._A, lcp._pre, lcp._sc, c(W),
                                           c(a1), c(a2), None if a3 is None else c(a3))
             return out, ok
+        n, sc = lcp.n, lcp._scale
         if self._factor is None:
-            y, z = (self.y, self.z) if self.batched else (self.y[None], self.z[None])
-            self._factor = lcp._kkt.factor(y, z)
+            W = np.concatenate([self.x, self.y, self.z], axis=-1)
+            W = sc.to_scaled(W if self.batched else W[None])
+            self._factor = lcp._kkt.factor(W[:, n : n + lcp.m], W[:, n + lcp.m :])
         fac = self._factor
         if a3 is None:
             a3 = np.zeros((a2.shape[0], lcp.m, a2.shape[2]))
+        # the Newton system in scaled units: rows times (D1, D2, ω), unknowns (x/Cx, y/Cy, D2 z)
+        a1 = a1 * sc.row[:, :n, None]
+        a2 = a2 * sc.row[:, n:, None]
+        a3 = a3 * sc.weights[:, :, None]
         dx, dy, dz = fac.solve(a1, a2, a3)
-        out = np.concatenate([dx, dy, dz], axis=1)
+        out = np.concatenate([dx * sc.col[:, :n, None], dy * sc.col[:, n:, None], dz / sc.row[:, n:, None]],
+                             axis=1)
         ok = fac.ok & np.isfinite(out).all(axis=(1, 2))
         out[~ok] = 0.0
         return out, ok
@@ -269,6 +303,15 @@ class LcpResult:
         lcp = self._lcp
         n, m, B = lcp.n, lcp.m, lcp.batch_size
         k = n + m
+        if lcp.backend == "compiled":
+            # identity right-hand sides: the kernel's dedicated path (no products with them)
+            W = np.concatenate([self.x, self.y, self.z], axis=-1)
+            out, _ = _kernel.derivatives(lcp.linear_solver == "structured", lcp._A, lcp._pre, lcp._sc,
+                                         W if self.batched else W[None])
+            if not self.batched:
+                out = out[0]
+            dx, dy, dz = out[..., :n, :], out[..., n : n + m, :], out[..., n + m :, :]
+            return LcpDerivatives(dx[..., :n], dx[..., n:], dy[..., :n], dy[..., n:], dz[..., :n], dz[..., n:])
         eye = np.eye(k) if not self.batched else np.broadcast_to(np.eye(k), (B, k, k))
         dx, dy, dz = self.sensitivity(eye[..., :n, :], eye[..., n:, :])
         f_cols, h_cols = (Ellipsis, slice(0, n)), (Ellipsis, slice(n, k))
@@ -291,32 +334,47 @@ class FactoredLcp:
         backend: ``"auto"`` (the compiled loop when it is built, else numpy),
             ``"compiled"`` or ``"numpy"``.  Both run the same algorithm; the
             numpy one is the reference and supports ``trace``.
+        scaling: ``"ruiz"`` (default: equilibrate once here, see the module
+            docstring) or ``"none"``.
     """
 
     def __init__(self, E, F, G, H, *, batched: bool = False, linear_solver: str = "structured",
-                 backend: str = "auto"):
+                 backend: str = "auto", scaling: str = "ruiz"):
         if backend not in ("auto", "compiled", "numpy"):
             raise ValueError(f"backend must be 'auto', 'compiled' or 'numpy', got {backend!r}")
         if backend == "compiled" and not _kernel.available():
             raise ValueError(f"backend 'compiled' is not available: {_kernel.load_error()}")
+        if scaling not in SCALING_METHODS:
+            raise ValueError(f"scaling must be one of {SCALING_METHODS}, got {scaling!r}")
+        if linear_solver not in ("structured", "dense"):
+            raise ValueError(f"linear_solver must be 'structured' or 'dense', got {linear_solver!r}")
         self._mats = LcpMatrices.create(E, F, G, H, batched=batched)
+        self._dims = (self._mats.batch_size, self._mats.n, self._mats.m)
+        self._cold = None
         self.batched = batched
-        self._kkt = make_kkt(self._mats, linear_solver)
+        self.scaling = scaling
+        self._scale: LcpScaling = (ruiz_scaling(self._mats) if scaling == "ruiz"
+                                   else identity_scaling(self._mats))
+        # the iteration's data: the equilibrated blocks
+        mats = self._scale.apply(self._mats) if scaling == "ruiz" else self._mats
+        self._sc = self._scale.vector if scaling == "ruiz" else None
+        self._kkt = make_kkt(mats, linear_solver)
         self.linear_solver = linear_solver
         self.backend = "compiled" if backend == "auto" and _kernel.available() else (
             "numpy" if backend == "auto" else backend)
-        mats = self._mats
         B, n, m = mats.batch_size, mats.n, mats.m
         A = np.zeros((B, n + m, n + 2 * m))
         A[:, :n, :n], A[:, :n, n : n + m] = mats.E, mats.F
         A[:, n:, :n], A[:, n:, n : n + m] = mats.G, mats.H
         A[:, n:, n + m :] = np.eye(m)
-        self._A = A  # equality rows of r(w): [[E, F, 0], [G, H, I]]
+        self._A = A  # equality rows of the scaled r(ŵ): [[Ê, F̂, 0], [Ĝ, Ĥ, I]]
         self._pre = None
         if self.backend == "compiled":
             k = self._kkt
-            self._pre = (k.Einv, k.GEinv, k.EinvF, k.S0) if linear_solver == "structured" else None
-            self._consts = _kernel.check_arrays((A,) + (self._pre or (None,) * 4))
+            # the kernel takes S0 transposed (its columns are read contiguously)
+            self._pre = ((k.Einv, k.GEinv, k.EinvF, np.ascontiguousarray(k.S0.transpose(0, 2, 1)))
+                         if linear_solver == "structured" else None)
+            self._consts = _kernel.check_arrays((A,) + (self._pre or (None,) * 4) + (self._sc,))
 
     def take(self, index) -> "FactoredLcp":
         """The sub-batch ``index`` (int array or slice), sharing nothing mutable and
@@ -325,7 +383,12 @@ class FactoredLcp:
             raise ValueError("take: only a batched FactoredLcp has sub-batches")
         out = FactoredLcp.__new__(FactoredLcp)
         out._mats = self._mats.take(index)
+        out._dims = (out._mats.batch_size, out._mats.n, out._mats.m)
+        out._cold = None
         out.batched = True
+        out.scaling = self.scaling
+        out._scale = self._scale.take(index)
+        out._sc = None if self._sc is None else np.ascontiguousarray(self._sc[index])
         out._kkt = self._kkt.take(index)
         out.linear_solver, out.backend = self.linear_solver, self.backend
         out._A = np.ascontiguousarray(self._A[index])
@@ -333,26 +396,44 @@ class FactoredLcp:
         if out.backend == "compiled":
             k = out._kkt
             if out.linear_solver == "structured":
-                out._pre = tuple(np.ascontiguousarray(a) for a in (k.Einv, k.GEinv, k.EinvF, k.S0))
-                k.Einv, k.GEinv, k.EinvF, k.S0 = out._pre
-            out._consts = _kernel.check_arrays((out._A,) + (out._pre or (None,) * 4))
+                out._pre = tuple(np.ascontiguousarray(a) for a in (k.Einv, k.GEinv, k.EinvF,
+                                                                    k.S0.transpose(0, 2, 1)))
+                k.Einv, k.GEinv, k.EinvF = out._pre[:3]
+            out._consts = _kernel.check_arrays((out._A,) + (out._pre or (None,) * 4) + (out._sc,))
         return out
 
     @property
     def n(self) -> int:
-        return self._mats.n
+        return self._dims[1]
 
     @property
     def m(self) -> int:
-        return self._mats.m
+        return self._dims[2]
 
     @property
     def batch_size(self) -> int:
-        return self._mats.batch_size
+        return self._dims[0]
+
+    def _cold_start(self, slack: float) -> np.ndarray:
+        """A fresh cold-start point (x = 0, y = z = ``slack``), copied from a cached one."""
+        c = self._cold
+        if c is None or c[0] != slack:
+            B, n, m = self._dims
+            w = np.empty((B, n + 2 * m))
+            w[:, :n] = 0.0
+            w[:, n:] = slack
+            self._cold = c = (slack, w)
+        return c[1].copy()
 
     @property
     def matrices(self) -> LcpMatrices:
+        """The blocks (E, F, G, H) in the caller's units."""
         return self._mats
+
+    @property
+    def equilibration(self) -> LcpScaling:
+        """The row and column factors of the equilibration (all one with ``scaling="none"``)."""
+        return self._scale
 
     def solve(self, f, h, *, options: LcpSolverOptions | None = None, warm_start=None,
               trace: list | None = None) -> LcpResult:
@@ -364,8 +445,9 @@ class FactoredLcp:
             warm_start: optional (x, y, z) initial point (y, z are raised to
                 ``options.warm_start_floor``).
             trace: optional list; each iteration appends a tuple
-                (batch indices of the working set, their iterates w = (x, y, z))
-                before the Newton step (for diagnostics and tests).
+                (batch indices of the working set, their iterates w = (x, y, z)
+                in the caller's units) before the Newton step (for diagnostics
+                and tests).
         Returns:
             :class:`LcpResult`. Never raises on a numerical failure; the
             status says what happened and the arrays are finite.
@@ -374,7 +456,7 @@ class FactoredLcp:
             options = LcpSolverOptions()
         elif not isinstance(options, LcpSolverOptions):
             raise TypeError(f"options must be LcpSolverOptions, got {type(options).__name__}")
-        B, n, m = self.batch_size, self.n, self.m
+        B, n, m = self._dims
         bt = self.batched
         compiled = self.backend == "compiled" and trace is None
         # the compiled kernel checks finiteness itself (before solving), so well-formed
@@ -383,11 +465,10 @@ class FactoredLcp:
         hk = _as_kernel_vector(h, B, m, bt) if compiled else None
         f = check_vector_batch("f", f, B, n, bt) if fk is None else fk
         h = check_vector_batch("h", h, B, m, bt) if hk is None else hk
-        w0 = np.empty((B, n + 2 * m))
         if warm_start is None:
-            w0[:, :n] = 0.0
-            w0[:, n:] = options.initial_slack
+            w0 = self._cold_start(options.initial_slack)
         else:
+            w0 = np.empty((B, n + 2 * m))
             if len(warm_start) != 3:
                 raise ValueError("warm_start must be a tuple (x, y, z)")
             xs, ys, zs = warm_start
@@ -397,7 +478,15 @@ class FactoredLcp:
         if compiled:
             return self._run_compiled(f, h, options, w0)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            return self._run(f, h, options, w0, trace)
+            sc = self._scale
+            fs, hs = f * sc.row[:, :n], h * sc.row[:, n:]
+            W = sc.to_caller(self._run(fs, hs, options, sc.to_scaled(w0), trace))
+            status, iters = self._last_status
+            if not np.isfinite(W).all():  # unscaling overflowed: a numerical failure, no Inf out
+                bad = ~np.isfinite(W).all(axis=1)
+                W[bad] = np.nan_to_num(W[bad], nan=0.0, posinf=0.0, neginf=0.0)
+                status[bad] = LcpStatus.NUMERICAL_FAILURE
+            return self._make_result(W, status, iters, f, h, options)
 
     def _run_compiled(self, f, h, opt: LcpSolverOptions, w0: np.ndarray) -> LcpResult:
         code, status, iters, summ = _kernel.run(self.linear_solver == "structured", self._consts, f, h, w0,
@@ -411,7 +500,7 @@ class FactoredLcp:
             w0[nonfinite] = np.nan_to_num(w0[nonfinite], nan=0.0, posinf=0.0, neginf=0.0)
             status[nonfinite] = LcpStatus.NUMERICAL_FAILURE
             return self._make_result(w0, status, iters, f, h, opt)
-        n, m = self.n, self.m
+        _, n, m = self._dims
         x, y, z = w0[:, :n], w0[:, n : n + m], w0[:, n + m :]
         res, comp, kap = summ[:, 0], summ[:, 1], summ[:, 2]
         cen = summ[:, 3] if opt.mode == "relaxed" else comp
@@ -421,16 +510,21 @@ class FactoredLcp:
                          float(comp[0]), float(cen[0]), float(kap[0]), False, opt, self)
 
     # -- the iteration -----------------------------------------------------
-    def _run(self, f, h, opt: LcpSolverOptions, w0: np.ndarray, trace=None) -> LcpResult:
+    def _run(self, f, h, opt: LcpSolverOptions, w0: np.ndarray, trace=None) -> np.ndarray:
+        """The iteration on the scaled problem (f, h, w0 scaled); returns the scaled
+        iterates W and leaves (status, iterations) in ``self._last_status``."""
         B, n, m = self.batch_size, self.n, self.m
         relaxed = opt.mode == "relaxed"
-        kappa_target = opt.kappa if relaxed else 0.0
-        kappa_floor = opt.kappa if relaxed else opt.kappa_tol / opt.undercut
+        om = self._scale.weights  # ŷ ∘ ẑ = ω ∘ y ∘ z
+        # relaxed: per-pair target κ ω (y ∘ z = κ in the caller's units); converge: 0
+        kt = opt.kappa * om if relaxed else np.zeros((B, m))
+        kappa_floor = opt.kappa_tol / opt.undercut
         comp_tol = opt.centrality_tol * opt.kappa if relaxed else opt.kappa_tol
         rtol, inv_m = opt.residual_tol, 1.0 / m
+        scale = self._scale
 
-        def comp_violation(yz):
-            return np.abs(yz - kappa_target).max(axis=1) if relaxed else yz.max(axis=1)
+        def comp_violation(yz, kt, om):
+            return (np.abs(yz - kt) / om).max(axis=1) if relaxed else yz.max(axis=1)
 
         W = w0.copy()
         status = np.full(B, int(LcpStatus.ITERATION_LIMIT), dtype=np.int64)
@@ -441,7 +535,7 @@ class FactoredLcp:
         r = np.matmul(A, w[..., None])[..., 0] + b
         yz = w[:, n : n + m] * w[:, n + m :]
         eqv = np.abs(r).max(axis=1)
-        cv = comp_violation(yz)
+        cv = comp_violation(yz, kt, om)
 
         for it in range(opt.max_iterations + 1):
             # -- convergence: finished problems leave the working set -------
@@ -453,45 +547,63 @@ class FactoredLcp:
                 active = active[keep]
                 if active.size == 0:
                     break
-                w, r, b, A, yz, eqv, cv, kkt = _compact(keep, w, r, b, A, yz, eqv, cv, kkt)
+                w, r, b, A, yz, eqv, cv, kt, om, kkt = _compact(keep, w, r, b, A, yz, eqv, cv, kt, om, kkt)
             if it == opt.max_iterations:
                 break
 
             if trace is not None:
-                trace.append((active.copy(), w.copy()))
+                trace.append((active.copy(), scale.take(active).to_caller(w)))
             v = w[:, n:]  # (y, z) side by side
             y, z = v[:, :m], v[:, m:]
             fac = kkt.factor(y, z)
             fac.prepare(r[:, :n], r[:, n:])
             # predictor (affine) step: complementarity target κ_target
-            a3 = kappa_target - yz
+            a3 = kt - yz
             _, dya, dza = fac.step(a3, want_x=False)
             s = np.maximum((-np.concatenate([dya, dza], axis=1) / v).max(axis=1), 1.0)
             alpha_aff = (1.0 / s)[:, None]
-            mu = yz.sum(axis=1) * inv_m
-            mu_aff = ((y + alpha_aff * dya) * (z + alpha_aff * dza)).sum(axis=1) * inv_m
+            # μ: mean excess of the products over their targets kt (0 in converge mode);
+            # relaxed mode follows the shifted central path ŷ ∘ ẑ = kt + σμ 1
+            mu = (yz - kt).sum(axis=1) * inv_m
+            mu_aff = ((y + alpha_aff * dya) * (z + alpha_aff * dza) - kt).sum(axis=1) * inv_m
             sigma = np.minimum(np.maximum(mu_aff / mu, 0.0), 1.0) ** 3
-            kap = np.maximum(sigma * mu, kappa_floor)
+            if relaxed:
+                kap = kt + np.maximum(sigma * mu, 0.0)[:, None]
+            else:
+                kap = np.maximum(sigma * mu, kappa_floor)[:, None]
             # corrector: centring plus the second-order term, same factorisation
-            dx, dy, dz = fac.step(kap[:, None] - yz - dya * dza)
+            dx, dy, dz = fac.step(kap - yz - dya * dza)
             d = np.concatenate([dx, dy, dz], axis=1)
             bad = None
             if not (np.isfinite(d.sum()) and fac.ok.all()):
                 bad = ~fac.ok | ~np.isfinite(d).all(axis=1)
                 d[bad] = 0.0
             # fraction to the boundary keeps (y, z) > 0
-            s = (-d[:, n:] / v).max(axis=1)
-            tau = np.maximum(opt.step_fraction, 1.0 - cv)
-            alpha = np.where(s > 0, np.minimum(1.0, tau / np.where(s > 0, s, 1.0)), 1.0)
+            # relaxed mode: the distance to the central point relative to κ
+            tau = np.maximum(opt.step_fraction, 1.0 - (cv / opt.kappa if relaxed else cv))
+            alpha = _boundary_step(d[:, n:], v, tau)
             if bad is not None:
                 alpha[bad] = 0.0
+            short = alpha < _CORRECTOR_MIN_STEP
+            if bad is not None:
+                short &= ~bad
+            if short.any():
+                # safeguard: the second-order term can cancel the centring of a pair far
+                # below its target; try the plain centred Newton step
+                d2 = np.concatenate(fac.step(kap - yz), axis=1)
+                alpha2 = _boundary_step(d2[:, n:], v, tau)
+                better = short & (alpha2 > alpha) & np.isfinite(d2).all(axis=1)
+                d[better] = d2[better]
+                alpha[better] = alpha2[better]
             # backtracking: halve while neither violation decreases
             for k in range(opt.max_backtracks + 1):
                 w_new = w + alpha[:, None] * d
+                # (y, z) stay >= 0 also when rounding undercuts the fraction to the boundary
+                np.maximum(w_new[:, n:], 0.0, out=w_new[:, n:])
                 r_new = np.matmul(A, w_new[..., None])[..., 0] + b
                 yz_new = w_new[:, n : n + m] * w_new[:, n + m :]
                 eq_new = np.abs(r_new).max(axis=1)
-                cv_new = comp_violation(yz_new)
+                cv_new = comp_violation(yz_new, kt, om)
                 ok = (eq_new < eqv) | (cv_new < cv)
                 if k == opt.max_backtracks or ok.all():
                     break
@@ -520,7 +632,7 @@ class FactoredLcp:
                 active = active[keep]
                 if active.size == 0:
                     break
-                w, r, b, A, yz, eqv, cv, kkt = _compact(keep, w, r, b, A, yz, eqv, cv, kkt)
+                w, r, b, A, yz, eqv, cv, kt, om, kkt = _compact(keep, w, r, b, A, yz, eqv, cv, kt, om, kkt)
         if active.size:
             W[active] = w
 
@@ -529,13 +641,24 @@ class FactoredLcp:
             nonfinite = ~np.isfinite(W).all(axis=1)
             W[nonfinite] = np.nan_to_num(W[nonfinite], nan=0.0, posinf=0.0, neginf=0.0)
             status[nonfinite] = LcpStatus.NUMERICAL_FAILURE
-        return self._make_result(W, status, iters, f, h, opt)
+        self._last_status = (status, iters)
+        return W
 
     def _make_result(self, W, status, iters, f, h, opt, res=None) -> LcpResult:
+        """The result for iterates W in the caller's units (and the caller's f, h)."""
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            return self._make_result_impl(W, status, iters, f, h, opt, res)
+
+    def _make_result_impl(self, W, status, iters, f, h, opt, res) -> LcpResult:
         n, m = self.n, self.m
         if res is None:
-            r = np.matmul(self._A, W[..., None])[..., 0] + np.concatenate([f, h], axis=1)
-            res = np.abs(r).max(axis=1)
+            mats = self._mats
+            x, y, z = W[:, :n, None], W[:, n : n + m, None], W[:, n + m :]
+            r1 = (mats.E @ x + mats.F @ y)[..., 0] + f
+            r2 = (mats.G @ x + mats.H @ y)[..., 0] + z + h
+            res = np.maximum(np.abs(r1).max(axis=1, initial=0.0), np.abs(r2).max(axis=1))
+            if not np.isfinite(res).all():
+                res = np.where(np.isfinite(res), res, np.finfo(float).max)
         x, y, z = W[:, :n], W[:, n : n + m], W[:, n + m :]
         yz = y * z
         comp = yz.max(axis=1)
@@ -547,6 +670,16 @@ class FactoredLcp:
             x[0], y[0], z[0], LcpStatus(int(status[0])), int(iters[0]), float(res[0]),
             float(comp[0]), float(cen[0]), float(kap[0]), False, opt, self,
         )
+
+
+#: a corrector step shorter than this is retried without the second-order term (as in the kernel)
+_CORRECTOR_MIN_STEP = 0.1
+
+
+def _boundary_step(dv: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """Largest α <= 1 with v + α dv >= (1 − τ) v, per row."""
+    s = (-dv / v).max(axis=1)
+    return np.where(s > 0, np.minimum(1.0, tau / np.where(s > 0, s, 1.0)), 1.0)
 
 
 def _as_kernel_vector(a, B: int, size: int, batched: bool):
@@ -574,7 +707,7 @@ def _options_vector(o: LcpSolverOptions) -> np.ndarray:
 
 
 def solve(E, F, G, H, f, h, *, options: LcpSolverOptions | None = None, warm_start=None,
-          linear_solver: str = "structured", backend: str = "auto") -> LcpResult:
+          linear_solver: str = "structured", backend: str = "auto", scaling: str = "ruiz") -> LcpResult:
     """Solve one LCP of form (13).
 
     Args:
@@ -584,17 +717,19 @@ def solve(E, F, G, H, f, h, *, options: LcpSolverOptions | None = None, warm_sta
         warm_start: optional initial point (x, y, z).
         linear_solver: ``"structured"`` or ``"dense"``.
         backend: ``"auto"``, ``"compiled"`` or ``"numpy"`` (see :class:`FactoredLcp`).
+        scaling: ``"ruiz"`` (equilibrate, default) or ``"none"``.
     Returns:
         :class:`LcpResult` with ``x``, ``y``, ``z``, ``status``,
         ``iterations``, ``residual``; ``result.derivatives()`` gives
         ∂(x, y, z)/∂(f, h).
     """
-    lcp = FactoredLcp(E, F, G, H, batched=False, linear_solver=linear_solver, backend=backend)
+    lcp = FactoredLcp(E, F, G, H, batched=False, linear_solver=linear_solver, backend=backend, scaling=scaling)
     return lcp.solve(f, h, options=options, warm_start=warm_start)
 
 
 def solve_batch(E, F, G, H, f, h, *, options: LcpSolverOptions | None = None, warm_start=None,
-                linear_solver: str = "structured", backend: str = "auto") -> LcpResult:
-    """Solve B LCPs of equal size at once; every argument has a leading batch axis B."""
-    lcp = FactoredLcp(E, F, G, H, batched=True, linear_solver=linear_solver, backend=backend)
+                linear_solver: str = "structured", backend: str = "auto", scaling: str = "ruiz") -> LcpResult:
+    """Solve B LCPs of equal size at once; every argument has a leading batch axis B
+    (keywords as :func:`solve`)."""
+    lcp = FactoredLcp(E, F, G, H, batched=True, linear_solver=linear_solver, backend=backend, scaling=scaling)
     return lcp.solve(f, h, options=options, warm_start=warm_start)
