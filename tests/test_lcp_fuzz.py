@@ -57,9 +57,7 @@ def test_fuzz_factored_lcp(data):
 @settings(max_examples=100, **_CI)
 @given(st.data())
 def test_fuzz_time_varying_lcp_evaluate(data):
-    # string arguments left out: TimeVaryingLcp.evaluate's numpy conversion error does not
-    # name the argument (contact/, reported by issue 15; benchmarks/fuzz.py counts it)
-    _good(fuzz.check_tvlcp(data, strings=False))
+    _good(fuzz.check_tvlcp(data))
 
 
 @settings(max_examples=60, **_CI)

@@ -34,6 +34,14 @@ from .dynamics import ContactLayout, build_step_lcp, linearize_step
 __all__ = ["TimeVaryingLcp", "HorizonStep"]
 
 
+
+def _float_array(name: str, value) -> np.ndarray:
+    """``value`` as a float array; a TypeError naming ``name`` when it is not numeric."""
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as e:
+        raise TypeError(f"{name} must be a numeric array ({e})") from None
+
 @dataclass
 class HorizonStep:
     """One batched evaluation of LCP_t over a horizon (leading axis H).
@@ -141,7 +149,10 @@ class TimeVaryingLcp:
 
     def knot_index(self, knots) -> tuple[np.ndarray, np.ndarray]:
         """(knot in [0, T), number of whole periods) for absolute knot indices."""
-        k = np.asarray(knots, dtype=np.int64)
+        try:
+            k = np.asarray(knots, dtype=np.int64)
+        except (TypeError, ValueError) as e:
+            raise TypeError(f"knots must be an array of integer knot indices ({e})") from None
         if k.ndim != 1:
             raise ValueError(f"knots must be a 1-D array of knot indices, got shape {k.shape}")
         if np.any(k < 0):
@@ -177,9 +188,7 @@ class TimeVaryingLcp:
         idx, periods = self.knot_index(knots)
         Hn = idx.shape[0]
         nq, nu = self.nq, self.nu
-        q_prev = np.asarray(q_prev, dtype=float)
-        q = np.asarray(q, dtype=float)
-        u = np.asarray(u, dtype=float)
+        q_prev, q, u = _float_array("q_prev", q_prev), _float_array("q", q), _float_array("u", u)
         for name, a, cols in (("q_prev", q_prev, nq), ("q", q, nq), ("u", u, nu)):
             if a.shape != (Hn, cols):
                 raise ValueError(f"{name} must have shape ({Hn}, {cols}), got {a.shape}")
@@ -196,7 +205,7 @@ class TimeVaryingLcp:
         f = f0 + np.matmul(Df, theta[:, :, None])[:, :, 0]
         hv = h0 + np.matmul(Dh, theta[:, :, None])[:, :, 0]
         if offsets is not None:
-            a = np.asarray(offsets, dtype=float)
+            a = _float_array("offsets", offsets)
             if a.shape != (Hn, self.nc) or not np.all(np.isfinite(a)):
                 raise ValueError(f"offsets must be finite with shape ({Hn}, {self.nc})")
             hv[:, self.layout.gamma] -= a
