@@ -374,9 +374,8 @@ def _hopper_tvlcp():
 def check_tvlcp(data, *, strings: bool = True) -> str:
     """One :meth:`TimeVaryingLcp.evaluate` of the hopper's per-knot LCPs.
 
-    ``strings=False`` leaves out string arguments: evaluate() passes them to numpy,
-    whose ValueError ("could not convert string to float") does not name the argument
-    (contact/tvlcp.py, outside the LCP package: reported, not fixed here)."""
+    ``strings=False`` leaves out string arguments (evaluate() rejects them with a
+    TypeError naming the argument)."""
     spec, model, tv = _hopper_tvlcp()
     rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1), label="seed"))
     nq, nu, nc = model.nq, model.nu, model.nc
