@@ -193,6 +193,9 @@ def main(argv: list[str] | None = None) -> int:
     ref.add_argument("--no-replay", action="store_true", help="check: skip the open-loop replay")
     ref.add_argument("--quiet", action="store_true", help="generate: no progress bar")
     ref.set_defaults(fn=_reference)
+    from cimpc_drake.experiments.cli import add_subparser as _add_experiment  # issue 16: cimpc experiment
+
+    _add_experiment(sub)
     args = ap.parse_args(argv)
     return args.fn(args)
 

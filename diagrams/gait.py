@@ -26,7 +26,7 @@ DRAKE_TIME_STEP = 1e-3  # s
 def build_gait(*, robot: str, reference: str, name: str, plant: str = "lcp", meshcat=None, config=None,
                substeps: int | None = None, q_rms_max: float = 0.05, render_box=(-1.0, 3.0, -0.2, 1.4),
                progress_tol: float = 0.2, camera=None, terrain=None, controller: str = "CONTROLLER",
-               success=None) -> Scenario:
+               success=None, q0=None, v0=None, plant_spec=None, plant_terrain=None, pushes=None) -> Scenario:
     """Build a diagram of ``robot`` tracking the shipped reference ``reference`` with CI-MPC.
 
     Args:
@@ -46,6 +46,13 @@ def build_gait(*, robot: str, reference: str, name: str, plant: str = "lcp", mes
             the simulated plant (either kind) and the Meshcat view (None: the robot's).
         controller: name of the CiMpcConfig data dict in the robot module (when ``config`` is None).
         success: callable(result, reference) -> (bool, reason) replacing the default criterion.
+        q0, v0: the simulated robot's initial state (None: the reference's first knot; v0 None
+            with q0 given: at rest).
+        plant_spec: the simulated robot's description when it differs from the planner's
+            (e.g. an unmodelled payload; None: the planner's).
+        plant_terrain: zero-argument callable returning the Terrain of the simulated plant
+            and the view only (the planner keeps ``terrain``; None: the same as the planner's).
+        pushes: (times, impulses (k, nq)) generalised impulses on the simulated robot (None: none).
     With ``impact_threshold`` set in the controller settings the measured contact forces
     feed the contact-height heuristic (eq. 38).
     Default success: no fall (base height and attitude within the robot's FALL limits), forward
@@ -67,9 +74,19 @@ def build_gait(*, robot: str, reference: str, name: str, plant: str = "lcp", mes
     b = DiagramBuilder()
     ctrl = AddCiMpcController(b, model, ref, cfg)
     sim_h = simulator_step(h, substeps, defaults.SUBSTEPS)
-    sim = AddSimulatedRobot(b, spec, model, plant, step=sim_h, q0=ref.q[1], v0=(ref.q[1] - ref.q[0]) / h,
+    sim_spec = spec if plant_spec is None else plant_spec
+    sim_terr = terr if plant_terrain is None else plant_terrain()
+    sim_model = model if plant_spec is None and plant_terrain is None else PlantContactModel.from_spec(
+        sim_spec, terrain=sim_terr)
+    if q0 is None:
+        q0, v0 = ref.q[1], (ref.q[1] - ref.q[0]) / h
+    sim = AddSimulatedRobot(b, sim_spec, sim_model, plant, step=sim_h, q0=q0, v0=v0,
                             meshcat=meshcat, render_box=render_box, camera=camera,
-                            drake_time_step=DRAKE_TIME_STEP, terrain=terr)
+                            drake_time_step=DRAKE_TIME_STEP, terrain=sim_terr)
+    if pushes is not None:
+        from .common import AddPushes
+
+        AddPushes(b, sim, model.nq, *pushes)
     b.Connect(sim.state_port, ctrl.state_port)
     if cfg.impact_threshold is not None:  # measured normal forces (the first nc entries) drive eq. 38
         from pydrake.systems.primitives import MatrixGain

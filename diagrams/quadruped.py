@@ -6,7 +6,7 @@ from .common import Scenario
 from .gait import build_gait
 
 
-def build_quadruped_forward(*, plant: str = "lcp", meshcat=None, config=None, substeps=None) -> Scenario:
+def build_quadruped_forward(*, plant: str = "lcp", meshcat=None, config=None, substeps=None, **hooks) -> Scenario:
     """The planar quadruped walking forward (0.185 m per 0.94 s gait cycle) under CI-MPC."""
     return build_gait(robot="quadruped", reference="quadruped_gait", name="quadruped-forward", plant=plant,
-                      meshcat=meshcat, config=config, substeps=substeps, q_rms_max=0.03, render_box=(-0.5, 4.5, -0.1, 0.6))
+                      meshcat=meshcat, config=config, substeps=substeps, q_rms_max=0.03, render_box=(-0.5, 4.5, -0.1, 0.6), **hooks)

@@ -1,0 +1,229 @@
+"""The paper's simulation experiments as job lists (§V-A: Fig. 7, Figs. 3-6, Tables II-III).
+
+An :class:`Experiment` plans its jobs from the options and the records finished so
+far (``plan(options, records) -> [Job]``): static experiments always plan the
+same list; ``pushes`` plans each bisection step from the previous step's outcome.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .jobs import PLANTS, Job
+
+__all__ = ["Options", "Experiment", "EXPERIMENTS", "get_experiment"]
+
+
+@dataclass(frozen=True)
+class Options:
+    """What the user chose; ``None`` fields take the experiment's defaults."""
+
+    samples: int | None = None
+    scale: float = 1.0
+    duration: float | None = None
+    seed: int = 0
+    plants: tuple[str, ...] = PLANTS
+
+    def __post_init__(self):
+        if self.samples is not None and (isinstance(self.samples, bool) or not isinstance(self.samples, int)
+                                         or self.samples < 1):
+            raise ValueError(f"samples must be a positive integer, got {self.samples!r}")
+        if not (isinstance(self.scale, (int, float)) and math.isfinite(self.scale) and self.scale > 0):
+            raise ValueError(f"scale must be positive, got {self.scale!r}")
+        if self.duration is not None and not (isinstance(self.duration, (int, float))
+                                              and math.isfinite(self.duration) and self.duration > 0):
+            raise ValueError(f"duration must be positive, got {self.duration!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"seed must be a non-negative integer, got {self.seed!r}")
+        bad = [p for p in self.plants if p not in PLANTS]
+        if bad or not self.plants:
+            raise ValueError(f"plants must be a non-empty subset of {PLANTS}, got {self.plants!r}")
+
+
+@dataclass(frozen=True)
+class Experiment:
+    name: str
+    description: str
+    plan: Callable[[Options, dict], list[Job]]
+    default_samples: int
+    default_duration: float
+    samples_meaning: str
+    adaptive: bool = False
+    paper: dict = field(default_factory=dict)
+
+    def samples(self, opts: Options) -> int:
+        return self.default_samples if opts.samples is None else opts.samples
+
+    def duration(self, opts: Options) -> float:
+        return self.default_duration if opts.duration is None else float(opts.duration)
+
+
+# ----------------------------------------------------------------------------- monte-carlo (Fig. 7)
+MC_SCENARIOS = {"hopper": "hopper-in-place", "quadruped": "quadruped-forward"}
+#: the tracking bounds of the scenarios' own success criteria (diagrams/hopper.py, quadruped.py)
+MC_Q_RMS_MAX = {"hopper": 0.05, "quadruped": 0.03}
+
+
+def _mc_plan(opts: Options, records: dict) -> list[Job]:
+    from cimpc_drake.contact.model import PlantContactModel
+    from cimpc_drake.planning.motions import load_reference
+    from cimpc_drake.robots import get_robot
+
+    from .perturb import hopper_start, quadruped_start
+
+    exp = EXPERIMENTS["monte-carlo"]
+    n, duration = exp.samples(opts), exp.duration(opts)
+    jobs = []
+    refs = {"hopper": load_reference("hopper_in_place"), "quadruped": load_reference("quadruped_gait")}
+    qmodel = PlantContactModel.from_spec(get_robot("quadruped"))
+    for r, robot in enumerate(("hopper", "quadruped")):
+        for i in range(n):
+            # one draw per (seed, robot, sample): both plants start from the same state
+            rng = np.random.default_rng([opts.seed, r, i])
+            if robot == "hopper":
+                q0, v0, off = hopper_start(refs[robot], rng, opts.scale)
+            else:
+                q0, v0, off = quadruped_start(refs[robot], qmodel, rng, opts.scale)
+            pert = {"kind": "initial", "q0": q0.tolist(), "v0": v0.tolist(), "offsets": off,
+                    "scale": opts.scale, "q_rms_max": MC_Q_RMS_MAX[robot]}
+            for plant in opts.plants:
+                jobs.append(Job(f"{robot}-{plant}-{i:04d}", "monte-carlo", MC_SCENARIOS[robot], plant,
+                                opts.seed, duration, pert, group=f"{robot}/{plant}"))
+    return jobs
+
+
+# ----------------------------------------------------------------------------- terrains (Figs. 3-6, Table II)
+TERRAIN_SCENARIOS = {"hopper": "hopper-forward", "quadruped": "quadruped-forward", "biped": "biped-walk"}
+#: largest amplitude (m) per terrain kind; ``samples`` levels a_max * k / samples
+TERRAIN_AMPLITUDE_MAX = {"sinusoid": 0.04, "steps": 0.04}
+
+
+def _terrains_plan(opts: Options, records: dict) -> list[Job]:
+    exp = EXPERIMENTS["terrains"]
+    n, duration = exp.samples(opts), exp.duration(opts)
+    terrains = [{"terrain": "flat"}]
+    for kind, amax in TERRAIN_AMPLITUDE_MAX.items():
+        for k in range(1, n + 1):
+            terrains.append({"terrain": kind, "amplitude": round(amax * opts.scale * k / n, 4)})
+    jobs = []
+    for robot, scenario in TERRAIN_SCENARIOS.items():
+        for t in terrains:
+            label = t["terrain"] + (f"-{t['amplitude']:g}" if "amplitude" in t else "")
+            for plant in opts.plants:
+                jobs.append(Job(f"{robot}-{label}-{plant}", "terrains", scenario, plant, opts.seed, duration,
+                                {"kind": "terrain", **t}, group=f"{robot}/{label}"))
+    return jobs
+
+
+# ----------------------------------------------------------------------------- payload (Fig. 5)
+PAYLOADS_KG = (0.0, 1.0, 3.0, 5.0)
+
+
+def _payload_plan(opts: Options, records: dict) -> list[Job]:
+    exp = EXPERIMENTS["payload"]
+    duration = exp.duration(opts)
+    return [Job(f"quadruped-{m:g}kg-{plant}", "payload", "quadruped-forward", plant, opts.seed, duration,
+                {"kind": "payload", "mass_kg": m * opts.scale, "body": "torso"}, group=f"{m * opts.scale:g} kg")
+            for m in PAYLOADS_KG for plant in opts.plants]
+
+
+# ----------------------------------------------------------------------------- incline (Table III)
+INCLINE_STEP_DEG = 2.5
+
+
+def _incline_plan(opts: Options, records: dict) -> list[Job]:
+    exp = EXPERIMENTS["incline"]
+    n, duration = exp.samples(opts), exp.duration(opts)
+    return [Job(f"biped-{k * INCLINE_STEP_DEG:g}deg-{plant}", "incline", "biped-walk", plant, opts.seed, duration,
+                {"kind": "incline", "degrees": k * INCLINE_STEP_DEG, "x0": 0.3}, group=f"{k * INCLINE_STEP_DEG:g} deg")
+            for k in range(n) for plant in opts.plants]
+
+
+# ----------------------------------------------------------------------------- pushes (bisection)
+#: scenario, pushed coordinate, push time (s), first impulse tried (N s, or N m s on the pushbot's pole)
+PUSH_ROBOTS = {
+    "pushbot": ("pushbot-push", "theta", 0.4, 2.0),
+    "hopper": ("hopper-in-place", "base_x", 1.0, 1.0),
+    "quadruped": ("quadruped-forward", "base_x", 1.0, 4.0),
+    "biped": ("biped-walk", "base_x", 1.0, 4.0),
+}
+PUSH_EXPANSIONS = 3  # doublings of the first impulse while it is survived
+
+
+def push_chain(first: float, steps: int, outcomes: list[bool]) -> tuple[list[float], float, float | None]:
+    """The impulses of a bisection given the outcomes so far: the next impulse to try is
+    ``values[len(outcomes)]`` when more are due. Returns (values, largest survived, smallest failed)."""
+    lo, hi = 0.0, None
+    values = [first]
+    for k, ok in enumerate(outcomes):
+        v = values[k]
+        if ok:
+            lo = max(lo, v)
+        else:
+            hi = v if hi is None else min(hi, v)
+        if len(values) >= steps:
+            break
+        if hi is None:
+            if k + 1 > PUSH_EXPANSIONS:
+                break
+            values.append(2.0 * v)
+        else:
+            values.append(0.5 * (lo + hi))
+    return values[:steps], lo, hi
+
+
+def _pushes_plan(opts: Options, records: dict) -> list[Job]:
+    exp = EXPERIMENTS["pushes"]
+    steps, duration = exp.samples(opts), exp.duration(opts)
+    jobs = []
+    for robot, (scenario, coord, t_push, first) in PUSH_ROBOTS.items():
+        for plant in opts.plants:
+            outcomes = []
+            k = 0
+            while True:
+                values, _, _ = push_chain(first * opts.scale, steps, outcomes)
+                if k >= len(values):
+                    break
+                key = f"{robot}-{plant}-step{k}"
+                jobs.append(Job(key, "pushes", scenario, plant, opts.seed, duration,
+                                {"kind": "push", "coordinate": coord, "time": t_push, "impulse": round(values[k], 4),
+                                 "step": k}, group=f"{robot}/{plant}"))
+                rec = records.get(key)
+                if rec is None or rec.get("status") != "done":
+                    break  # the next step waits for this one (a failed job ends the chain)
+                outcomes.append(bool(rec["outcome"]["ok"]))
+                k += 1
+    return jobs
+
+
+EXPERIMENTS: dict[str, Experiment] = {
+    "monte-carlo": Experiment(
+        "monte-carlo", "perturbed starts of the hopper (in place) and the planar quadruped (Fig. 7)", _mc_plan,
+        100, 6.0, "perturbed starts per robot and plant",
+        paper={"hopper": "100 / 100 recover", "quadruped": "100 / 100 recover"}),
+    "terrains": Experiment(
+        "terrains", "hopper, quadruped, biped on unmodelled sinusoidal and piecewise-flat ground (Figs. 3-6, Table II)",
+        _terrains_plan, 2, 20.0, "amplitude levels per terrain kind",
+        paper={"hopper": "0-24 cm surface heights, recovers from slips", "quadruped": "flat, sinusoid, piecewise",
+               "biped": "+100 steps on flat and all terrains"}),
+    "payload": Experiment(
+        "payload", "the planar quadruped carrying 1, 3, 5 kg the planner does not know (Fig. 5)", _payload_plan,
+        1, 6.0, "unused", paper={"quadruped": "3 kg (25 % of its mass) tracked with good performance"}),
+    "incline": Experiment(
+        "incline", "the biped on inclines from 0 deg in 2.5 deg steps, 20 s each (Table III)", _incline_plan,
+        6, 20.0, "incline levels (0, 2.5, ... deg)", paper={"biped": "CI-MPC 10 deg; Pratt's state machine 5 deg"}),
+    "pushes": Experiment(
+        "pushes", "the largest push survived, by bisection (pushbot, hopper, quadruped, biped)", _pushes_plan,
+        6, 4.0, "bisection steps per robot and plant", adaptive=True,
+        paper={"pushbot": "recovers from pushes with wall contact (§V-B)"}),
+}
+
+
+def get_experiment(name: str) -> Experiment:
+    if name not in EXPERIMENTS:
+        raise ValueError(f"unknown experiment {name!r}; known: {', '.join(EXPERIMENTS)}")
+    return EXPERIMENTS[name]

@@ -1,0 +1,346 @@
+"""One experiment job: built and simulated inside a Dask worker, returned as a JSON-able record.
+
+A :class:`Job` names a scenario of :data:`cimpc_drake.diagrams.SCENARIOS`, the
+plant (``"lcp"`` or ``"drake"``), a perturbation (a JSON dict whose ``kind``
+selects the scenario hooks, see :func:`scenario_hooks`), a seed and a duration.
+:func:`run_job` never raises: an exception or the per-job timeout becomes a
+record with ``status = "failed"`` and the error.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import importlib
+import math
+import os
+import socket
+import threading
+import time
+import traceback
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+__all__ = ["Job", "JobTimeout", "run_job", "scenario_hooks", "evaluate", "SCENARIO_ROBOT", "PLANTS"]
+
+PLANTS = ("lcp", "drake")
+#: the robot of each scenario the experiments use
+SCENARIO_ROBOT = {"hopper-in-place": "hopper", "hopper-forward": "hopper", "quadruped-forward": "quadruped",
+                  "biped-walk": "biped", "pushbot-push": "pushbot"}
+#: normal impulse threshold (N s per period) of the contact-height heuristic (eq. 38) in the
+#: terrain and incline jobs (the hopper parkour scenario's setting)
+IMPACT_THRESHOLD = 0.05
+#: trajectory samples kept per simulated second in a record (for the figures)
+TRAJECTORY_HZ = 50.0
+CONTACT_FORCE_MIN = 1.0  # N: a contact carrying more is "in contact" (touchdown counting)
+
+
+class JobTimeout(Exception):
+    """The job ran longer than its time limit."""
+
+
+@dataclass(frozen=True)
+class Job:
+    """One simulation of an experiment; ``key`` is unique within the experiment."""
+
+    key: str
+    experiment: str
+    scenario: str
+    plant: str
+    seed: int
+    duration: float
+    perturbation: dict = field(default_factory=dict)
+    group: str = ""  # the row of the experiment's table this job belongs to
+
+    def __post_init__(self):
+        if self.plant not in PLANTS:
+            raise ValueError(f"plant must be one of {PLANTS}, got {self.plant!r}")
+        if not (isinstance(self.duration, (int, float)) and math.isfinite(self.duration) and self.duration > 0):
+            raise ValueError(f"duration must be positive, got {self.duration!r}")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Job":
+        return cls(**d)
+
+
+@contextmanager
+def _deadline(seconds: float | None):
+    """Raise :class:`JobTimeout` in this thread after ``seconds`` of wall time.
+
+    The exception is delivered asynchronously (``PyThreadState_SetAsyncExc``) at the
+    next Python bytecode; the CI-MPC controller is a Python system, so a running
+    Drake Simulator sees it within one controller period and AdvanceTo unwinds."""
+    if not seconds:
+        yield
+        return
+    tid = threading.get_ident()
+    finished = threading.Event()
+
+    def fire():
+        if not finished.wait(seconds):
+            ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(tid), ctypes.py_object(JobTimeout))
+
+    watchdog = threading.Thread(target=fire, daemon=True)
+    watchdog.start()
+    try:
+        yield
+    finally:
+        finished.set()
+        watchdog.join()
+
+
+# ----------------------------------------------------------------------------- hooks
+def _robot_module(robot: str):
+    return importlib.import_module(f"cimpc_drake.robots.{robot}")
+
+
+def _heuristic_config(robot: str):
+    """The robot's CI-MPC settings with the contact-height heuristic (eq. 38) on."""
+    from cimpc_drake.systems.cimpc_controller import CiMpcConfig
+
+    settings = dict(_robot_module(robot).CONTROLLER)
+    settings.setdefault("impact_threshold", IMPACT_THRESHOLD)
+    if settings["impact_threshold"] is None:
+        settings["impact_threshold"] = IMPACT_THRESHOLD
+    return CiMpcConfig(**settings)
+
+
+def make_terrain(p: dict):
+    """The simulated terrain of a ``terrain`` / ``incline`` perturbation (the planner keeps flat ground).
+
+    ``sinusoid``: z = a sin(2 pi (x - x0) / wavelength) from x0 on (a smooth start, flat before);
+    ``steps``: piecewise-flat, blocks of height a and length ``length`` every ``2 length``
+    from x0; ``incline``: a ramp of ``degrees`` from x0; ``flat``."""
+    from cimpc_drake.contact import terrain as T
+
+    kind = p.get("terrain", "incline" if p.get("kind") == "incline" else "flat")
+    x0 = float(p.get("x0", 0.3))
+    xr = (-6.0, 12.0)
+    if kind == "flat":
+        return T.flat(0.0, x_range=xr)
+    if kind == "sinusoid":
+        a, w = float(p["amplitude"]), float(p.get("wavelength", 1.0))
+        # phase so that the ground is at 0 under the start (x = 0) and rises first
+        return T.sinusoid(a, w, phase=-2 * math.pi * x0 / w, x_range=xr)
+    if kind == "steps":
+        a, length = float(p["amplitude"]), float(p.get("length", 0.4))
+        n = int(p.get("count", 8))
+        edges, jumps = [], []
+        for k in range(n):
+            edges += [x0 + 2 * k * length, x0 + (2 * k + 1) * length]
+            jumps += [a, -a]
+        return T.Terrain({"ground": T.StepGround(tuple(edges), tuple(jumps))}, x_range=xr)
+    if kind == "incline":
+        slope = math.tan(math.radians(float(p["degrees"])))
+        if slope == 0.0:
+            return T.flat(0.0, x_range=xr)
+        return T.piecewise_linear((x0,), (0.0, slope), smoothing=0.1, x_range=xr)
+    raise ValueError(f"perturbation terrain must be flat, sinusoid, steps or incline, got {kind!r}")
+
+
+def payload_spec(robot: str, mass_kg: float, body: str = "torso"):
+    """The robot description with ``mass_kg`` added to ``body`` at its centre of mass (the
+    inertia about the centre unchanged: a point payload there). Written to a private
+    model file; the planner keeps the nominal description."""
+    import dataclasses
+    import tempfile
+    import xml.etree.ElementTree as ET
+
+    from cimpc_drake.resources import model_path
+    from cimpc_drake.robots import get_robot
+
+    if not (math.isfinite(mass_kg) and mass_kg >= 0):
+        raise ValueError(f"payload mass_kg must be >= 0, got {mass_kg!r}")
+    spec = get_robot(robot)
+    tree = ET.parse(model_path(spec.model_file))
+    link = [e for e in tree.iter("link") if e.get("name") == body]
+    if len(link) != 1:
+        raise ValueError(f"payload body {body!r} is not a link of {spec.model_file}")
+    mass = link[0].find("inertial/mass")
+    mass.text = repr(float(mass.text) + mass_kg)
+    folder = tempfile.mkdtemp(prefix="cimpc_payload_")
+    path = os.path.join(folder, f"{robot}_payload.sdf")
+    tree.write(path)
+    # model_path(name) joins name to the models folder; an absolute name stays absolute
+    return dataclasses.replace(spec, model_file=path)
+
+
+def scenario_hooks(job: Job) -> dict:
+    """Keyword arguments of the scenario builder for the job's perturbation."""
+    p = job.perturbation
+    kind = p.get("kind", "none")
+    robot = SCENARIO_ROBOT.get(job.scenario)
+    if kind == "none":
+        return {}
+    if kind == "initial":
+        return {"q0": np.asarray(p["q0"], dtype=float), "v0": np.asarray(p["v0"], dtype=float)}
+    if kind in ("terrain", "incline"):
+        terr = make_terrain(p)
+        return {"plant_terrain": lambda: terr, "config": _heuristic_config(robot)}
+    if kind == "payload":
+        return {"plant_spec": payload_spec(robot, float(p["mass_kg"]), p.get("body", "torso"))}
+    if kind == "push":
+        if job.scenario == "pushbot-push":
+            return {"push_times": (float(p["time"]),), "push_impulses": (float(p["impulse"]),)}
+        from cimpc_drake.robots import get_robot
+
+        names = get_robot(robot).position_names
+        imp = np.zeros((1, len(names)))
+        imp[0, names.index(p.get("coordinate", "base_x"))] = float(p["impulse"])
+        return {"pushes": ((float(p["time"]),), imp)}
+    raise ValueError(f"perturbation kind must be none, initial, terrain, incline, payload or push, got {kind!r}")
+
+
+# ----------------------------------------------------------------------------- outcomes
+def fall_time(res, robot: str) -> tuple[float | None, str]:
+    """First time the robot's FALL limits are crossed (None: never), and why."""
+    from cimpc_drake.robots import get_robot
+
+    spec = get_robot(robot)
+    q = res.x[:, : spec.nq]
+    if robot == "pushbot":
+        bad = np.abs(q[:, 0]) > 1.2
+        return (float(res.t[np.argmax(bad)]), "pole fell (|theta| > 1.2 rad)") if bad.any() else (None, "")
+    fall = getattr(_robot_module(robot), "FALL", {"height_min": 0.0, "pitch_max": np.inf})
+    names = spec.position_names
+    att = [names.index(a) for a in fall.get("attitude", ("base_pitch",))]
+    dev = np.abs(q[:, att] - np.asarray(spec.q_nominal, dtype=float)[att]).max(axis=1)
+    bad_att = dev >= fall["pitch_max"]
+    bad_z = q[:, names.index("base_z")] <= fall["height_min"] + _ground_under(res, spec, q)
+    bad = bad_att | bad_z
+    if not bad.any():
+        return None, ""
+    k = int(np.argmax(bad))
+    return float(res.t[k]), ("fell: attitude" if bad_att[k] else "fell: base height")
+
+
+def _ground_under(res, spec, q) -> np.ndarray:
+    """Height of the simulated ground under the base (0 on flat ground)."""
+    terrain = getattr(res, "plant_terrain", None)
+    if terrain is None:
+        return 0.0
+    x = q[:, spec.position_names.index("base_x")]
+    surf = terrain.surface(spec.contacts[0].surface)
+    return surf.height(x) if hasattr(surf, "height") else 0.0
+
+
+def touchdowns(res, spec, until: float | None = None) -> int:
+    """Touchdowns of the robot's feet (contacts grouped by frame) up to ``until`` s."""
+    if res.forces is None:
+        return 0
+    nc = len(spec.contacts)
+    f = res.forces[:, :nc]
+    t = res.t[: len(f)]
+    if until is not None:
+        f = f[t < until]
+    frames = sorted({c.frame for c in spec.contacts})
+    count = 0
+    for fr in frames:
+        idx = [i for i, c in enumerate(spec.contacts) if c.frame == fr]
+        on = (f[:, idx] > CONTACT_FORCE_MIN).any(axis=1)
+        count += int(np.sum(on[1:] & ~on[:-1]))
+    return count
+
+
+def end_tracking(res, reference, window: float) -> dict:
+    """q rms over the last ``window`` s against the reference (all coordinates, and without base_x)."""
+    nq = res.x.shape[1] // 2
+    sel = res.t >= res.t[-1] - window
+    knots = np.round(res.t[sel] / reference.h).astype(int)
+    err = res.x[sel, :nq] - reference.q_at(knots + 1)
+    return {"window_s": window, "q_rms": float(np.sqrt(np.mean(err ** 2))),
+            "q_rms_without_x": float(np.sqrt(np.mean(err[:, 1:] ** 2))),
+            "x_error_m": float(np.mean(err[:, 0]))}
+
+
+def evaluate(job: Job, res, sc) -> dict:
+    """The experiment's verdict on one run (``ok``, ``reason`` and the measured quantities)."""
+    from cimpc_drake.robots import get_robot
+
+    robot = SCENARIO_ROBOT.get(job.scenario, sc.reference.robot)
+    spec = get_robot(robot)
+    p = job.perturbation
+    kind = p.get("kind", "none")
+    t_fall, why = fall_time(res, robot)
+    out = {"fell_at_s": t_fall, "touchdowns": touchdowns(res, spec, t_fall) if robot != "pushbot" else None}
+    period = sc.reference.T * sc.reference.h
+    if kind == "initial":  # Monte Carlo: recovered = no fall and the reference gait tracked at the end
+        tr = end_tracking(res, sc.reference, period)
+        bound = float(p.get("q_rms_max", 0.05))
+        out["end_tracking"] = tr
+        ok = t_fall is None and tr["q_rms_without_x"] <= bound
+        reason = why if t_fall is not None else ("" if ok else f"end q_rms (without x) {tr['q_rms_without_x']:.3f} > {bound}")
+    elif kind in ("terrain", "incline", "none"):
+        prog = float(res.x[-1, 0] - res.x[0, 0])
+        knots = np.round(res.t[[0, -1]] / sc.reference.h).astype(int)
+        ref_prog = float(np.diff(sc.reference.q_at(knots + 1)[:, 0])[0])
+        out.update(progress_m=prog, reference_progress_m=ref_prog,
+                   survived_s=float(res.t[-1]) if t_fall is None else t_fall)
+        ok = t_fall is None and (abs(ref_prog) < 1e-6 or prog >= 0.5 * ref_prog)
+        reason = why if t_fall is not None else ("" if ok else f"progress {prog:.2f} m < half the reference's {ref_prog:.2f} m")
+    elif kind == "push":
+        ok = t_fall is None
+        reason = why
+        if robot == "pushbot":  # upright again at the end
+            end = np.abs(res.x[res.t >= res.t[-1] - 0.1, 0]).max()
+            out["end_abs_theta"] = float(end)
+            ok = ok and end <= 0.05
+            reason = reason or ("" if ok else f"not back upright (|theta| {end:.3f} > 0.05 rad at the end)")
+    else:  # payload: the scenario's own criterion
+        ok, reason = bool(res.success), res.failure_reason
+    out.update(ok=bool(ok), reason=reason)
+    return out
+
+
+def _trajectory(res, nq: int) -> dict:
+    if len(res.t) < 2:
+        return {"t": res.t.tolist(), "q": res.x[:, :nq].tolist()}
+    dt = float(np.median(np.diff(res.t)))
+    every = max(1, int(round(1.0 / (TRAJECTORY_HZ * dt))))
+    return {"t": np.round(res.t[::every], 4).tolist(), "q": np.round(res.x[::every, :nq], 4).tolist()}
+
+
+def _execute(job: Job) -> dict:
+    from cimpc_drake.diagrams import SCENARIOS, run_scenario
+
+    if job.scenario not in SCENARIOS:
+        raise ValueError(f"scenario {job.scenario!r} is not known; known: {', '.join(SCENARIOS)}")
+    hooks = scenario_hooks(job)
+    sc = SCENARIOS[job.scenario](plant=job.plant, **hooks)
+    res = run_scenario(sc, job.duration)
+    if "plant_terrain" in hooks:
+        res.plant_terrain = hooks["plant_terrain"]()
+    summary = res.summary(sc.reference, sc.reference.h * 1e3)
+    nq = res.x.shape[1] // 2
+    traj = _trajectory(res, nq)
+    ref_t = np.asarray(traj["t"])
+    ref_q = sc.reference.q_at(np.round(ref_t / sc.reference.h).astype(int) + 1)
+    return {"summary": summary, "outcome": evaluate(job, res, sc), "trajectory": traj,
+            "reference": np.round(ref_q, 4).tolist()}
+
+
+def run_job(job: dict, timeout: float | None = None) -> dict:
+    """Run one job (a :meth:`Job.to_dict`) and return its record; never raises.
+
+    The record: the job, ``status`` ("done" or "failed"), ``error`` (failed jobs),
+    ``summary`` (the ``cimpc run`` summary), ``perturbation``, ``outcome``,
+    ``trajectory`` (subsampled q) and where and how long it ran."""
+    t0 = time.perf_counter()
+    rec = {"key": job.get("key"), "job": job, "perturbation": job.get("perturbation"),
+           "host": socket.gethostname(), "pid": os.getpid()}
+    try:
+        j = Job.from_dict(job)
+        with _deadline(timeout):
+            rec.update(_execute(j))
+        rec["status"] = "done"
+    except JobTimeout:
+        rec.update(status="failed", error=f"timeout: the job ran longer than {timeout:g} s")
+    except Exception as exc:  # noqa: BLE001 - any failure becomes the job's record
+        tb = traceback.format_exc(limit=4)
+        rec.update(status="failed", error=f"{type(exc).__name__}: {exc}", traceback=tb[-2000:])
+    rec["elapsed_s"] = round(time.perf_counter() - t0, 3)
+    return rec

@@ -1,0 +1,103 @@
+"""Perturbed initial states of the Monte Carlo experiment (paper Fig. 7).
+
+Sampling happens where the jobs are planned (seeded, so a rerun plans the same
+jobs); a job carries its initial state (q0, v0) and the drawn offsets.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["HOPPER_RANGES", "QUADRUPED_RANGES", "hopper_start", "quadruped_start", "feet_on_ground"]
+
+#: hopper: offsets to the reference's first configuration (x, z, pitch, leg length), uniform
+HOPPER_RANGES = {"base_x": (-0.5, 0.5), "base_z": (0.0, 0.3), "base_pitch": (-0.3, 0.3), "leg_extension": (-0.3, 0.0)}
+#: quadruped (start at rest): pitch offset, absolute thigh angles, x offset, drop height max(0, U[lo, hi])
+QUADRUPED_RANGES = {"base_pitch": (0.0, 0.05), "thigh": (0.6, 0.8), "base_x": (-0.2, 0.2), "drop": (-0.3, 0.1)}
+
+
+def _scaled(lo: float, hi: float, scale: float, centre: float = None) -> tuple[float, float]:
+    """The range [lo, hi] widened ``scale`` times about ``centre`` (the unperturbed value)."""
+    c = 0.0 if centre is None else centre
+    return c + scale * (lo - c), c + scale * (hi - c)
+
+
+def _check_scale(scale) -> float:
+    scale = float(scale)
+    if not (np.isfinite(scale) and scale > 0):
+        raise ValueError(f"scale must be positive, got {scale!r}")
+    return scale
+
+
+def hopper_start(reference, rng: np.random.Generator, scale: float = 1.0) -> tuple[np.ndarray, np.ndarray, dict]:
+    """(q0, v0, offsets): the reference's first configuration plus uniform offsets of
+    :data:`HOPPER_RANGES` widened ``scale`` times; the reference's first velocity."""
+    scale = _check_scale(scale)
+    names = ("base_x", "base_z", "base_pitch", "leg_extension")
+    off = {n: float(rng.uniform(*_scaled(*HOPPER_RANGES[n], scale))) for n in names}
+    q0 = np.array(reference.q[1], dtype=float) + np.array([off[n] for n in names])
+    v0 = (np.asarray(reference.q[1]) - np.asarray(reference.q[0])) / reference.h
+    return q0, v0, off
+
+
+def feet_on_ground(model, q: np.ndarray, legs: list[tuple[int, int, int]], height: float = 0.0) -> np.ndarray:
+    """Adjust each leg's knee (``legs``: (hip index, knee index, contact index)) so its foot
+    sphere touches ``height``: a 1-D root find on the knee angle (bisection on [-pi, 0],
+    knee bent backwards as in the nominal pose). ValueError when a foot cannot reach."""
+    q = np.array(q, dtype=float)
+    radius = [c.radius for c in model.contacts]
+    for _, knee, c in legs:
+        def gap(a):
+            q[knee] = a
+            return model.contact_positions(q)[c, 2] - radius[c] - height
+
+        lo, hi = -np.pi + 1e-3, 0.0
+        glo, ghi = gap(lo), gap(hi)
+        if glo * ghi > 0:
+            raise ValueError(f"foot {model.contacts[c].name!r} cannot touch the ground from this base pose")
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            gm = gap(mid)
+            if (gm > 0) == (glo > 0):
+                lo, glo = mid, gm
+            else:
+                hi = mid
+        q[knee] = 0.5 * (lo + hi)
+    return q
+
+
+def quadruped_start(reference, model, rng: np.random.Generator, scale: float = 1.0):
+    """(q0, v0, offsets) of the planar quadruped at rest (Fig. 7, bottom).
+
+    Torso pitch = the reference's + U[0, 0.05]; each leg's absolute thigh angle
+    (from the downward vertical, the nominal pose's pi/4) from U[0.6, 0.8], the knee
+    then bent so the foot touches the ground; base height the lowest at which a leg
+    with its calf mirrored (knee = -2 * thigh) touches, the other knees bent further; x offset
+    U[-0.2, 0.2]; then a drop of max(0, U[-0.3, 0.1]) m. Ranges are widened ``scale``
+    times about their unperturbed values (thigh about pi/4)."""
+    scale = _check_scale(scale)
+    names = model.position_names
+    ix, iz, ip = names.index("base_x"), names.index("base_z"), names.index("base_pitch")
+    legs = []
+    for k in range(1, 5):
+        c = [i for i, cp in enumerate(model.contacts) if cp.name == f"foot_{k}"][0]
+        legs.append((names.index(f"hip_{k}"), names.index(f"knee_{k}"), c))
+    q = np.array(reference.q[1], dtype=float)
+    dpitch = float(rng.uniform(*_scaled(*QUADRUPED_RANGES["base_pitch"], scale)))
+    thighs = [float(rng.uniform(*_scaled(*QUADRUPED_RANGES["thigh"], scale, np.pi / 4))) for _ in legs]
+    dx = float(rng.uniform(*_scaled(*QUADRUPED_RANGES["base_x"], scale)))
+    drop = max(0.0, float(rng.uniform(*_scaled(*QUADRUPED_RANGES["drop"], scale))))
+    q[ip] = q[ip] + dpitch
+    q[ix] = q[ix] + dx
+    for (hip, knee, _), th in zip(legs, thighs):
+        q[hip] = th - q[ip]  # relative hip angle of the absolute thigh angle
+        q[knee] = -2.0 * th
+    # base height: the lowest at which one leg, calf mirrored, touches; the other knees bend more
+    gaps = model.contact_positions(q)[:, 2] - np.array([c.radius for c in model.contacts])
+    lowest = int(np.argmax([gaps[c] for _, _, c in legs]))
+    q[iz] = q[iz] - gaps[legs[lowest][2]]
+    q = feet_on_ground(model, q, [leg for i, leg in enumerate(legs) if i != lowest])
+    q[iz] += drop
+    off = {"base_pitch": dpitch, "thigh_1": thighs[0], "thigh_2": thighs[1], "thigh_3": thighs[2],
+           "thigh_4": thighs[3], "base_x": dx, "drop": drop}
+    return q, np.zeros_like(q), off

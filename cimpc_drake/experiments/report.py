@@ -1,0 +1,317 @@
+"""An experiment's report: ``DIR/report.md`` (tables, figures, failures), ``DIR/*.png``, ``DIR/results.json``.
+
+Measured numbers only; the paper's figures stand in their own column for comparison.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections import defaultdict
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from .definitions import Experiment, Options, push_chain, PUSH_ROBOTS
+
+__all__ = ["write_report", "tables"]
+
+
+def _fmt(v, digits=3):
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:.{digits}g}"
+    return str(v)
+
+
+def _by(records, *fields):
+    out = defaultdict(list)
+    for r in records:
+        job = r["job"]
+        out[tuple(job.get(f) if f != "robot" else job["group"].split("/")[0] for f in fields)].append(r)
+    return out
+
+
+def _ok(r) -> bool:
+    return r.get("status") == "done" and bool(r["outcome"]["ok"])
+
+
+def _mc_table(records, plants, exp):
+    rows = []
+    g = _by(records, "robot", "plant")
+    for robot in ("hopper", "quadruped"):
+        row = {"robot": robot}
+        for p in plants:
+            rs = g.get((robot, p), [])
+            done = [r for r in rs if r.get("status") == "done"]
+            rec = sum(_ok(r) for r in done)
+            qr = [r["outcome"]["end_tracking"]["q_rms"] for r in done]
+            row[f"{p}: recovered"] = f"{rec} / {len(rs)}"
+            row[f"{p}: job failures"] = len(rs) - len(done)
+            row[f"{p}: end q_rms median"] = float(np.median(qr)) if qr else None
+            row[f"{p}: wall s per job (median)"] = float(np.median([r["summary"]["wall_time_s"] for r in done])) if done else None
+        row["paper (Fig. 7)"] = exp.paper.get(robot, "")
+        rows.append(row)
+    return rows
+
+
+def _run_cell(r) -> str:
+    if r is None:
+        return "-"
+    if r.get("status") != "done":
+        return "job failed"
+    o = r["outcome"]
+    fell = o.get("fell_at_s")
+    td = o.get("touchdowns")
+    if fell is None:
+        return f"{td} touchdowns, no fall" + ("" if o["ok"] else f" ({o['reason']})")
+    return f"{td} touchdowns, fell at {fell:.2f} s"
+
+
+def _terrain_table(records, plants, exp):
+    rows = []
+    g = _by(records, "group", "plant")
+    for group in dict.fromkeys(r["job"]["group"] for r in records):
+        robot, terrain = group.split("/")
+        row = {"robot": robot, "terrain": terrain}
+        for p in plants:
+            rs = g.get((group, p), [])
+            row[p] = _run_cell(rs[0] if rs else None)
+        row["paper"] = exp.paper.get(robot, "")
+        rows.append(row)
+    return rows
+
+
+def _payload_table(records, plants, exp):
+    rows = []
+    g = _by(records, "group", "plant")
+    for group in dict.fromkeys(r["job"]["group"] for r in records):
+        row = {"payload": group}
+        for p in plants:
+            rs = g.get((group, p), [])
+            r = rs[0] if rs else None
+            if r is None or r.get("status") != "done":
+                row[f"{p}: success"] = "job failed" if r else "-"
+                continue
+            row[f"{p}: success"] = _fmt(r["outcome"]["ok"]) + ("" if r["outcome"]["ok"] else f" ({r['outcome']['reason']})")
+            row[f"{p}: q_rms"] = r["summary"]["tracking"]["q_rms"]
+            row[f"{p}: progress m (ref)"] = (f"{r['summary']['tracking']['x_progress_m']:.3f} "
+                                            f"({r['summary']['tracking']['reference_x_progress_m']:.3f})")
+        row["paper (Fig. 5)"] = exp.paper["quadruped"] if group.startswith("3 ") else ""
+        rows.append(row)
+    return rows
+
+
+def _incline_table(records, plants, exp):
+    rows = []
+    g = _by(records, "group", "plant")
+    groups = sorted(dict.fromkeys(r["job"]["group"] for r in records), key=lambda s: float(s.split()[0]))
+    largest = {p: None for p in plants}
+    broken = {p: False for p in plants}
+    for group in groups:
+        row = {"incline": group}
+        for p in plants:
+            rs = g.get((group, p), [])
+            r = rs[0] if rs else None
+            row[p] = _run_cell(r)
+            if r is not None and r.get("status") == "done":
+                row[p] += f", {r['outcome']['progress_m']:.2f} m"
+            if not broken[p] and r is not None and _ok(r):
+                largest[p] = float(group.split()[0])
+            else:
+                broken[p] = True
+        rows.append(row)
+    rows.append({"incline": "largest walked (all smaller ones too)",
+                 **{p: "none" if largest[p] is None else f"{largest[p]:g} deg" for p in plants}})
+    rows[-1]["paper (Table III)"] = exp.paper["biped"]
+    return rows
+
+
+def _pushes_table(records, plants, exp, opts: Options):
+    rows = []
+    g = _by(records, "robot", "plant")
+    for robot, (_, coord, t_push, first) in PUSH_ROBOTS.items():
+        row = {"robot": robot, "pushed": f"{coord} at {t_push:g} s"}
+        for p in plants:
+            rs = sorted(g.get((robot, p), []), key=lambda r: r["perturbation"]["step"])
+            outcomes = []
+            for r in rs:
+                if r.get("status") != "done":
+                    break
+                outcomes.append(_ok(r))
+            _, lo, hi = push_chain(first * opts.scale, exp.samples(opts), outcomes)
+            fails = sum(r.get("status") != "done" for r in rs)
+            row[p] = (f"survived {lo:.3g}, fell at {hi:.3g}" if hi is not None else
+                      f"survived {lo:.3g} (no failure found)") + f" [{len(outcomes)} steps" + \
+                (f", {fails} job failed]" if fails else "]")
+        row["paper"] = exp.paper.get(robot, "")
+        rows.append(row)
+    rows.append({"robot": "go1", "pushed": "-", **{p: "not run: no Go1 scenario in this build" for p in plants},
+                 "paper": "hardware: robust to large disturbances"})
+    return rows
+
+
+def tables(exp: Experiment, opts: Options, records: list[dict]) -> list[dict]:
+    plants = list(opts.plants)
+    if exp.name == "monte-carlo":
+        return _mc_table(records, plants, exp)
+    if exp.name == "terrains":
+        return _terrain_table(records, plants, exp)
+    if exp.name == "payload":
+        return _payload_table(records, plants, exp)
+    if exp.name == "incline":
+        return _incline_table(records, plants, exp)
+    return _pushes_table(records, plants, exp, opts)
+
+
+def _markdown(rows: list[dict]) -> str:
+    if not rows:
+        return "(no finished jobs)\n"
+    cols = list(dict.fromkeys(k for r in rows for k in r))
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for r in rows:
+        lines.append("| " + " | ".join(_fmt(r.get(c)) for c in cols) + " |")
+    return "\n".join(lines) + "\n"
+
+
+# ----------------------------------------------------------------------------- figures
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _mc_figures(records, opts, out: Path) -> list[str]:
+    """Fig. 7: every sample's base height and pitch overlaid (recovered blue, not red), reference dashed."""
+    plt = _plt()
+    names = []
+    for robot in ("hopper", "quadruped"):
+        rs = [r for r in records if r["job"]["group"].split("/")[0] == robot and r.get("status") == "done"]
+        if not rs:
+            continue
+        fig, ax = plt.subplots(2, len(opts.plants), figsize=(5 * len(opts.plants), 6), squeeze=False, sharex=True)
+        for c, plant in enumerate(opts.plants):
+            sub = [r for r in rs if r["job"]["plant"] == plant]
+            for r in sub:
+                t = np.asarray(r["trajectory"]["t"])
+                q = np.asarray(r["trajectory"]["q"])
+                col = "tab:blue" if _ok(r) else "tab:red"
+                ax[0, c].plot(t, q[:, 1], color=col, lw=0.6, alpha=0.5)
+                ax[1, c].plot(t, q[:, 2], color=col, lw=0.6, alpha=0.5)
+            if sub:
+                t = np.asarray(sub[0]["trajectory"]["t"])
+                ref = np.asarray(sub[0]["reference"])
+                ax[0, c].plot(t, ref[:, 1], "k--", lw=1.0, label="reference")
+                ax[1, c].plot(t, ref[:, 2], "k--", lw=1.0)
+            n_ok = sum(_ok(r) for r in sub)
+            ax[0, c].set_title(f"{robot}, {plant} plant: {n_ok} / {len(sub)} recovered")
+            ax[0, c].set_ylabel("base height (m)")
+            ax[1, c].set_ylabel("pitch (rad)")
+            ax[1, c].set_xlabel("time (s)")
+            ax[0, c].legend(fontsize=7)
+        fig.suptitle(f"Monte Carlo ({len(rs)} runs, scale {opts.scale:g}): perturbed starts overlaid")
+        fig.tight_layout()
+        name = f"monte_carlo_{robot}.png"
+        fig.savefig(out / name, dpi=100)
+        plt.close(fig)
+        names.append(name)
+    return names
+
+
+def _bar_figure(records, opts, out: Path, name: str, value, ylabel: str, title: str) -> list[str]:
+    plt = _plt()
+    groups = list(dict.fromkeys(r["job"]["group"] for r in records))
+    if not groups:
+        return []
+    fig, ax = plt.subplots(figsize=(max(6, 0.6 * len(groups) * len(opts.plants)), 4))
+    w = 0.8 / len(opts.plants)
+    for k, plant in enumerate(opts.plants):
+        ys, colors = [], []
+        for gname in groups:
+            r = next((r for r in records if r["job"]["group"] == gname and r["job"]["plant"] == plant), None)
+            ys.append(value(r) if r is not None and r.get("status") == "done" else np.nan)
+            colors.append("tab:green" if r is not None and _ok(r) else "tab:red")
+        ax.bar(np.arange(len(groups)) + k * w, ys, w, color=colors, edgecolor="k", alpha=0.5 + 0.4 * k,
+               label=f"{plant} plant")
+    ax.set_xticks(np.arange(len(groups)) + 0.4 - w / 2, groups, rotation=45, ha="right", fontsize=8)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title + " (green: success, red: failure; left bar lcp, right drake)")
+    fig.tight_layout()
+    fig.savefig(out / name, dpi=100)
+    plt.close(fig)
+    return [name]
+
+
+def _pushes_figure(records, opts, out: Path) -> list[str]:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    robots = list(PUSH_ROBOTS)
+    for i, robot in enumerate(robots):
+        for k, plant in enumerate(opts.plants):
+            for r in records:
+                if r["job"]["group"] != f"{robot}/{plant}" or r.get("status") != "done":
+                    continue
+                ok = _ok(r)
+                ax.plot(i + 0.15 * (2 * k - 1), r["perturbation"]["impulse"], "o" if ok else "x",
+                        color="tab:green" if ok else "tab:red", ms=7)
+    ax.set_xticks(range(len(robots)), [f"{r}\n(lcp | drake)" for r in robots])
+    ax.set_ylabel("push impulse (N s; pushbot N m s)")
+    ax.set_title("Bisection of the largest push (o survived, x fell)")
+    fig.tight_layout()
+    fig.savefig(out / "pushes.png", dpi=100)
+    plt.close(fig)
+    return ["pushes.png"]
+
+
+def _figures(exp, opts, records, out: Path) -> list[str]:
+    if exp.name == "monte-carlo":
+        return _mc_figures(records, opts, out)
+    if exp.name == "terrains":
+        return _bar_figure(records, opts, out, "terrains.png", lambda r: r["outcome"]["survived_s"],
+                           "time survived (s)", "Terrains")
+    if exp.name == "payload":
+        return _bar_figure(records, opts, out, "payload.png", lambda r: r["summary"]["tracking"]["q_rms"],
+                           "q rms (rad, m)", "Payload")
+    if exp.name == "incline":
+        return _bar_figure(records, opts, out, "incline.png", lambda r: r["outcome"]["progress_m"],
+                           "forward progress (m)", "Incline")
+    return _pushes_figure(records, opts, out)
+
+
+# ----------------------------------------------------------------------------- report
+def write_report(exp: Experiment, opts: Options, records: list[dict], out, *, wall_time_s=None) -> dict:
+    """Write report.md, the figures and results.json into ``out``; return the results dict."""
+    out = Path(out)
+    rows = tables(exp, opts, records)
+    figs = _figures(exp, opts, records, out)
+    failures = [{"key": r["key"], "error": r.get("error", "")} for r in records if r.get("status") != "done"]
+    slim = [{k: v for k, v in r.items() if k not in ("trajectory", "reference")} for r in records]
+    results = {
+        "experiment": exp.name, "description": exp.description, "options": asdict(opts),
+        "samples": exp.samples(opts), "samples_meaning": exp.samples_meaning,
+        "duration_s": exp.duration(opts), "jobs": len(records), "jobs_failed": len(failures),
+        "last_run": wall_time_s, "table": rows, "failures": failures, "figures": figs, "paper": exp.paper,
+        "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "records": slim,
+    }
+    (out / "results.json").write_text(json.dumps(results, indent=1) + "\n")
+    md = [f"# Experiment `{exp.name}`", "", exp.description + ".", "",
+          f"- jobs: {len(records)} finished ({len(failures)} failed); {exp.samples_meaning}: {exp.samples(opts)}; "
+          f"simulated duration per job: {exp.duration(opts):g} s; scale: {opts.scale:g}; seed: {opts.seed}; "
+          f"plants: {', '.join(opts.plants)}"]
+    if wall_time_s:
+        md.append(f"- last run: {wall_time_s['jobs']} jobs in {wall_time_s['jobs_s']:.1f} s wall on "
+                  f"{wall_time_s['threads']} worker thread(s)")
+    md += ["", "## Results", "", _markdown(rows)]
+    for f in figs:
+        md += [f"![{f}]({f})", ""]
+    md += ["## Failed jobs", ""]
+    md += [f"- `{f['key']}`: {f['error']}" for f in failures] or ["none"]
+    (out / "report.md").write_text("\n".join(md) + "\n")
+    return results
