@@ -165,7 +165,10 @@ def tables(exp: Experiment, opts: Options, records: list[dict]) -> list[dict]:
         return _payload_table(records, plants, exp)
     if exp.name == "incline":
         return _incline_table(records, plants, exp)
-    return _pushes_table(records, plants, exp, opts)
+    if exp.name == "pushes":
+        return _pushes_table(records, plants, exp, opts)
+    return [{"job": r["key"], "status": r.get("status"), "ok": _ok(r),
+             "reason": r.get("error") or r.get("outcome", {}).get("reason", "")} for r in records]
 
 
 def _markdown(rows: list[dict]) -> str:
@@ -282,7 +285,9 @@ def _figures(exp, opts, records, out: Path) -> list[str]:
     if exp.name == "incline":
         return _bar_figure(records, opts, out, "incline.png", lambda r: r["outcome"]["progress_m"],
                            "forward progress (m)", "Incline")
-    return _pushes_figure(records, opts, out)
+    if exp.name == "pushes":
+        return _pushes_figure(records, opts, out)
+    return []
 
 
 # ----------------------------------------------------------------------------- report

@@ -90,6 +90,8 @@ def _write_manifest(out: Path, exp: Experiment, opts: Options) -> None:
 def _check_reachable(address: str, timeout: float) -> None:
     """A TCP connection to the scheduler within ``timeout`` s, else ExperimentError."""
     url = urlparse(address if "://" in address else f"tcp://{address}")
+    if url.scheme == "inproc":  # a cluster in this process (tests, notebooks)
+        return
     if url.scheme not in ("tcp", "tls") or not url.hostname or not url.port:
         raise ValueError(f"--scheduler must look like tcp://HOST:PORT, got {address!r}")
     try:
