@@ -56,9 +56,9 @@ def test_two_job_monte_carlo_on_in_process_cluster(cluster, tmp_path):
     for f in ("report.md", "results.json", "monte_carlo_hopper.png", "monte_carlo_quadruped.png"):
         assert (out / f).is_file(), f
     assert "| hopper |" in (out / "report.md").read_text()
-    # a rerun with the same folder skips the finished jobs
-    again = run_experiment("monte-carlo", out, options=opts, scheduler=cluster.scheduler_address, progress=False)
-    assert again["last_run"] is None and len(_lines(out)) == 2
+    # a rerun with the same folder skips the finished jobs: it never even connects to a scheduler
+    again = run_experiment("monte-carlo", out, options=opts, scheduler="tcp://127.0.0.1:1", progress=False)
+    assert again["jobs"] == 2 and len(_lines(out)) == 2 and again["last_run"] == res["last_run"]
 
 
 def test_failed_jobs_recorded_without_stopping_others(cluster, tmp_path, monkeypatch):

@@ -49,10 +49,12 @@ def _mc_table(records, plants, exp):
             rs = g.get((robot, p), [])
             done = [r for r in rs if r.get("status") == "done"]
             rec = sum(_ok(r) for r in done)
-            qr = [r["outcome"]["end_tracking"]["q_rms"] for r in done]
+            qr = [r["outcome"]["end_tracking"]["q_rms"] for r in done if _ok(r)]
+            falls = [r["outcome"]["fell_at_s"] for r in done if r["outcome"]["fell_at_s"] is not None]
             row[f"{p}: recovered"] = f"{rec} / {len(rs)}"
             row[f"{p}: job failures"] = len(rs) - len(done)
-            row[f"{p}: end q_rms median"] = float(np.median(qr)) if qr else None
+            row[f"{p}: end q_rms median (recovered)"] = float(np.median(qr)) if qr else None
+            row[f"{p}: falls (median time s)"] = f"{len(falls)} ({np.median(falls):.2f})" if falls else "0"
             row[f"{p}: wall s per job (median)"] = float(np.median([r["summary"]["wall_time_s"] for r in done])) if done else None
         row["paper (Fig. 7)"] = exp.paper.get(robot, "")
         rows.append(row)
@@ -202,17 +204,21 @@ def _mc_figures(records, opts, out: Path) -> list[str]:
         fig, ax = plt.subplots(2, len(opts.plants), figsize=(5 * len(opts.plants), 6), squeeze=False, sharex=True)
         for c, plant in enumerate(opts.plants):
             sub = [r for r in rs if r["job"]["plant"] == plant]
-            for r in sub:
+            for r in sorted(sub, key=_ok):  # recovered runs drawn last, on top
                 t = np.asarray(r["trajectory"]["t"])
                 q = np.asarray(r["trajectory"]["q"])
+                fell = r["outcome"].get("fell_at_s")
+                keep = t <= (fell + 0.3 if fell is not None else np.inf)  # a fallen run: until the fall
                 col = "tab:blue" if _ok(r) else "tab:red"
-                ax[0, c].plot(t, q[:, 1], color=col, lw=0.6, alpha=0.5)
-                ax[1, c].plot(t, q[:, 2], color=col, lw=0.6, alpha=0.5)
+                ax[0, c].plot(t[keep], q[keep, 1], color=col, lw=0.6, alpha=0.6)
+                ax[1, c].plot(t[keep], q[keep, 2], color=col, lw=0.6, alpha=0.6)
             if sub:
                 t = np.asarray(sub[0]["trajectory"]["t"])
                 ref = np.asarray(sub[0]["reference"])
                 ax[0, c].plot(t, ref[:, 1], "k--", lw=1.0, label="reference")
                 ax[1, c].plot(t, ref[:, 2], "k--", lw=1.0)
+                ax[0, c].set_ylim(min(0.0, ref[:, 1].min() - 0.2), ref[:, 1].max() + 0.5)
+                ax[1, c].set_ylim(-0.8, 0.8)
             n_ok = sum(_ok(r) for r in sub)
             ax[0, c].set_title(f"{robot}, {plant} plant: {n_ok} / {len(sub)} recovered")
             ax[0, c].set_ylabel("base height (m)")
@@ -314,6 +320,9 @@ def write_report(exp: Experiment, opts: Options, records: list[dict], out, *, wa
         md.append(f"- last run: {wall_time_s['jobs']} jobs in {wall_time_s['jobs_s']:.1f} s wall on "
                   f"{wall_time_s['threads']} worker thread(s)")
     md += ["", "## Results", "", _markdown(rows)]
+    if exp.name == "monte-carlo":
+        md += ["Recovered: no fall (the robot's FALL limits) and q rms against the reference over the last gait "
+               "period within the scenario's tracking bound (hopper 0.05, quadruped 0.03).", ""]
     for f in figs:
         md += [f"![{f}]({f})", ""]
     md += ["## Failed jobs", ""]

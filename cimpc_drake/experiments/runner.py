@@ -165,6 +165,11 @@ def run_experiment(name: str, out, *, options: Options | None = None, scheduler:
         wall = _run_jobs(exp, opts, out, records, submitted, pending_jobs, todo, scheduler, workers, timeout,
                          progress)
     planned = exp.plan(opts, records)
+    if wall is None and (out / "results.json").is_file():  # nothing ran: keep the last run's timing
+        try:
+            wall = json.loads((out / "results.json").read_text()).get("last_run")
+        except json.JSONDecodeError:
+            wall = None
     if report:
         from .report import write_report
 
