@@ -156,7 +156,10 @@ def payload_spec(robot: str, mass_kg: float, body: str = "torso"):
     if not (math.isfinite(mass_kg) and mass_kg >= 0):
         raise ValueError(f"payload mass_kg must be >= 0, got {mass_kg!r}")
     spec = get_robot(robot)
-    tree = ET.parse(model_path(spec.model_file))
+    source = model_path(spec.model_file)
+    for _, (prefix, uri) in ET.iterparse(source, events=("start-ns",)):  # keep e.g. drake: elements as they are
+        ET.register_namespace(prefix, uri)
+    tree = ET.parse(source)
     link = [e for e in tree.iter("link") if e.get("name") == body]
     if len(link) != 1:
         raise ValueError(f"payload body {body!r} is not a link of {spec.model_file}")
