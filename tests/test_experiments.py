@@ -153,6 +153,21 @@ def test_unreachable_scheduler_fails_fast(tmp_path, capsys):
         run_experiment("payload", tmp_path / "r", scheduler="tcp://127.0.0.1", progress=False)
 
 
+def test_silent_scheduler_port_fails_within_10_s(tmp_path):
+    """A port that accepts connections but never speaks Dask: a clear error, no hang."""
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(8)
+    try:
+        t0 = time.perf_counter()
+        with pytest.raises(ExperimentError, match="cannot connect to the Dask scheduler"):
+            run_experiment("payload", tmp_path / "p", scheduler=f"tcp://127.0.0.1:{srv.getsockname()[1]}",
+                           progress=False)
+        assert time.perf_counter() - t0 < 10
+    finally:
+        srv.close()
+
+
 def test_out_folder_of_another_experiment(tmp_path):
     from cimpc_drake.experiments.runner import _write_manifest
 

@@ -15,7 +15,26 @@ import numpy as np
 
 from .definitions import Experiment, Options, push_chain, PUSH_ROBOTS
 
-__all__ = ["write_report", "tables"]
+__all__ = ["write_report", "tables", "CRITERIA"]
+
+#: how each experiment judges a run (stated in the report)
+CRITERIA = {
+    "monte-carlo": "Recovered: no fall (the robot's FALL limits: base height, |pitch - nominal|) and q rms against "
+                   "the reference over the last gait period within the scenario's tracking bound (hopper 0.05, "
+                   "quadruped 0.03). Both plants start from the same drawn states.",
+    "terrains": "The planner plans on flat ground (contact-height heuristic, eq. 38, on); the simulated plant has "
+                "the terrain. Touchdowns: foot contacts (> 1 N) made before the fall or the end of the run. "
+                "Success: no fall and at least half the reference's forward progress.",
+    "payload": "The payload is a point mass at the torso's centre of mass in the simulated plant only; success is "
+               "the quadruped-forward scenario's own criterion (no fall, progress within 20 %, q rms <= 0.03).",
+    "incline": "The simulated ground rises at the incline from x = 0.3 m (planner: flat ground, contact-height "
+               "heuristic on). Walked: no fall (base height above the ground under it) and at least half the "
+               "reference's forward progress over the run.",
+    "pushes": "One push (a generalised impulse landing in one simulator step) per run; survived: no fall over the "
+              "run (pushbot: |theta| <= 1.2 rad and back within 0.05 rad at the end). The first impulse doubles "
+              "while survived (3 times at most), then bisection between the largest survived and the smallest "
+              "failed.",
+}
 
 
 def _fmt(v, digits=3):
@@ -313,16 +332,16 @@ def write_report(exp: Experiment, opts: Options, records: list[dict], out, *, wa
     }
     (out / "results.json").write_text(json.dumps(results, indent=1) + "\n")
     md = [f"# Experiment `{exp.name}`", "", exp.description + ".", "",
-          f"- jobs: {len(records)} finished ({len(failures)} failed); {exp.samples_meaning}: {exp.samples(opts)}; "
+          f"- jobs: {len(records)} finished ({len(failures)} failed); "
+          + (f"{exp.samples_meaning}: {exp.samples(opts)}; " if exp.samples_meaning != "unused" else "") +
           f"simulated duration per job: {exp.duration(opts):g} s; scale: {opts.scale:g}; seed: {opts.seed}; "
           f"plants: {', '.join(opts.plants)}"]
     if wall_time_s:
         md.append(f"- last run: {wall_time_s['jobs']} jobs in {wall_time_s['jobs_s']:.1f} s wall on "
                   f"{wall_time_s['threads']} worker thread(s)")
     md += ["", "## Results", "", _markdown(rows)]
-    if exp.name == "monte-carlo":
-        md += ["Recovered: no fall (the robot's FALL limits) and q rms against the reference over the last gait "
-               "period within the scenario's tracking bound (hopper 0.05, quadruped 0.03).", ""]
+    if exp.name in CRITERIA:
+        md += [CRITERIA[exp.name], ""]
     for f in figs:
         md += [f"![{f}]({f})", ""]
     md += ["## Failed jobs", ""]

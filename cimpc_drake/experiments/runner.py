@@ -12,6 +12,7 @@ import json
 import logging
 import os
 import socket
+import threading
 import time
 import uuid
 from dataclasses import asdict
@@ -25,7 +26,7 @@ __all__ = ["ExperimentError", "run_experiment", "load_records", "check_out_dir",
 
 MANIFEST = "experiment.json"
 RECORDS = "jobs.jsonl"
-CONNECT_TIMEOUT_S = 8.0
+CONNECT_TIMEOUT_S = 5.0  # s: the TCP check (4 s) plus the handshake stay within 10 s
 
 
 class ExperimentError(RuntimeError):
@@ -101,17 +102,38 @@ def _check_reachable(address: str, timeout: float) -> None:
         raise ExperimentError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
 
 
+def _client_within(address: str, seconds: float):
+    """A Client of ``address``, or ExperimentError after ``seconds`` (Dask's own connect timeout
+    does not cover a port that accepts connections but never answers the handshake)."""
+    from dask.distributed import Client
+
+    box: dict = {}
+
+    def target():
+        try:
+            box["client"] = Client(address, timeout=f"{seconds}s")
+        except BaseException as exc:  # noqa: BLE001 - reported below
+            box["error"] = exc
+
+    th = threading.Thread(target=target, daemon=True, name="cimpc-connect")
+    th.start()
+    th.join(seconds + 0.5)
+    if th.is_alive():
+        raise ExperimentError(f"cannot connect to the Dask scheduler at {address}: no Dask handshake within "
+                              f"{seconds:g} s (is it a Dask scheduler?)")
+    if "error" in box:
+        raise ExperimentError(f"cannot connect to the Dask scheduler at {address}: {box['error']}")
+    return box["client"]
+
+
 def connect(scheduler: str | None, workers: int | None):
     """(client, cluster): a Client of the scheduler at ``scheduler``, or of a new LocalCluster
     with ``workers`` single-threaded worker processes (None: one per core)."""
     from dask.distributed import Client, LocalCluster
 
     if scheduler:
-        _check_reachable(scheduler, CONNECT_TIMEOUT_S / 2)
-        try:
-            return Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s"), None
-        except (OSError, TimeoutError) as exc:
-            raise ExperimentError(f"cannot connect to the Dask scheduler at {scheduler}: {exc}") from None
+        _check_reachable(scheduler, 4.0)
+        return _client_within(scheduler, CONNECT_TIMEOUT_S), None
     n = workers or os.cpu_count() or 1
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # inherited by the worker processes
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
