@@ -31,7 +31,7 @@ def cluster():
     """An in-process LocalCluster: one worker thread in this process."""
     from dask.distributed import LocalCluster
 
-    c = LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None)
+    c = LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address="127.0.0.1:0")
     yield c
     c.close()
 
