@@ -50,7 +50,7 @@ class Experiment:
     description: str
     plan: Callable[[Options, dict], list[Job]]
     default_samples: int
-    default_duration: float
+    default_duration: float | None  # None: per job (terrains: long enough for 100 hops or steps)
     samples_meaning: str
     adaptive: bool = False
     paper: dict = field(default_factory=dict)
@@ -58,7 +58,7 @@ class Experiment:
     def samples(self, opts: Options) -> int:
         return self.default_samples if opts.samples is None else opts.samples
 
-    def duration(self, opts: Options) -> float:
+    def duration(self, opts: Options) -> float | None:
         return self.default_duration if opts.duration is None else float(opts.duration)
 
 
@@ -102,15 +102,29 @@ TERRAIN_SCENARIOS = {"hopper": "hopper-forward", "quadruped": "quadruped-forward
 TERRAIN_AMPLITUDE_MAX = {"sinusoid": 0.04, "steps": 0.04}
 
 
+#: touchdowns per gait cycle (hopper: one hop; biped: two steps; quadruped: four feet)
+TOUCHDOWNS_PER_CYCLE = {"hopper": 1, "biped": 2, "quadruped": 4}
+TERRAIN_TOUCHDOWNS = 100  # the paper's "up to 100" hops or steps
+
+
+def terrain_duration(robot: str) -> float:
+    """Simulated seconds for 100 hops or steps of ``robot`` on its reference gait (plus 1 s)."""
+    from cimpc_drake.planning.motions import load_reference
+
+    ref = load_reference({"hopper": "hopper_forward", "biped": "biped_walk", "quadruped": "quadruped_gait"}[robot])
+    return round(TERRAIN_TOUCHDOWNS / TOUCHDOWNS_PER_CYCLE[robot] * ref.T * ref.h + 1.0, 2)
+
+
 def _terrains_plan(opts: Options, records: dict) -> list[Job]:
     exp = EXPERIMENTS["terrains"]
-    n, duration = exp.samples(opts), exp.duration(opts)
+    n = exp.samples(opts)
     terrains = [{"terrain": "flat"}]
     for kind, amax in TERRAIN_AMPLITUDE_MAX.items():
         for k in range(1, n + 1):
             terrains.append({"terrain": kind, "amplitude": round(amax * opts.scale * k / n, 4)})
     jobs = []
     for robot, scenario in TERRAIN_SCENARIOS.items():
+        duration = exp.duration(opts) or terrain_duration(robot)
         for t in terrains:
             label = t["terrain"] + (f"-{t['amplitude']:g}" if "amplitude" in t else "")
             for plant in opts.plants:
@@ -207,7 +221,7 @@ EXPERIMENTS: dict[str, Experiment] = {
         paper={"hopper": "100 / 100 recover", "quadruped": "100 / 100 recover"}),
     "terrains": Experiment(
         "terrains", "hopper, quadruped, biped on unmodelled sinusoidal and piecewise-flat ground (Figs. 3-6, Table II)",
-        _terrains_plan, 2, 20.0, "amplitude levels per terrain kind",
+        _terrains_plan, 2, None, "amplitude levels per terrain kind",
         paper={"hopper": "0-24 cm surface heights, recovers from slips", "quadruped": "flat, sinusoid, piecewise",
                "biped": "+100 steps on flat and all terrains"}),
     "payload": Experiment(

@@ -112,19 +112,20 @@ def _heuristic_config(robot: str):
 def make_terrain(p: dict):
     """The simulated terrain of a ``terrain`` / ``incline`` perturbation (the planner keeps flat ground).
 
-    ``sinusoid``: z = a sin(2 pi (x - x0) / wavelength) from x0 on (a smooth start, flat before);
+    ``sinusoid``: z = a sin(2 pi (x - x0) / wavelength) (everywhere; the start is lifted so no foot
+    is below it);
     ``steps``: piecewise-flat, blocks of height a and length ``length`` every ``2 length``
     from x0; ``incline``: a ramp of ``degrees`` from x0; ``flat``."""
     from cimpc_drake.contact import terrain as T
 
     kind = p.get("terrain", "incline" if p.get("kind") == "incline" else "flat")
-    x0 = float(p.get("x0", 0.3))
+    x0 = float(p.get("x0", 0.3))  # scenario_hooks: 0.2 m ahead of the foremost foot
     xr = (-6.0, 12.0)
     if kind == "flat":
         return T.flat(0.0, x_range=xr)
     if kind == "sinusoid":
         a, w = float(p["amplitude"]), float(p.get("wavelength", 1.0))
-        # phase so that the ground is at 0 under the start (x = 0) and rises first
+        # zero at x0, rising after it
         return T.sinusoid(a, w, phase=-2 * math.pi * x0 / w, x_range=xr)
     if kind == "steps":
         a, length = float(p["amplitude"]), float(p.get("length", 0.4))
@@ -172,6 +173,28 @@ def payload_spec(robot: str, mass_kg: float, body: str = "torso"):
     return dataclasses.replace(spec, model_file=path)
 
 
+#: the shipped reference of each scenario the experiments use
+SCENARIO_REFERENCE = {"hopper-in-place": "hopper_in_place", "hopper-forward": "hopper_forward",
+                      "quadruped-forward": "quadruped_gait", "biped-walk": "biped_walk"}
+
+
+def _robot_spec(robot: str):
+    from cimpc_drake.robots import get_robot
+
+    return get_robot(robot)
+
+
+def _reference_start(scenario: str):
+    """(q0, v0, x of the contact points) of the scenario's reference start (knot 1, as build_gait)."""
+    from cimpc_drake.contact.model import PlantContactModel
+    from cimpc_drake.planning.motions import load_reference
+
+    ref = load_reference(SCENARIO_REFERENCE[scenario])
+    model = PlantContactModel.from_spec(_robot_spec(SCENARIO_ROBOT[scenario]))
+    q0 = np.array(ref.q[1], dtype=float)
+    return q0, (q0 - ref.q[0]) / ref.h, model.contact_positions(q0)[:, 0]
+
+
 def scenario_hooks(job: Job) -> dict:
     """Keyword arguments of the scenario builder for the job's perturbation."""
     p = job.perturbation
@@ -182,8 +205,17 @@ def scenario_hooks(job: Job) -> dict:
     if kind == "initial":
         return {"q0": np.asarray(p["q0"], dtype=float), "v0": np.asarray(p["v0"], dtype=float)}
     if kind in ("terrain", "incline"):
+        q0, v0, x_feet = _reference_start(job.scenario)
+        p = dict(p)
+        p.setdefault("x0", round(float(x_feet.max()) + 0.2, 3))  # terrain features start ahead of the feet
         terr = make_terrain(p)
-        return {"plant_terrain": lambda: terr, "config": _heuristic_config(robot)}
+        ground = terr.surface(_robot_spec(robot).contacts[0].surface)
+        lift = max(0.0, float(np.max(ground.height(x_feet))))  # no foot starts below the ground
+        if lift > 0:
+            q0 = q0.copy()
+            q0[_robot_spec(robot).position_names.index("base_z")] += lift
+        return {"plant_terrain": lambda: terr, "config": _heuristic_config(robot), "q0": q0, "v0": v0,
+                "_record": {"terrain_x0": p["x0"], "start_lift_m": lift}}
     if kind == "payload":
         return {"plant_spec": payload_spec(robot, float(p["mass_kg"]), p.get("body", "torso"))}
     if kind == "push":
@@ -313,6 +345,7 @@ def _execute(job: Job) -> dict:
     if job.scenario not in SCENARIOS:
         raise ValueError(f"scenario {job.scenario!r} is not known; known: {', '.join(SCENARIOS)}")
     hooks = scenario_hooks(job)
+    extra = hooks.pop("_record", {})
     sc = SCENARIOS[job.scenario](plant=job.plant, **hooks)
     res = run_scenario(sc, job.duration)
     if "plant_terrain" in hooks:
@@ -322,7 +355,7 @@ def _execute(job: Job) -> dict:
     traj = _trajectory(res, nq)
     ref_t = np.asarray(traj["t"])
     ref_q = sc.reference.q_at(np.round(ref_t / sc.reference.h).astype(int) + 1)
-    return {"summary": summary, "outcome": evaluate(job, res, sc), "trajectory": traj,
+    return {"summary": summary, "outcome": {**evaluate(job, res, sc), **extra}, "trajectory": traj,
             "reference": np.round(ref_q, 4).tolist()}
 
 

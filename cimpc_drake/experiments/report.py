@@ -37,6 +37,13 @@ CRITERIA = {
 }
 
 
+def _duration_text(exp, opts, records) -> str:
+    if exp.duration(opts) is not None:
+        return f"{exp.duration(opts):g} s"
+    ds = sorted({r["job"]["duration"] for r in records})
+    return ", ".join(f"{d:g}" for d in ds) + " s (per robot: 100 hops or steps)"
+
+
 def _fmt(v, digits=3):
     if v is None:
         return "-"
@@ -88,6 +95,8 @@ def _run_cell(r) -> str:
     o = r["outcome"]
     fell = o.get("fell_at_s")
     td = o.get("touchdowns")
+    if td is not None and td >= 100:
+        td = "100+"
     if fell is None:
         return f"{td} touchdowns, no fall" + ("" if o["ok"] else f" ({o['reason']})")
     return f"{td} touchdowns, fell at {fell:.2f} s"
@@ -334,7 +343,7 @@ def write_report(exp: Experiment, opts: Options, records: list[dict], out, *, wa
     md = [f"# Experiment `{exp.name}`", "", exp.description + ".", "",
           f"- jobs: {len(records)} finished ({len(failures)} failed); "
           + (f"{exp.samples_meaning}: {exp.samples(opts)}; " if exp.samples_meaning != "unused" else "") +
-          f"simulated duration per job: {exp.duration(opts):g} s; scale: {opts.scale:g}; seed: {opts.seed}; "
+          f"simulated duration per job: {_duration_text(exp, opts, records)}; scale: {opts.scale:g}; seed: {opts.seed}; "
           f"plants: {', '.join(opts.plants)}"]
     if wall_time_s:
         md.append(f"- last run: {wall_time_s['jobs']} jobs in {wall_time_s['jobs_s']:.1f} s wall on "

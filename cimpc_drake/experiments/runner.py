@@ -167,7 +167,7 @@ def run_experiment(name: str, out, *, options: Options | None = None, scheduler:
         raise ValueError(f"workers must be a positive integer, got {workers!r}")
     if timeout is not None and not (timeout > 0):
         raise ValueError(f"timeout must be positive, got {timeout!r}")
-    timeout = timeout or 60.0 + 40.0 * exp.duration(opts)
+    per_job_timeout = timeout  # None: from each job's duration
     out = Path(out)
     check_out_dir(out, exp, opts)
     out.mkdir(parents=True, exist_ok=True)
@@ -184,8 +184,8 @@ def run_experiment(name: str, out, *, options: Options | None = None, scheduler:
     pending_jobs = todo(planned)
     wall = None
     if pending_jobs:
-        wall = _run_jobs(exp, opts, out, records, submitted, pending_jobs, todo, scheduler, workers, timeout,
-                         progress)
+        wall = _run_jobs(exp, opts, out, records, submitted, pending_jobs, todo, scheduler, workers,
+                         per_job_timeout, progress)
     planned = exp.plan(opts, records)
     if wall is None and (out / "results.json").is_file():  # nothing ran: keep the last run's timing
         try:
@@ -216,7 +216,8 @@ def _run_jobs(exp, opts, out, records, submitted, first, todo, scheduler, worker
     def submit(jobs):
         for job in jobs:
             submitted[job.key] = job
-            fut = client.submit(run_job, job.to_dict(), timeout, key=f"cimpc-{exp.name}-{job.key}-{run_id}",
+            limit = timeout or 60.0 + 40.0 * job.duration
+            fut = client.submit(run_job, job.to_dict(), limit, key=f"cimpc-{exp.name}-{job.key}-{run_id}",
                                 pure=False, retries=0)
             futures[fut.key] = (fut, job)
             ac.add(fut)
