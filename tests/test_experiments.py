@@ -251,3 +251,22 @@ def test_run_job_never_raises():
     assert rec["status"] == "failed" and "no-such-scenario" in rec["error"]
     rec = run_job({"key": "y", "bad": 1})
     assert rec["status"] == "failed"
+
+
+@pytest.mark.parametrize("scenario", ["quadruped-forward", "biped-walk"])
+@pytest.mark.parametrize("terrain", ["sinusoid", "steps"])
+def test_terrain_hooks_start_above_the_unmodelled_ground(scenario, terrain):
+    from cimpc_drake.contact.model import PlantContactModel
+    from cimpc_drake.experiments.jobs import SCENARIO_ROBOT, scenario_hooks
+    from cimpc_drake.robots import get_robot
+
+    job = Job("k", "terrains", scenario, "lcp", 0, 1.0, {"kind": "terrain", "terrain": terrain, "amplitude": 0.04})
+    hooks = scenario_hooks(job)
+    spec = get_robot(SCENARIO_ROBOT[scenario])
+    ground = hooks["plant_terrain"]().surface("ground")
+    p = PlantContactModel.from_spec(spec).contact_positions(hooks["q0"])
+    gaps = p[:, 2] - 0.001 - ground.height(p[:, 0])
+    assert gaps.min() >= -1e-9  # no foot starts inside the ground
+    assert hooks["_record"]["terrain_x0"] == pytest.approx(p[:, 0].max() + 0.2, abs=1e-3)
+    assert hooks["config"].impact_threshold is not None  # the contact-height heuristic is on
+    assert ground.height(np.array([hooks["_record"]["terrain_x0"] + 0.2])).item() != 0.0  # the terrain is there
