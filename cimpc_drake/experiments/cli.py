@@ -54,6 +54,7 @@ def add_subparser(sub) -> argparse.ArgumentParser:
 
 
 def main(args) -> int:
+    """Run ``cimpc experiment`` with parsed ``args``; exit code 0, or 2 for bad input / no scheduler."""
     from .definitions import EXPERIMENTS, Options
     from .runner import ExperimentError, run_experiment
 

@@ -46,6 +46,8 @@ class Options:
 
 @dataclass(frozen=True)
 class Experiment:
+    """An experiment: its name, its job planner and defaults, the paper's figures to compare with."""
+
     name: str
     description: str
     plan: Callable[[Options, dict], list[Job]]
@@ -56,9 +58,11 @@ class Experiment:
     paper: dict = field(default_factory=dict)
 
     def samples(self, opts: Options) -> int:
+        """``--samples`` or the experiment's default."""
         return self.default_samples if opts.samples is None else opts.samples
 
     def duration(self, opts: Options) -> float | None:
+        """``--duration`` or the experiment's default (None: each job's own)."""
         return self.default_duration if opts.duration is None else float(opts.duration)
 
 
@@ -238,6 +242,7 @@ EXPERIMENTS: dict[str, Experiment] = {
 
 
 def get_experiment(name: str) -> Experiment:
+    """The experiment called ``name`` (ValueError listing the known names otherwise)."""
     if name not in EXPERIMENTS:
         raise ValueError(f"unknown experiment {name!r}; known: {', '.join(EXPERIMENTS)}")
     return EXPERIMENTS[name]

@@ -186,6 +186,7 @@ def _pushes_table(records, plants, exp, opts: Options):
 
 
 def tables(exp: Experiment, opts: Options, records: list[dict]) -> list[dict]:
+    """The rows of the experiment's results table (one dict per row, columns in order)."""
     plants = list(opts.plants)
     if exp.name == "monte-carlo":
         return _mc_table(records, plants, exp)
