@@ -270,3 +270,21 @@ def test_terrain_hooks_start_above_the_unmodelled_ground(scenario, terrain):
     assert hooks["_record"]["terrain_x0"] == pytest.approx(p[:, 0].max() + 0.2, abs=1e-3)
     assert hooks["config"].impact_threshold is not None  # the contact-height heuristic is on
     assert ground.height(np.array([hooks["_record"]["terrain_x0"] + 0.2])).item() != 0.0  # the terrain is there
+
+
+def test_touchdowns_ignore_contact_chatter():
+    from types import SimpleNamespace
+
+    from cimpc_drake.experiments.jobs import touchdowns
+    from cimpc_drake.robots import get_robot
+
+    t = np.arange(0, 2.0, 0.005)
+    f = np.zeros((len(t), 3))
+    for start in (0.2, 1.0):  # two stance phases, the first chattering for 20 ms at its start
+        f[(t >= start) & (t < start + 0.3), 0] = 50.0
+    f[(t >= 0.205) & (t < 0.215), 0] = 0.0
+    res = SimpleNamespace(t=t, forces=f)
+    spec = get_robot("hopper")
+    assert touchdowns(res, spec) == 2
+    assert touchdowns(res, spec, until=0.9) == 1
+    assert touchdowns(res, spec, min_air=0.0) == 3

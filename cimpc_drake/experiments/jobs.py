@@ -34,6 +34,7 @@ IMPACT_THRESHOLD = 0.05
 #: trajectory samples kept per simulated second in a record (for the figures)
 TRAJECTORY_HZ = 50.0
 CONTACT_FORCE_MIN = 1.0  # N: a contact carrying more is "in contact" (touchdown counting)
+MIN_AIR_S = 0.05  # s: a foot must be off the ground this long before its next touchdown counts
 
 
 class JobTimeout(Exception):
@@ -263,21 +264,29 @@ def _ground_under(res, spec, q) -> np.ndarray:
     return surf.height(x) if hasattr(surf, "height") else 0.0
 
 
-def touchdowns(res, spec, until: float | None = None) -> int:
-    """Touchdowns of the robot's feet (contacts grouped by frame) up to ``until`` s."""
+def touchdowns(res, spec, until: float | None = None, min_air: float = MIN_AIR_S) -> int:
+    """Touchdowns of the robot's feet (contacts grouped by frame) up to ``until`` s: a foot
+    carrying > CONTACT_FORCE_MIN after at least ``min_air`` s without (contact chatter is one)."""
     if res.forces is None:
         return 0
     nc = len(spec.contacts)
     f = res.forces[:, :nc]
     t = res.t[: len(f)]
     if until is not None:
-        f = f[t < until]
+        f, t = f[t < until], t[t < until]
     frames = sorted({c.frame for c in spec.contacts})
     count = 0
     for fr in frames:
         idx = [i for i, c in enumerate(spec.contacts) if c.frame == fr]
         on = (f[:, idx] > CONTACT_FORCE_MIN).any(axis=1)
-        count += int(np.sum(on[1:] & ~on[:-1]))
+        last_on = -np.inf
+        was_on = False
+        for k in range(len(on)):  # post-processing of a logged run, not the online path
+            if on[k] and not was_on and t[k] - last_on >= min_air:
+                count += 1
+            if on[k]:
+                last_on = t[k]
+            was_on = bool(on[k])
     return count
 
 
