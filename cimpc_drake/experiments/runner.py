@@ -137,7 +137,7 @@ def connect(scheduler: str | None, workers: int | None):
     n = workers or os.cpu_count() or 1
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # inherited by the worker processes
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0",
-                           silence_logs=logging.ERROR)
+                           silence_logs=logging.CRITICAL)
     return Client(cluster), cluster
 
 
