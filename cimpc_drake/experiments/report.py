@@ -23,7 +23,7 @@ CRITERIA = {
                    "the reference over the last gait period within the scenario's tracking bound (hopper 0.05, "
                    "quadruped 0.03). Both plants start from the same drawn states.",
     "terrains": "The planner plans on flat ground (contact-height heuristic, eq. 38, on); the simulated plant has "
-                "the terrain. Touchdowns: foot contacts (> 1 N) made before the fall or the end of the run. "
+                "the terrain. Touchdowns: foot contacts (> 1 N, after at least 50 ms off the ground) made before the fall or the end of the run. "
                 "Success: no fall and at least half the reference's forward progress.",
     "payload": "The payload is a point mass at the torso's centre of mass in the simulated plant only; success is "
                "the quadruped-forward scenario's own criterion (no fall, progress within 20 %, q rms <= 0.03).",
