@@ -48,7 +48,8 @@ def add_subparser(sub) -> argparse.ArgumentParser:
     ex.add_argument("--timeout", type=_positive_float, default=None,
                     help="wall-time limit per job in s (default 60 + 40 x duration)")
     ex.add_argument("--retry-failed", action="store_true", help="rerun the jobs recorded as failed")
-    ex.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ex.add_argument("--no-progress", "--quiet", "-q", dest="no_progress", action="store_true",
+                    help="no progress bar (drawn only on a terminal anyway)")
     ex.set_defaults(fn=main)
     return ex
 

@@ -12,6 +12,7 @@ import json
 import logging
 import os
 import socket
+import sys
 import threading
 import time
 import uuid
@@ -156,6 +157,7 @@ def run_experiment(name: str, out, *, options: Options | None = None, scheduler:
         scheduler: ``tcp://HOST:PORT`` of a running Dask scheduler (None: a LocalCluster).
         workers: LocalCluster worker processes (None: one per core); ignored with ``scheduler``.
         timeout: wall-time limit (s) per job (None: 60 s + 40 x the simulated duration).
+        progress: a tqdm bar (done, failed, running, queued) on stderr when it is a terminal.
         retry_failed: also rerun jobs recorded as failed.
     Raises:
         ValueError: unknown name, bad options, a folder of another experiment.
@@ -209,7 +211,9 @@ def _run_jobs(exp, opts, out, records, submitted, first, todo, scheduler, worker
     client, cluster = connect(scheduler, workers)
     threads = sum(client.nthreads().values()) or 1
     futures = {}
-    bar = tqdm(total=len(first), desc=exp.name, unit="job", disable=not progress, dynamic_ncols=True)
+    on_terminal = getattr(sys.stderr, "isatty", lambda: False)()
+    bar = tqdm(total=len(first), desc=exp.name, unit="job", disable=not (progress and on_terminal),
+               dynamic_ncols=True, file=sys.stderr)
     done = failed = 0
     run_id = uuid.uuid4().hex[:8]
 
