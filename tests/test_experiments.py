@@ -206,7 +206,7 @@ def test_push_bisection_chain():
 def test_quadruped_start_feet_on_ground():
     from cimpc_drake.contact.model import PlantContactModel
     from cimpc_drake.experiments.perturb import quadruped_start
-    from cimpc_drake.planning.motions import load_reference
+    from cimpc_drake.experiments.compat import load_reference
     from cimpc_drake.robots import get_robot
 
     ref = load_reference("quadruped_gait")
@@ -222,7 +222,7 @@ def test_quadruped_start_feet_on_ground():
 
 def test_hopper_start_ranges_scale():
     from cimpc_drake.experiments.perturb import hopper_start
-    from cimpc_drake.planning.motions import load_reference
+    from cimpc_drake.experiments.compat import load_reference
 
     ref = load_reference("hopper_in_place")
     rng = np.random.default_rng(0)

@@ -74,7 +74,7 @@ MC_Q_RMS_MAX = {"hopper": 0.05, "quadruped": 0.03}
 
 def _mc_plan(opts: Options, records: dict) -> list[Job]:
     from cimpc_drake.contact.model import PlantContactModel
-    from cimpc_drake.planning.motions import load_reference
+    from .compat import load_reference
     from cimpc_drake.robots import get_robot
 
     from .perturb import hopper_start, quadruped_start
@@ -113,7 +113,7 @@ TERRAIN_TOUCHDOWNS = 100  # the paper's "up to 100" hops or steps
 
 def terrain_duration(robot: str) -> float:
     """Simulated seconds for 100 hops or steps of ``robot`` on its reference gait (plus 1 s)."""
-    from cimpc_drake.planning.motions import load_reference
+    from .compat import load_reference
 
     ref = load_reference({"hopper": "hopper_forward", "biped": "biped_walk", "quadruped": "quadruped_gait"}[robot])
     return round(TERRAIN_TOUCHDOWNS / TOUCHDOWNS_PER_CYCLE[robot] * ref.T * ref.h + 1.0, 2)

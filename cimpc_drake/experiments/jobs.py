@@ -10,7 +10,6 @@ record with ``status = "failed"`` and the error.
 from __future__ import annotations
 
 import ctypes
-import importlib
 import math
 import os
 import socket
@@ -95,19 +94,14 @@ def _deadline(seconds: float | None):
 
 
 # ----------------------------------------------------------------------------- hooks
-def _robot_module(robot: str):
-    return importlib.import_module(f"cimpc_drake.robots.{robot}")
-
-
 def _heuristic_config(robot: str):
     """The robot's CI-MPC settings with the contact-height heuristic (eq. 38) on."""
-    from cimpc_drake.systems.cimpc_controller import CiMpcConfig
+    from .compat import controller_config
 
-    settings = dict(_robot_module(robot).CONTROLLER)
-    settings.setdefault("impact_threshold", IMPACT_THRESHOLD)
-    if settings["impact_threshold"] is None:
-        settings["impact_threshold"] = IMPACT_THRESHOLD
-    return CiMpcConfig(**settings)
+    cfg = controller_config(robot)
+    if cfg.impact_threshold is None:
+        cfg = controller_config(robot, impact_threshold=IMPACT_THRESHOLD)
+    return cfg
 
 
 def make_terrain(p: dict):
@@ -188,7 +182,7 @@ def _robot_spec(robot: str):
 def _reference_start(scenario: str):
     """(q0, v0, x of the contact points) of the scenario's reference start (knot 1, as build_gait)."""
     from cimpc_drake.contact.model import PlantContactModel
-    from cimpc_drake.planning.motions import load_reference
+    from .compat import load_reference
 
     ref = load_reference(SCENARIO_REFERENCE[scenario])
     model = PlantContactModel.from_spec(_robot_spec(SCENARIO_ROBOT[scenario]))
@@ -241,12 +235,19 @@ def fall_time(res, robot: str) -> tuple[float | None, str]:
     if robot == "pushbot":
         bad = np.abs(q[:, 0]) > 1.2
         return (float(res.t[np.argmax(bad)]), "pole fell (|theta| > 1.2 rad)") if bad.any() else (None, "")
-    fall = getattr(_robot_module(robot), "FALL", {"height_min": 0.0, "pitch_max": np.inf})
+    from .compat import fall_limits
+
+    fall = fall_limits(robot)
+    if fall is None:
+        return None, ""
     names = spec.position_names
-    att = [names.index(a) for a in fall.get("attitude", ("base_pitch",))]
-    dev = np.abs(q[:, att] - np.asarray(spec.q_nominal, dtype=float)[att]).max(axis=1)
-    bad_att = dev >= fall["pitch_max"]
-    bad_z = q[:, names.index("base_z")] <= fall["height_min"] + _ground_under(res, spec, q)
+    att = [names.index(a) for a in fall["attitude"]]
+    if att:
+        dev = np.abs(q[:, att] - np.asarray(spec.q_nominal, dtype=float)[att]).max(axis=1)
+        bad_att = dev >= fall["attitude_max"]
+    else:
+        bad_att = np.zeros(len(q), dtype=bool)
+    bad_z = q[:, names.index(fall["height"])] <= fall["height_min"] + _ground_under(res, spec, q)
     bad = bad_att | bad_z
     if not bad.any():
         return None, ""

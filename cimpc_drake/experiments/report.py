@@ -19,7 +19,7 @@ __all__ = ["write_report", "tables", "CRITERIA"]
 
 #: how each experiment judges a run (stated in the report)
 CRITERIA = {
-    "monte-carlo": "Recovered: no fall (the robot's FALL limits: base height, |pitch - nominal|) and q rms against "
+    "monte-carlo": "Recovered: no fall (the robot's fall limits: base height, |pitch - nominal|) and q rms against "
                    "the reference over the last gait period within the scenario's tracking bound (hopper 0.05, "
                    "quadruped 0.03). Both plants start from the same drawn states.",
     "terrains": "The planner plans on flat ground (contact-height heuristic, eq. 38, on); the simulated plant has "
