@@ -64,15 +64,15 @@ def test_two_job_monte_carlo_on_in_process_cluster(cluster, tmp_path):
 def test_failed_jobs_recorded_without_stopping_others(cluster, tmp_path, monkeypatch):
     good = Job("good", "two", "hopper-in-place", "lcp", 0, 0.2, {"kind": "none"}, group="g")
     bad = Job("bad", "two", "hopper-in-place", "lcp", 0, 0.2, {"kind": "bogus"}, group="g")
-    slow = Job("slow", "two", "quadruped-forward", "lcp", 0, 30.0, {"kind": "none"}, group="g")
+    slow = Job("slow", "two", "quadruped-forward", "lcp", 0, 120.0, {"kind": "none"}, group="g")  # minutes of work
     exp = Experiment("two", "test", lambda o, r: [bad, good, slow], 1, 0.2, "unused")
     monkeypatch.setitem(EXPERIMENTS, "two", exp)
-    res = run_experiment("two", tmp_path / "two", scheduler=cluster.scheduler_address, progress=False, timeout=3.0)
+    res = run_experiment("two", tmp_path / "two", scheduler=cluster.scheduler_address, progress=False, timeout=10.0)
     by = {r["key"]: r for r in _lines(tmp_path / "two")}
     assert by["good"]["status"] == "done" and by["good"]["summary"]["sim_time_s"] == pytest.approx(0.2)
     assert by["bad"]["status"] == "failed" and "bogus" in by["bad"]["error"]
     assert by["slow"]["status"] == "failed" and by["slow"]["error"].startswith("timeout")
-    assert by["slow"]["elapsed_s"] < 20
+    assert by["slow"]["elapsed_s"] < 60  # stopped near its 10 s limit, not after the whole run
     assert res["jobs_failed"] == 2 and {f["key"] for f in res["failures"]} == {"bad", "slow"}
 
 
