@@ -74,7 +74,8 @@ def check_against_finite_differences(model, spec, terrain, q, plant, context):
             np.testing.assert_allclose(t.P[d * i + 2 * k + 1], -(tk @ dp[i]), rtol=0, atol=1e-6)
 
 
-@pytest.fixture(scope="module", params=sorted(robot_names()))
+# the Go1 models have their own tests (a quaternion base; a planning model that is not a plant)
+@pytest.fixture(scope="module", params=sorted(set(robot_names()) - {"go1", "go1_point_foot"}))
 def robot(request):
     spec = get_robot(request.param)
     return spec, PlantContactModel.from_spec(spec)

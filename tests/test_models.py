@@ -30,7 +30,7 @@ REFERENCES = Path(__file__).resolve().parents[1].parent / "shared" / "references
 
 
 def test_registry_lists_all_robots():
-    assert set(robot_names()) == set(EXPECTED)
+    assert set(robot_names()) == set(EXPECTED) | {"go1", "go1_point_foot"}  # Go1: tests/test_go1_*.py
     for name in robot_names():
         assert get_robot(name) is ROBOTS[name]
         assert get_robot(name).name == name

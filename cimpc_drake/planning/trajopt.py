@@ -273,8 +273,17 @@ def model_hash(spec) -> str:
 
 
 def total_mass(model) -> float:
-    """Total mass of a PlantContactModel's plant (kg)."""
+    """Total mass of a PlantContactModel's plant (kg), or a model's own ``total_mass``."""
+    if hasattr(model, "total_mass"):  # models that are not plants (the point-foot model)
+        return float(model.total_mass)
     return float(model.plant.CalcTotalMass(model.context))
+
+
+def position_limits(model) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) configuration bounds: the plant's joint limits, or a model's ``position_limits()``."""
+    if hasattr(model, "position_limits"):
+        return model.position_limits()
+    return model.plant.GetPositionLowerLimits(), model.plant.GetPositionUpperLimits()
 
 
 def make_model(motion: MotionSpec):
@@ -284,6 +293,8 @@ def make_model(motion: MotionSpec):
 
     spec = get_robot(motion.robot)
     terrain = None if motion.terrain is None else motion.terrain()
+    if hasattr(spec, "contact_model"):  # a planning model that is not a plant (go1_point_foot)
+        return spec, spec.contact_model(terrain=terrain, friction=motion.friction)
     return spec, PlantContactModel.from_spec(spec, terrain=terrain, friction=motion.friction)
 
 
@@ -474,8 +485,8 @@ class TrajectoryOptimizer:
         for k in ("gamma", "beta", "psi", "sphi", "eta", "spsi"):
             prog.AddBoundingBoxConstraint(0.0, np.inf, V[k].reshape(-1))
         # configuration bounds
-        lo = model.plant.GetPositionLowerLimits() if m.q_lower is None else _per(m.q_lower, nq, "q_lower")
-        hi = model.plant.GetPositionUpperLimits() if m.q_upper is None else _per(m.q_upper, nq, "q_upper")
+        lo = position_limits(model)[0] if m.q_lower is None else _per(m.q_lower, nq, "q_lower")
+        hi = position_limits(model)[1] if m.q_upper is None else _per(m.q_upper, nq, "q_upper")
         prog.AddBoundingBoxConstraint(np.tile(lo, T + 2), np.tile(hi, T + 2), Q.reshape(-1))
         if m.u_lower is not None or m.u_upper is not None:
             ul = np.full(nu, -np.inf) if m.u_lower is None else _per(m.u_lower, nu, "u_lower") * h

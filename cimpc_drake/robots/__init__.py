@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 from cimpc_drake.robots import biped, hopper, hopper3d, pushbot, quadruped
+from cimpc_drake.robots import go1, go1_point_foot  # the Go1: full plant and its point-foot planning model
 from cimpc_drake.robots.spec import RobotSpec
 
 __all__ = ["ROBOTS", "RobotSpec", "get_robot", "robot_names"]
@@ -15,6 +16,7 @@ __all__ = ["ROBOTS", "RobotSpec", "get_robot", "robot_names"]
 ROBOTS: dict[str, RobotSpec] = {
     m.SPEC.name: m.SPEC for m in (pushbot, hopper, hopper3d, quadruped, biped)
 }
+ROBOTS.update({m.SPEC.name: m.SPEC for m in (go1, go1_point_foot)})
 
 
 def robot_names() -> tuple[str, ...]:

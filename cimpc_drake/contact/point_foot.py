@@ -1,0 +1,305 @@
+"""The paper's point-foot quadruped planning model (§V-B "Point-foot model", Table V).
+
+A single rigid body with four point feet (the reference implementation's
+"centroidal quadruped"), as a :class:`~cimpc_drake.contact.model.ContactModel`
+with analytic terms:
+
+* q = (p_b, θ, p_1, p_2, p_3, p_4) ∈ R¹⁸: body centre-of-mass position (world),
+  body Euler angles θ = (θ₁, θ₂, θ₃) with R(θ) = R_z(θ₁) R_y(θ₂) R_x(θ₃)
+  (the reference's ``euler_rotation_matrix``; θ₂ is the pitch), and the four
+  foot points (world), in the order FL, FR, RL, RR;
+* u = (f_1, …, f_4) ∈ R¹²: the force each leg exerts on the body at its foot
+  point (world frame); the foot receives −f_i (the leg is massless);
+* M = blkdiag(m_b I₃, I_b, m_f I₁₂) (constant);
+* C(q, v) = (m_b g e_z, ω × I_b ω, m_f g e_z ×4) + D v with ω = θ̇ (the
+  reference's gyroscopic term on the Euler rates) and D = diag(d_p I₃, d_θ I₃,
+  d_f I₁₂) an optional linear damping;
+* B(q) = [I I I I; Rᵀ[r₁]× … Rᵀ[r₄]×; −I₁₂], r_i = p_i − p_b;
+* each contact pairs a foot with a terrain surface: φ = surface.φ(p_i) − radius,
+  N, Jn, P the surface's gradient, normal and tangents (d = 4) on the foot's
+  three coordinates.
+
+Parameters: :class:`PointFootParams`; :func:`reference_params` are the
+reference implementation's (13.5 kg body, inertia diag(0.178533, 0.377999,
+0.456542), 0.2 kg feet, μ = 0.3, damping 10 / 30 / 10); the Go1's are derived
+from its full plant by :func:`cimpc_drake.robots.go1_point_foot.derive_params`.
+numpy only (no Drake).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cimpc_drake.contact.model import ContactTerms, _vector
+from cimpc_drake.contact.terrain import Terrain
+
+__all__ = ["PointFootParams", "FootContact", "PointFootModel", "euler_rotation", "reference_params",
+           "FEET", "GRAVITY"]
+
+FEET = ("FL", "FR", "RL", "RR")
+GRAVITY = 9.81
+
+
+def _positive(name: str, value) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a positive number, got {value!r}") from None
+    if not math.isfinite(x) or x <= 0:
+        raise ValueError(f"{name} must be a positive number, got {value!r}")
+    return x
+
+
+def _nonneg(name: str, value) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number >= 0, got {value!r}") from None
+    if not math.isfinite(x) or x < 0:
+        raise ValueError(f"{name} must be a number >= 0, got {value!r}")
+    return x
+
+
+@dataclass(frozen=True)
+class PointFootParams:
+    """Physical parameters of the point-foot model.
+
+    Attributes:
+        body_mass: m_b (kg).
+        body_inertia: I_b (3x3, body frame, about the body CoM), as nested tuples.
+        foot_mass: m_f (kg) of each foot.
+        friction: μ.
+        damping: (d_p, d_θ, d_f) linear damping on body translation (N·s/m),
+            orientation (N·m·s) and feet (N·s/m).
+        foot_radius: contact radius of a foot (m; the gap is surface.φ − radius).
+        gravity: g (m/s²).
+    """
+
+    body_mass: float
+    body_inertia: tuple
+    foot_mass: float
+    friction: float
+    damping: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    foot_radius: float = 0.0
+    gravity: float = GRAVITY
+
+    def __post_init__(self):
+        object.__setattr__(self, "body_mass", _positive("body_mass", self.body_mass))
+        object.__setattr__(self, "foot_mass", _positive("foot_mass", self.foot_mass))
+        object.__setattr__(self, "friction", _positive("friction", self.friction))
+        object.__setattr__(self, "gravity", _positive("gravity", self.gravity))
+        object.__setattr__(self, "foot_radius", _nonneg("foot_radius", self.foot_radius))
+        try:
+            I = np.asarray(self.body_inertia, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"body_inertia must be a 3x3 matrix, got {self.body_inertia!r}") from None
+        if I.shape == (3,):
+            I = np.diag(I)
+        if I.shape != (3, 3) or not np.all(np.isfinite(I)) or not np.allclose(I, I.T, atol=1e-12):
+            raise ValueError(f"body_inertia must be a finite symmetric 3x3 matrix (or its diagonal), got {I}")
+        if np.linalg.eigvalsh(I).min() <= 0:
+            raise ValueError("body_inertia must be positive definite")
+        object.__setattr__(self, "body_inertia", tuple(map(tuple, I.tolist())))
+        try:
+            d = tuple(_nonneg("damping", x) for x in self.damping)
+        except TypeError:
+            raise ValueError(f"damping must be 3 numbers >= 0, got {self.damping!r}") from None
+        if len(d) != 3:
+            raise ValueError(f"damping must be 3 numbers >= 0 (translation, orientation, feet), got {self.damping!r}")
+        object.__setattr__(self, "damping", d)
+
+    @property
+    def inertia(self) -> np.ndarray:
+        return np.array(self.body_inertia)
+
+    @property
+    def total_mass(self) -> float:
+        return self.body_mass + 4 * self.foot_mass
+
+
+def reference_params() -> PointFootParams:
+    """The reference implementation's centroidal quadruped (for the published references)."""
+    return PointFootParams(body_mass=13.5, body_inertia=(0.178533, 0.377999, 0.456542), foot_mass=0.2,
+                           friction=0.3, damping=(10.0, 30.0, 10.0), foot_radius=0.0)
+
+
+@dataclass(frozen=True)
+class FootContact:
+    """Foot ``foot`` (index 0..3 into FL, FR, RL, RR) against terrain surface ``surface``."""
+
+    foot: int
+    surface: str = "ground"
+
+    def __post_init__(self):
+        if not isinstance(self.foot, (int, np.integer)) or isinstance(self.foot, bool) or not 0 <= self.foot < 4:
+            raise ValueError(f"foot must be an index 0..3 (FL, FR, RL, RR), got {self.foot!r}")
+        if not isinstance(self.surface, str) or not self.surface:
+            raise ValueError(f"surface must be a non-empty surface name, got {self.surface!r}")
+
+    @property
+    def name(self) -> str:
+        return f"{FEET[self.foot]}_{self.surface}"
+
+
+def euler_rotation(theta) -> np.ndarray:
+    """R(θ) = R_z(θ₁) R_y(θ₂) R_x(θ₃) (body to world)."""
+    a, b, c = theta
+    ca, sa, cb, sb, cc, sc = math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(c), math.sin(c)
+    return np.array([
+        [ca * cb, ca * sb * sc - sa * cc, ca * sb * cc + sa * sc],
+        [sa * cb, sa * sb * sc + ca * cc, sa * sb * cc - ca * sc],
+        [-sb, cb * sc, cb * cc],
+    ])
+
+
+def _skew(r: np.ndarray) -> np.ndarray:
+    x, y, z = r
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+class PointFootModel:
+    """:class:`~cimpc_drake.contact.model.ContactModel` of the point-foot quadruped (module docstring).
+
+    Args:
+        params: :class:`PointFootParams`.
+        terrain: the :class:`Terrain`.
+        contacts: :class:`FootContact` s in contact order (default: the four feet on "ground").
+        position_lower, position_upper: optional (18,) bounds on q used by the
+            trajectory optimiser (default ±inf; no joint-limit constraints in the dynamics).
+
+    Attributes: nq = 18, nv = 18, nu = 12, nc, friction, friction_directions = 4, nl = 0,
+    params, terrain, contacts, position_names, input_names, contact_names, planar = False.
+    """
+
+    nq = 18
+    nv = 18
+    nu = 12
+    friction_directions = 4
+    nl = 0
+    planar = False
+
+    def __init__(self, params: PointFootParams, terrain: Terrain, contacts: Sequence[FootContact] | None = None,
+                 *, position_lower=None, position_upper=None):
+        if not isinstance(params, PointFootParams):
+            raise ValueError(f"params must be PointFootParams, got {type(params).__name__}")
+        if not isinstance(terrain, Terrain):
+            raise ValueError(f"terrain must be a Terrain, got {type(terrain).__name__}")
+        contacts = tuple(FootContact(i) for i in range(4)) if contacts is None else tuple(contacts)
+        if not contacts:
+            raise ValueError("contacts must not be empty")
+        for c in contacts:
+            if not isinstance(c, FootContact):
+                raise ValueError(f"contacts must be FootContact objects, got {type(c).__name__}")
+            if c.surface not in terrain:
+                raise ValueError(f"contact {c.name!r}: surface {c.surface!r} is not in the terrain "
+                                 f"(surfaces: {', '.join(terrain.names)})")
+        names = [c.name for c in contacts]
+        if len(set(names)) != len(names):
+            raise ValueError(f"contacts: duplicate foot/surface pairs {names}")
+        self.params, self.terrain, self.contacts = params, terrain, contacts
+        self.nc = len(contacts)
+        self.friction = params.friction
+        self.contact_names = tuple(names)
+        self.position_names = ("body_x", "body_y", "body_z", "body_yaw", "body_pitch", "body_roll") + tuple(
+            f"{f}_{a}" for f in FEET for a in "xyz")
+        self.input_names = tuple(f"{f}_f{a}" for f in FEET for a in "xyz")
+        lo = np.full(18, -np.inf) if position_lower is None else _vector("position_lower", position_lower, 18) \
+            if np.all(np.isfinite(position_lower)) else np.asarray(position_lower, float)
+        hi = np.full(18, np.inf) if position_upper is None else np.asarray(position_upper, float)
+        if lo.shape != (18,) or hi.shape != (18,) or np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo > hi):
+            raise ValueError("position_lower/position_upper must be (18,) bounds with lower <= upper")
+        self.position_lower, self.position_upper = lo, hi
+        m_b, m_f = params.body_mass, params.foot_mass
+        self._I = params.inertia
+        self._M = np.zeros((18, 18))
+        self._M[:3, :3] = m_b * np.eye(3)
+        self._M[3:6, 3:6] = self._I
+        self._M[6:, 6:] = m_f * np.eye(12)
+        g = params.gravity
+        self._G = np.zeros(18)
+        self._G[2] = m_b * g
+        self._G[8::3] = m_f * g
+        dp, dth, df = params.damping
+        self._D = np.concatenate([np.full(3, dp), np.full(3, dth), np.full(12, df)])
+        self._feet = np.array([c.foot for c in contacts])
+        self._surface_groups = []
+        for s in dict.fromkeys(c.surface for c in contacts):
+            idx = np.array([i for i, c in enumerate(contacts) if c.surface == s])
+            self._surface_groups.append((terrain.surface(s), idx))
+        # translational Jacobians: selection of each contact's foot coordinates
+        self._Jp = np.zeros((self.nc, 3, 18))
+        for i, f in enumerate(self._feet):
+            self._Jp[i, :, 6 + 3 * f:9 + 3 * f] = np.eye(3)
+
+    def __repr__(self) -> str:
+        return f"PointFootModel(nc={self.nc}, friction={self.friction}, surfaces={self.terrain.names})"
+
+    @property
+    def total_mass(self) -> float:
+        """m_b + 4 m_f (kg)."""
+        return self.params.total_mass
+
+    def position_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) bounds on q for the trajectory optimiser."""
+        return self.position_lower.copy(), self.position_upper.copy()
+
+    # ----------------------------------------------------------------- kinematics
+    @staticmethod
+    def feet(q: np.ndarray) -> np.ndarray:
+        """Foot positions (4, 3)."""
+        return np.asarray(q[6:18], dtype=float).reshape(4, 3)
+
+    def contact_positions(self, q) -> np.ndarray:
+        """World positions (nc, 3) of the contact feet at ``q``."""
+        q = _vector("q", q, 18)
+        return self.feet(q)[self._feet]
+
+    def input_matrix(self, q) -> np.ndarray:
+        """B(q) (18, 12)."""
+        q = np.asarray(q, dtype=float)
+        R = euler_rotation(q[3:6])
+        B = np.zeros((18, 12))
+        pb = q[:3]
+        for k in range(4):
+            B[:3, 3 * k:3 * k + 3] = np.eye(3)
+            B[3:6, 3 * k:3 * k + 3] = R.T @ _skew(q[6 + 3 * k:9 + 3 * k] - pb)
+            B[6 + 3 * k:9 + 3 * k, 3 * k:3 * k + 3] = -np.eye(3)
+        return B
+
+    def bias(self, q, v) -> np.ndarray:
+        """C(q, v) = gravity + ω × I ω + D v (18,)."""
+        w = np.asarray(v[3:6], dtype=float)
+        C = self._G + self._D * v
+        C[3:6] += np.cross(w, self._I @ w)
+        return C
+
+    # ----------------------------------------------------------------- ContactModel
+    def evaluate(self, q, v=None) -> ContactTerms:
+        """All :class:`ContactTerms` at ``q`` and ``v`` (zeros when None)."""
+        q = _vector("q", q, 18)
+        v = np.zeros(18) if v is None else _vector("v", v, 18)
+        nc = self.nc
+        p = self.feet(q)[self._feet]
+        phi = np.empty(nc)
+        W = np.empty((nc, 4, 3))  # rows: grad, normal, t1, t2
+        for surface, idx in self._surface_groups:
+            ps = p[idx]
+            phi[idx] = surface.phi(ps)
+            W[idx, 0] = surface.grad(ps)
+            W[idx, 1] = surface.normal(ps)
+            W[idx, 2:] = np.swapaxes(surface.tangents(ps), -1, -2)
+        phi -= self.params.foot_radius
+        Jp = self._Jp.copy()
+        R = W @ Jp  # (nc, 4, 18)
+        P = np.empty((nc, 4, 18))
+        P[:, 0::2] = R[:, 2:]
+        P[:, 1::2] = -R[:, 2:]
+        return ContactTerms(
+            M=self._M.copy(), C=self.bias(q, v), B=self.input_matrix(q), phi=phi, N=R[:, 0].copy(),
+            Jn=R[:, 1].copy(), P=P.reshape(nc * 4, 18), Jp=Jp, p=p, limit_phi=np.zeros(0),
+            limit_N=np.zeros((0, 18)),
+        )
