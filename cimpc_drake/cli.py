@@ -140,6 +140,8 @@ def _reference(args) -> int:
         return 2
     from cimpc_drake.planning.trajopt import check_motion, make_model, optimize, replay
 
+    if args.action == "show":  # a replay of the shipped (or --file) reference on the full robot
+        return _reference_show(args, m)
     if args.action == "generate":
         res = optimize(m, progress=not args.quiet)
         out = args.out or motions.reference_path(args.name)
@@ -168,6 +170,32 @@ def _reference(args) -> int:
     return 0
 
 
+def _reference_show(args, m) -> int:
+    """``cimpc reference show NAME --record FILE.html``: the point-foot plan replayed on the full Go1."""
+    from cimpc_drake.planning import motions
+    from cimpc_drake.planning.reference import Reference
+    from cimpc_drake.planning.trajopt import make_model
+
+    if not args.record:
+        print("reference show: --record FILE.html is required", file=sys.stderr)
+        return 2
+    if m.robot != "go1_point_foot":
+        print(f"reference show: only Go1 point-foot references can be replayed on the full Go1, "
+              f"{args.name!r} is for robot {m.robot!r}", file=sys.stderr)
+        return 2
+    try:
+        ref = Reference.load(args.file, robot=m.robot) if args.file else motions.load_reference(args.name)
+    except ValueError as exc:
+        print(str(exc), file=sys.stderr)
+        return 2
+    from cimpc_drake.diagrams.go1_replay import record_reference
+
+    _, model = make_model(m)
+    out = record_reference(ref, args.record, terrain=model.terrain, cycles=args.cycles)
+    print(json.dumps(out, indent=2))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="cimpc", description="Contact-implicit MPC on Drake")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -185,13 +213,15 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--json", metavar="FILE", help="write the summary JSON here")
     run.set_defaults(fn=_run)
     ref = sub.add_parser("reference", help="reference motions: list, generate, check")
-    ref.add_argument("action", choices=("list", "generate", "check"))
+    ref.add_argument("action", choices=("list", "generate", "check", "show"))
     ref.add_argument("name", nargs="?", help="reference name (see `cimpc reference list`)")
     ref.add_argument("--out", metavar="FILE", help="generate: write here (default: the shipped file)")
     ref.add_argument("--json", metavar="FILE", help="check: also write the residuals JSON here")
     ref.add_argument("--file", metavar="FILE", help="check: a reference file instead of the shipped one")
     ref.add_argument("--no-replay", action="store_true", help="check: skip the open-loop replay")
     ref.add_argument("--quiet", action="store_true", help="generate: no progress bar")
+    ref.add_argument("--record", metavar="FILE.html", help="show: write a static Meshcat replay here")
+    ref.add_argument("--cycles", type=int, default=1, help="show: periods to replay (periodic references)")
     ref.set_defaults(fn=_reference)
     args = ap.parse_args(argv)
     return args.fn(args)

@@ -212,3 +212,32 @@ def test_published_point_foot_references_residuals():
     for name, bound in bounds.items():
         if name in out:
             assert out[name]["no_damping"]["median"] < bound, name
+
+
+def test_trajopt_step_jacobian_analytic_equals_finite_differences():
+    """The optimiser's step-constraint Jacobian through the model's analytic derivatives equals
+    the finite-difference path (the same model without ``step_jacobian``)."""
+    from cimpc_drake.planning.trajopt import _StepConstraint
+
+    rng = np.random.default_rng(5)
+    base = go1_point_foot.make_model("step")
+    p = go1_point_foot.go1_params().params
+    from dataclasses import replace
+
+    model = PointFootModel(replace(p, damping=(1.0, 2.0, 3.0)), base.terrain, base.contacts)
+
+    class NoJacobian:  # the same terms, no analytic derivatives
+        def __init__(self, m):
+            self._m = m
+            self.nq, self.nu, self.nc, self.friction_directions = m.nq, m.nu, m.nc, m.friction_directions
+            self.evaluate = m.evaluate
+
+    q = go1_point_foot.stand_configuration() + rng.normal(scale=0.03, size=18)
+    q[6] = 0.31  # FL foot on the smoothed step edge (curved surface)
+    x = np.concatenate([q - rng.normal(scale=0.01, size=18), q, q + rng.normal(scale=0.01, size=18),
+                        rng.normal(size=12), rng.random(4), rng.random(16), rng.random(4), rng.random(4),
+                        rng.random(16)])
+    va, Ja = _StepConstraint(model, 0.05, 1e-6).value_and_jacobian(x)
+    vf, Jf = _StepConstraint(NoJacobian(model), 0.05, 1e-6).value_and_jacobian(x)
+    np.testing.assert_allclose(va, vf, atol=0)
+    np.testing.assert_allclose(Ja, Jf, atol=1e-6)

@@ -37,7 +37,8 @@ import numpy as np
 from cimpc_drake.contact.model import ContactTerms, _vector
 from cimpc_drake.contact.terrain import Terrain
 
-__all__ = ["PointFootParams", "FootContact", "PointFootModel", "euler_rotation", "reference_params",
+__all__ = ["PointFootParams", "FootContact", "PointFootModel", "euler_rotation", "euler_rotation_derivatives",
+           "reference_params",
            "FEET", "GRAVITY"]
 
 FEET = ("FL", "FR", "RL", "RR")
@@ -154,6 +155,19 @@ def euler_rotation(theta) -> np.ndarray:
         [sa * cb, sa * sb * sc + ca * cc, sa * sb * cc - ca * sc],
         [-sb, cb * sc, cb * cc],
     ])
+
+
+def euler_rotation_derivatives(theta) -> np.ndarray:
+    """dR/dθ_i, (3, 3, 3) with the last index i."""
+    a, b, c = theta
+    ca, sa, cb, sb, cc, sc = math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(c), math.sin(c)
+    Rz = np.array([[ca, -sa, 0.0], [sa, ca, 0.0], [0.0, 0.0, 1.0]])
+    Ry = np.array([[cb, 0.0, sb], [0.0, 1.0, 0.0], [-sb, 0.0, cb]])
+    Rx = np.array([[1.0, 0.0, 0.0], [0.0, cc, -sc], [0.0, sc, cc]])
+    dRz = np.array([[-sa, -ca, 0.0], [ca, -sa, 0.0], [0.0, 0.0, 0.0]])
+    dRy = np.array([[-sb, 0.0, cb], [0.0, 0.0, 0.0], [-cb, 0.0, -sb]])
+    dRx = np.array([[0.0, 0.0, 0.0], [0.0, -sc, -cc], [0.0, cc, -sc]])
+    return np.stack([dRz @ Ry @ Rx, Rz @ dRy @ Rx, Rz @ Ry @ dRx], axis=-1)
 
 
 def _skew(r: np.ndarray) -> np.ndarray:
@@ -303,3 +317,71 @@ class PointFootModel:
             Jn=R[:, 1].copy(), P=P.reshape(nc * 4, 18), Jp=Jp, p=p, limit_phi=np.zeros(0),
             limit_N=np.zeros((0, 18)),
         )
+
+    # ----------------------------------------------------------------- analytic derivatives
+    def _surface_derivatives(self, p: np.ndarray):
+        """Per contact: normal n, tangent t1, and dn/dp, dt1/dp (nc, 3, 3) at foot points p (nc, 3)."""
+        nc = self.nc
+        n = np.empty((nc, 3))
+        t1 = np.empty((nc, 3))
+        dn = np.empty((nc, 3, 3))
+        for surface, idx in self._surface_groups:
+            ps = p[idx]
+            g = surface.grad(ps)
+            Hs = surface.hessian(ps)
+            ng = np.linalg.norm(g, axis=-1)
+            nn = g / ng[:, None]
+            n[idx] = nn
+            proj = np.eye(3)[None] - nn[:, :, None] * nn[:, None, :]
+            dn[idx] = proj @ Hs / ng[:, None, None]
+        t1[:, 0], t1[:, 1], t1[:, 2] = n[:, 2], 0.0, -n[:, 0]
+        dt1 = np.zeros((nc, 3, 3))
+        dt1[:, 0], dt1[:, 2] = dn[:, 2], -dn[:, 0]
+        return n, t1, dn, dt1
+
+    def step_jacobian(self, q_next, q, u, gamma, beta, h: float):
+        """Exact derivatives of the one-step rows of eq. 11 with every term at q⁺ = ``q_next``:
+
+        the momentum residual d = M (q⁺ − 2q + q⁻)/h + h C(q⁺, (q⁺ − q)/h) − Jnᵀγ − Pᵀβ − B u
+        and the tangential rows P(q⁺)(q⁺ − q)/h. Returns (∂d/∂q⁺, ∂d/∂q, ∂tan/∂q⁺), shapes
+        (18, 18), (18, 18), (nc·4, 18); the remaining blocks are constant (∂d/∂q⁻ = M/h,
+        ∂tan/∂q = −P/h, ∂d/∂u = −B, ∂d/∂γ = −Jnᵀ, ∂d/∂β = −Pᵀ).
+        """
+        qp = np.asarray(q_next, dtype=float)
+        v = (qp - np.asarray(q, dtype=float)) / h
+        u = np.asarray(u, dtype=float).reshape(4, 3)
+        gamma = np.asarray(gamma, dtype=float)
+        beta = np.asarray(beta, dtype=float).reshape(self.nc, 4)
+        # dC/dv: damping and the gyroscopic term ω × I ω
+        dCdv = np.diag(self._D)
+        w = v[3:6]
+        dCdv[3:6, 3:6] += _skew(w) @ self._I - _skew(self._I @ w)
+        Dqp = self._M / h + dCdv
+        Dq = -2.0 * self._M / h - dCdv
+        # − B(q⁺) u: body torque rows Rᵀ Σ r_k × f_k
+        R = euler_rotation(qp[3:6])
+        dR = euler_rotation_derivatives(qp[3:6])
+        pb = qp[:3]
+        tau_w = np.zeros(3)
+        for k in range(4):
+            rk = qp[6 + 3 * k:9 + 3 * k] - pb
+            tau_w += np.cross(rk, u[k])
+            Sk = R.T @ _skew(u[k])  # d(Rᵀ (r × f))/dr = −Rᵀ[f]×
+            Dqp[3:6, 6 + 3 * k:9 + 3 * k] += Sk
+            Dqp[3:6, 0:3] -= Sk
+        for i in range(3):
+            Dqp[3:6, 3 + i] -= dR[:, :, i].T @ tau_w
+        # − Jnᵀγ − Pᵀβ: foot forces n γ + t1 (β₀ − β₁) + t2 (β₂ − β₃) with n, t1 depending on the foot point
+        p = self.feet(qp)[self._feet]
+        n, t1, dn, dt1 = self._surface_derivatives(p)
+        b1 = beta[:, 0] - beta[:, 1]
+        T = np.zeros((self.nc * 4, 18))
+        for i, f in enumerate(self._feet):
+            sl = slice(6 + 3 * f, 9 + 3 * f)
+            Dqp[sl, sl] -= dn[i] * gamma[i] + dt1[i] * b1[i]
+            dp = v[sl]  # (q⁺ − q)/h of this foot
+            row1 = t1[i] / h + dt1[i].T @ dp
+            row2 = np.array([0.0, 1.0 / h, 0.0])
+            T[4 * i + 0, sl], T[4 * i + 1, sl] = row1, -row1
+            T[4 * i + 2, sl], T[4 * i + 3, sl] = row2, -row2
+        return Dqp, Dq, T

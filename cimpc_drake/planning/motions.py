@@ -292,6 +292,9 @@ def _registry() -> dict[str, MotionSpec]:
         _biped_walk(),
         hopper_parkour(),
     ]
+    from cimpc_drake.tasks.go1 import go1_motions  # Go1 point-foot references (issue 12)
+
+    motions += go1_motions()
     return {m.name: m for m in motions}
 
 

@@ -382,12 +382,19 @@ class _StepConstraint:
         val, t = self._rows(*parts)
         model, h, eps = self.model, self.h, self.eps
         nq, nc = model.nq, model.nc
-        nd = beta.shape[0]
         o = self.offsets
         J = np.zeros((self.nrow, self.nvar))
         rd, rg, rt = slice(0, nq), slice(nq, nq + nc), slice(nq + nc, self.nrow)
         # q⁻: exact
         J[rd, o[0]:o[1]] = t.M / h
+        if hasattr(model, "step_jacobian"):  # a model with analytic derivatives (the point-foot model)
+            Dqp, Dq, Tqp = model.step_jacobian(qp, q, u, gam, beta, h)
+            J[rd, o[1]:o[2]] = Dq
+            J[rt, o[1]:o[2]] = -t.P / h
+            J[rd, o[2]:o[3]] = Dqp
+            J[rg, o[2]:o[3]] = t.N
+            J[rt, o[2]:o[3]] = Tqp
+            return val, self._fixed_blocks(J, t)
         # q: −2 M(q⁺)/h exact, C(q⁺, (q⁺ − q)/h) by central differences; tangential row exact
         for i in range(nq):
             e = np.zeros(nq)
@@ -405,14 +412,20 @@ class _StepConstraint:
             vm = self._rows(qm, q, qp - e, u, gam, beta, psi, sphi, eta)[0]
             J[:, o[2] + i] = (vp - vm) / (2 * eps)
         J[rg, o[2]:o[3]] = t.N
-        # impulses and slacks: exact
+        return val, self._fixed_blocks(J, t)
+
+    def _fixed_blocks(self, J, t):
+        """The exact blocks of the impulses and slacks."""
+        o, nq, nc = self.offsets, self.model.nq, self.model.nc
+        nd = nc * self.model.friction_directions
+        rd, rg, rt = slice(0, nq), slice(nq, nq + nc), slice(nq + nc, self.nrow)
         J[rd, o[3]:o[4]] = -t.B
         J[rd, o[4]:o[5]] = -t.Jn.T
         J[rd, o[5]:o[6]] = -t.P.T
         J[rt, o[6]:o[7]] = self.E
         J[rg, o[7]:o[8]] = -np.eye(nc)
         J[rt, o[8]:o[9]] = -np.eye(nd)
-        return val, J
+        return J
 
     def __call__(self, x):
         if x.dtype == object:
@@ -542,24 +555,21 @@ class TrajectoryOptimizer:
                         prog.AddBoundingBoxConstraint(w.lower, w.upper, V["sphi"][k - 2, w.index])
                     else:
                         prog.AddConstraint(_GapConstraint(model, w.index), [w.lower], [w.upper], Q[k])
-        # costs
+        # costs, one small term per step: the solvers evaluate every cost on AutoDiffXd over its
+        # own variables, so one dense quadratic over all knots costs O(n³) per evaluation
         W = _per(m.w_effort, nu, "w_effort") / h
-        prog.AddQuadraticCost(2 * np.kron(np.eye(T), np.diag(W)), np.zeros(T * nu), V["u"].reshape(-1),
-                              is_convex=True)
         ws = _per(m.w_smooth, nq, "w_smooth")
-        if np.any(ws > 0):
-            D = np.zeros((T * nq, (T + 2) * nq))
-            for t in range(T):
-                for j, c in enumerate((1.0, -2.0, 1.0)):
-                    D[t * nq:(t + 1) * nq, (t + j) * nq:(t + j + 1) * nq] = c * np.eye(nq)
-            Wd = np.kron(np.eye(T), np.diag(ws)) / h**3
-            prog.AddQuadraticCost(2 * D.T @ Wd @ D, np.zeros((T + 2) * nq), Q.reshape(-1), is_convex=True)
-        if m.w_friction > 0:
-            prog.AddQuadraticCost(2 * m.w_friction * np.eye(T * nd), np.zeros(T * nd), V["beta"].reshape(-1),
-                                  is_convex=True)
-        if m.w_psi > 0:
-            prog.AddQuadraticCost(2 * m.w_psi * np.eye(T * nc), np.zeros(T * nc), V["psi"].reshape(-1),
-                                  is_convex=True)
+        D = np.hstack([np.eye(nq), -2.0 * np.eye(nq), np.eye(nq)])
+        Qs = 2 * D.T @ np.diag(ws / h**3) @ D
+        for t in range(T):
+            prog.AddQuadraticCost(2 * np.diag(W), np.zeros(nu), V["u"][t], is_convex=True)
+            if np.any(ws > 0):
+                prog.AddQuadraticCost(Qs, np.zeros(3 * nq), np.concatenate([Q[t], Q[t + 1], Q[t + 2]]),
+                                      is_convex=True)
+            if m.w_friction > 0:
+                prog.AddQuadraticCost(2 * m.w_friction * np.eye(nd), np.zeros(nd), V["beta"][t], is_convex=True)
+            if m.w_psi > 0:
+                prog.AddQuadraticCost(2 * m.w_psi * np.eye(nc), np.zeros(nc), V["psi"][t], is_convex=True)
         # contact mode fixed from the warm start: the smaller factor of each pair is 0
         if stage.fix_mode:
             if warm is None:

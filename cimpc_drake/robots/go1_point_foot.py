@@ -156,7 +156,11 @@ class PointFootSpec:
     position_names: tuple[str, ...] = field(default_factory=tuple)
     input_names: tuple[str, ...] = field(default_factory=tuple)
     contact_names: tuple[str, ...] = ("FL_ground", "FR_ground", "RL_ground", "RR_ground")
-    q_nominal: tuple[float, ...] = ()
+
+    @property
+    def q_nominal(self) -> tuple[float, ...]:
+        """The nominal stand (:func:`stand_configuration`)."""
+        return tuple(stand_configuration())
 
     @property
     def model_path(self):

@@ -1,0 +1,1 @@
+"""Robot-specific task definitions (reference motions, their guesses and checks)."""
