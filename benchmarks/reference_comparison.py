@@ -36,7 +36,21 @@ PAIRS = {
     "quadruped_gait": ("quadruped__gait2", 0),
     "biped_walk": ("flamingo__gait_forward_36_4", 0),
     "hopper_parkour": ("hopper_2D__hopper_stairs_flip_ref", 0),
+    "go1_trot": ("centroidal_quadruped__inplace_trot_v7", 0),
+    "go1_wall_stand": ("centroidal_quadruped__wall_stand_FL_4", 0),
+    "go1_step": ("centroidal_quadruped_box__step_over_box_v2", 0),
 }
+
+
+def point_foot_stats(q: np.ndarray, gamma: np.ndarray) -> dict:
+    """Point-foot extras: foot clearance (max foot z above its lowest), body height and pitch."""
+    feet_z = q[:, 8:18:3]
+    return {
+        "foot_clearance_m": [float(v) for v in feet_z.max(axis=0) - feet_z.min(axis=0)],
+        "body_height_m": [float(q[:, 2].min()), float(q[:, 2].max())],
+        "body_pitch_rad": [float(q[:, 4].min()), float(q[:, 4].max())],
+        "stance_fraction_ground": [float(np.mean(gamma[:, c] > STANCE_GAMMA)) for c in range(4)],
+    }
 
 
 def stats(q: np.ndarray, gamma: np.ndarray, h: float, mass: float, forward: int = 0) -> dict:
@@ -77,6 +91,9 @@ def main(argv=None) -> int:
             "ours": stats(ref.q, ref.gamma, ref.h, mass, int(ref.metadata.get("forward_index", 0))),
             "theirs": stats(pub["q"], pub["gamma"], float(pub["h"]), mass, fwd),
         }
+        if ref.q.shape[1] == 18:  # the Go1 point-foot model
+            out[ours]["ours"].update(point_foot_stats(ref.q, ref.gamma))
+            out[ours]["theirs"].update(point_foot_stats(pub["q"], pub["gamma"]))
     cols = ("period_s", "stride_m", "speed_m_s")
     print(f"{'reference':18s} {'':6s} " + " ".join(f"{c:>10s}" for c in cols) + "  peak γ/(mgh) per contact"
           "       stance fraction per contact")

@@ -33,8 +33,9 @@ FORCE_BOUND = (60.0, 60.0, 150.0)  # N per leg: |f_x|, |f_y| and f_z in [-20, 15
 
 #: SNOPT for every stage: on these problems IPOPT's time goes to its sparse factorisation (SPRAL,
 #: ~0.6 s per iteration for the 16-step trot), SNOPT's SQP is ~10x faster per iteration
-SNOPT_SCHEDULE = TrajOptOptions(stages=(Stage(10.0, None, 400, solver="snopt"),
-                                        Stage(1e3, None, 400, fix_mode=True, solver="snopt")))
+SNOPT_SCHEDULE = TrajOptOptions(stages=(Stage(10.0, None, 300, solver="snopt"),
+                                        Stage(1e3, None, 300, solver="snopt"),
+                                        Stage(1e3, None, 300, fix_mode=True, solver="snopt")))
 
 
 def leg_check(ref, model) -> dict:
@@ -51,13 +52,15 @@ def _stand():
     return stand_configuration()
 
 
-def _bounds(q0: np.ndarray, *, body_xy: float = 0.05, foot_xy: float = 0.08, foot_z: float = 0.25):
-    """Box bounds on q around the stand keeping every foot near its hip (leg workspace)."""
+def _bounds(q0: np.ndarray, *, body_xy: float = 0.03, foot_xy: float = 0.08, foot_z: float = 0.25,
+            angle: float = 0.1):
+    """Box bounds on q around the stand keeping every foot near its hip (leg workspace): body
+    within ``body_xy`` and 0.22 .. 0.32 m high, Euler angles within ±``angle``."""
     lo, hi = q0.copy(), q0.copy()
     lo[:2] -= body_xy
     hi[:2] += body_xy
-    lo[2], hi[2] = 0.18, 0.36
-    lo[3:6], hi[3:6] = -0.3, 0.3
+    lo[2], hi[2] = 0.22, 0.32
+    lo[3:6], hi[3:6] = -angle, angle
     for k in range(4):
         i = 6 + 3 * k
         lo[i:i + 2] -= foot_xy
@@ -146,6 +149,97 @@ def go1_trot() -> MotionSpec:
     )
 
 
+# ----------------------------------------------------------------------------- step onto a box
+STEP_T, STEP_H = 60, 0.05
+STEP_X, STEP_HEIGHT = 0.32, 0.1  # box edge (m) and height: the front feet land at x = 0.40
+STEP_FOOT_X = 0.40
+#: (first, last) knots of each phase
+STEP_PHASES = dict(shift1=(2, 10), swing_FR=(12, 22), shift2=(24, 32), swing_FL=(34, 44), rise=(46, 56))
+
+
+def _smooth(s: float) -> float:
+    s = min(max(s, 0.0), 1.0)
+    return s * s * (3.0 - 2.0 * s)
+
+
+def step_keyframes():
+    """Body offsets (x, y, z, pitch) after each phase and the final configuration."""
+    q0 = _stand()
+    body = {"start": (0.0, 0.0, 0.0, 0.0), "shift1": (-0.02, 0.03, 0.0, 0.0), "swing_FR": (-0.02, 0.03, 0.0, 0.0),
+            "shift2": (-0.02, -0.03, 0.0, 0.0), "swing_FL": (-0.02, -0.03, 0.0, 0.0), "rise": (0.05, 0.0, 0.05, -0.15)}
+    q_end = q0.copy()
+    dx, dy, dz, pitch = body["rise"]
+    q_end[0] += dx
+    q_end[1] += dy
+    q_end[2] += dz
+    q_end[4] = pitch
+    for f in (0, 1):  # FL, FR on the box
+        q_end[6 + 3 * f] = STEP_FOOT_X
+        q_end[8 + 3 * f] = STEP_HEIGHT + q0[8]
+    return q0, body, q_end
+
+
+def step_guess(spec, model, motion):
+    """Body shifts and the two front-foot arcs (apex 0.08 m above the box top) of :data:`STEP_PHASES`."""
+    q0, body, q_end = step_keyframes()
+    T = motion.T
+    q = np.tile(q0, (T + 2, 1))
+    order = ["shift1", "swing_FR", "shift2", "swing_FL", "rise"]
+    for k in range(T + 2):
+        prev = body["start"]
+        cur = np.array(prev, float)
+        for ph in order:
+            a, b = STEP_PHASES[ph]
+            s = _smooth((k - a) / (b - a))
+            cur = np.array(prev, float) + s * (np.array(body[ph]) - np.array(prev))
+            if k <= b:
+                break
+            prev = body[ph]
+        q[k, [0, 1, 2, 4]] += cur[:3].tolist() + [0.0]
+        q[k, 4] = cur[3]
+        for f, ph in ((1, "swing_FR"), (0, "swing_FL")):
+            a, b = STEP_PHASES[ph]
+            s = min(max((k - a) / (b - a), 0.0), 1.0)
+            i = 6 + 3 * f
+            q[k, i] = q0[i] + _smooth(s) * (STEP_FOOT_X - q0[i])
+            q[k, i + 2] = q0[i + 2] + _smooth(s) * STEP_HEIGHT + (0.08 + 0.5 * STEP_HEIGHT) * math.sin(math.pi * s)
+    q[-2:] = q_end
+    return q
+
+
+def go1_step() -> MotionSpec:
+    """Both front feet onto a 0.1 m box step 0.13 m ahead of them, right then left, then holding."""
+    from cimpc_drake.robots.go1_point_foot import make_terrain
+
+    q0, _, q_end = step_keyframes()
+    T = STEP_T
+    lo, hi = _bounds(q0)
+    lo[0], hi[0] = -0.1, 0.15
+    lo[2], hi[2] = 0.22, 0.38
+    lo[4], hi[4] = -0.3, 0.1
+    for f in (0, 1):
+        lo[6 + 3 * f], hi[6 + 3 * f] = 0.1, 0.45
+        hi[8 + 3 * f] = 0.35
+    ul, uh = _force_bounds()
+    wps = []
+    for f, ph in ((1, "swing_FR"), (0, "swing_FL")):
+        a, b = STEP_PHASES[ph]
+        wps.append(Waypoint((0, a), "gap", f, upper=0.0))
+        wps.append(Waypoint((b, T + 1), "gap", f, upper=0.0))
+        wps.append(Waypoint((a + 3, b - 3), "gap", f, lower=0.03))
+    for f in (2, 3):
+        wps.append(Waypoint((0, T + 1), "gap", f, upper=0.0))
+    return MotionSpec(
+        name="go1_step", robot=ROBOT, T=T, h=STEP_H, guess=step_guess,
+        q_start=np.tile(q0, (2, 1)), q_goal=np.tile(q_end, (2, 1)), waypoints=tuple(wps),
+        q_lower=lo, q_upper=hi, u_lower=ul, u_upper=uh, w_effort=1e-3, w_smooth=1e-4,
+        terrain=lambda: make_terrain("step", step_x=STEP_X, step_height=STEP_HEIGHT), terrain_name="step",
+        forward_index=0, options=SNOPT_SCHEDULE,
+        description=f"Go1 front feet onto a {STEP_HEIGHT:g} m box step (right, then left), {T * STEP_H:g} s",
+        checks=leg_check,
+    )
+
+
 def go1_motions() -> list:
     """The Go1 motions for the registry (:mod:`cimpc_drake.planning.motions`)."""
-    return [go1_stand(), go1_trot()]
+    return [go1_stand(), go1_trot(), go1_step()]
