@@ -21,11 +21,7 @@ def ours():
 
 
 def _official_urdf() -> Path:
-    try:
-        import example_robot_data  # noqa: F401  (the cmeel wheel installs share/ under cmeel.prefix)
-    except ImportError:
-        pass
-    import sysconfig
+    import sysconfig  # the example-robot-data (cmeel) wheel installs share/ under cmeel.prefix
 
     for base in {sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]}:
         share = Path(base) / "cmeel.prefix" / "share" / "example-robot-data"

@@ -36,9 +36,10 @@ def test_trot_contact_pattern():
     ref = motions.load_reference("go1_trot")
     assert ref.T * ref.h == pytest.approx(0.8) and ref.h == pytest.approx(0.05)
     air = ref.gamma < 1e-4  # (T, 4): FL, FR, RL, RR
-    # diagonal pairs move together, the two pairs alternate
-    assert np.array_equal(air[:, 0], air[:, 3]) and np.array_equal(air[:, 1], air[:, 2])
-    assert not np.any(air[:, 0] & air[:, 1])
+    # diagonal pairs move together (lift-off and touch-down knots are free: one step of slack),
+    # the two pairs alternate and never fly together
+    assert np.sum(air[:, 0] != air[:, 3]) <= 2 and np.sum(air[:, 1] != air[:, 2]) <= 2
+    assert not np.any((air[:, 0] | air[:, 3]) & (air[:, 1] | air[:, 2]))
     assert air[:, 0].any() and air[:, 1].any()
     feet_z = ref.q[:, 8::3]
     assert feet_z.max() > 0.02 + 0.03  # swing clearance

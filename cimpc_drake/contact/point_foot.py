@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -221,9 +221,8 @@ class PointFootModel:
         self.position_names = ("body_x", "body_y", "body_z", "body_yaw", "body_pitch", "body_roll") + tuple(
             f"{f}_{a}" for f in FEET for a in "xyz")
         self.input_names = tuple(f"{f}_f{a}" for f in FEET for a in "xyz")
-        lo = np.full(18, -np.inf) if position_lower is None else _vector("position_lower", position_lower, 18) \
-            if np.all(np.isfinite(position_lower)) else np.asarray(position_lower, float)
-        hi = np.full(18, np.inf) if position_upper is None else np.asarray(position_upper, float)
+        lo = np.full(18, -np.inf) if position_lower is None else np.asarray(position_lower, dtype=float)
+        hi = np.full(18, np.inf) if position_upper is None else np.asarray(position_upper, dtype=float)
         if lo.shape != (18,) or hi.shape != (18,) or np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo > hi):
             raise ValueError("position_lower/position_upper must be (18,) bounds with lower <= upper")
         self.position_lower, self.position_upper = lo, hi

@@ -23,8 +23,7 @@ import numpy as np
 from cimpc_drake.contact.point_foot import FEET, euler_rotation
 from cimpc_drake.robots import go1
 
-__all__ = ["leg_fk", "leg_jacobian", "leg_ik", "trunk_pose", "full_configuration", "leg_feasibility",
-           "LegIkResult"]
+__all__ = ["leg_fk", "leg_jacobian", "leg_ik", "trunk_pose", "full_configuration", "leg_feasibility"]
 
 L1, L2 = go1.THIGH_LENGTH, go1.CALF_LENGTH
 
@@ -53,7 +52,6 @@ def leg_jacobian(leg, q_leg) -> np.ndarray:
     name = FEET[_leg_index(leg)]
     q1, q2, q3 = (float(x) for x in q_leg)
     ly = go1.THIGH_OFFSET[name]
-    xp = -L1 * math.sin(q2) - L2 * math.sin(q2 + q3)
     zp = -L1 * math.cos(q2) - L2 * math.cos(q2 + q3)
     dx2, dz2 = -L1 * math.cos(q2) - L2 * math.cos(q2 + q3), L1 * math.sin(q2) + L2 * math.sin(q2 + q3)
     dx3, dz3 = -L2 * math.cos(q2 + q3), L2 * math.sin(q2 + q3)
@@ -63,11 +61,6 @@ def leg_jacobian(leg, q_leg) -> np.ndarray:
         [-ly * s - zp * c, -dz2 * s, -dz3 * s],
         [ly * c - zp * s, dz2 * c, dz3 * c],
     ])
-
-
-class LegIkResult(tuple):
-    """(angles (3,), reachable: bool) — angles are NaN-free; an unreachable target gives the
-    closest stretched-leg angles and ``reachable = False``."""
 
 
 def leg_ik(leg, p_trunk) -> tuple[np.ndarray, bool]:

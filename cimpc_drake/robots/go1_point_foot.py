@@ -27,7 +27,7 @@ starting at ``step_x``).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 
 import numpy as np
@@ -60,23 +60,20 @@ def derive_params(plant=None, *, friction: float = FRICTION) -> DerivedParams:
     ctx = plant.CreateDefaultContext()
     plant.SetPositions(ctx, go1.stand_configuration(0.0))
     trunk = plant.GetBodyByName("trunk").body_frame()
-    lower = set()
-    for leg in FEET:
-        lower.add(plant.GetBodyByName(f"{leg}_calf").index())
-        lower.add(plant.GetBodyByName(f"{leg}_foot").index())
-    from pydrake.multibody.tree import ModelInstanceIndex  # noqa: F401
-
-    rest = [i for i in range(plant.num_bodies()) if i != 0]
     from pydrake.multibody.tree import BodyIndex
 
-    rest = [BodyIndex(i) for i in rest if BodyIndex(i) not in lower]
+    lower = {plant.GetBodyByName(f"{leg}_{part}").index() for leg in FEET for part in ("calf", "foot")}
+    rest = [BodyIndex(i) for i in range(1, plant.num_bodies()) if BodyIndex(i) not in lower]  # 0: world
     S = plant.CalcSpatialInertia(ctx, trunk, rest)  # about the trunk origin, trunk frame
     m_b = S.get_mass()
     com = S.get_com()
     I_cm = S.Shift(com).CalcRotationalInertia().CopyToFullMatrix3()
-    leg = [plant.GetBodyByName("FL_calf").default_mass() + plant.GetBodyByName("FL_foot").default_mass()]
-    m_f = leg[0]
     I_cm = 0.5 * (I_cm + I_cm.T)
+    masses = {plant.GetBodyByName(f"{leg}_calf").default_mass() + plant.GetBodyByName(f"{leg}_foot").default_mass()
+              for leg in FEET}
+    if len(masses) != 1:
+        raise ValueError(f"plant: the four lower legs must have equal masses, got {sorted(masses)}")
+    m_f = masses.pop()
     params = PointFootParams(body_mass=m_b, body_inertia=I_cm, foot_mass=m_f, friction=friction,
                              damping=(0.0, 0.0, 0.0), foot_radius=go1.FOOT_RADIUS)
     return DerivedParams(params, tuple(float(x) for x in com), m_f)
@@ -126,8 +123,6 @@ def make_model(terrain: str | _terrain.Terrain = "flat", *, friction: float | No
                params: PointFootParams | None = None) -> PointFootModel:
     """The Go1 point-foot model on ``terrain`` (a name of :data:`TERRAINS` or a Terrain; a terrain
     with a surface called "wall" gets the four wall contacts after the four ground contacts)."""
-    from dataclasses import replace
-
     ter = make_terrain(terrain) if isinstance(terrain, str) else terrain
     if not isinstance(ter, _terrain.Terrain):
         raise ValueError(f"terrain must be a terrain name or a Terrain, got {type(terrain).__name__}")

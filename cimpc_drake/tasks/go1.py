@@ -240,6 +240,75 @@ def go1_step() -> MotionSpec:
     )
 
 
+# ----------------------------------------------------------------------------- wall stand
+WALL_T, WALL_H = 50, 0.05
+WALL_X = 0.45  # wall face (m); the front foot centres touch it at x = 0.43
+WALL_FOOT_Z = 0.45
+WALL_BODY = (0.0, 0.36, -0.6)  # final body x, z, pitch (nose up)
+WALL_PHASES = dict(shift=(4, 10), lift=(12, 32))
+
+
+def wall_keyframes():
+    q0 = _stand()
+    q_end = q0.copy()
+    q_end[0], q_end[2], q_end[4] = WALL_BODY
+    for f in (0, 1):
+        q_end[6 + 3 * f] = WALL_X - 0.02
+        q_end[8 + 3 * f] = WALL_FOOT_Z
+    return q0, q_end
+
+
+def wall_guess(spec, model, motion):
+    """Shift back, then the front feet on arcs to the wall while the body pitches up, then hold."""
+    q0, q_end = wall_keyframes()
+    q = np.tile(q0, (motion.T + 2, 1))
+    a0, b0 = WALL_PHASES["shift"]
+    a, b = WALL_PHASES["lift"]
+    for k in range(motion.T + 2):
+        s0 = _smooth((k - a0) / (b0 - a0))
+        s = _smooth((k - a) / (b - a))
+        q[k, 0] = q0[0] - 0.04 * s0 * (1 - s) + s * (q_end[0] - q0[0])
+        q[k, 2] = q0[2] + s * (q_end[2] - q0[2])
+        q[k, 4] = s * q_end[4]
+        for f in (0, 1):
+            i = 6 + 3 * f
+            q[k, i] = q0[i] + s * (q_end[i] - q0[i])
+            q[k, i + 2] = q0[i + 2] + s * (q_end[i + 2] - q0[i + 2]) + 0.05 * math.sin(math.pi * s)
+    q[-2:] = q_end
+    return q
+
+
+def go1_wall_stand() -> MotionSpec:
+    """From the stand to standing on the hind feet with both front feet against a wall ahead, holding."""
+    from cimpc_drake.robots.go1_point_foot import make_terrain
+
+    q0, q_end = wall_keyframes()
+    T = WALL_T
+    lo, hi = _bounds(q0)
+    lo[0], hi[0] = -0.1, 0.1
+    lo[2], hi[2] = 0.22, 0.42
+    lo[4], hi[4] = -0.8, 0.1
+    for f in (0, 1):
+        lo[6 + 3 * f], hi[6 + 3 * f] = 0.1, WALL_X
+        hi[8 + 3 * f] = 0.6
+    ul, uh = _force_bounds()
+    a, b = WALL_PHASES["lift"]
+    wps = [Waypoint((0, T + 1), "gap", f, upper=0.0) for f in (2, 3)]  # hind feet on the ground
+    for f in (0, 1):
+        wps.append(Waypoint((0, a), "gap", f, upper=0.0))  # front feet on the ground, then off it
+        wps.append(Waypoint((a + 3, T + 1), "gap", f, lower=0.02))
+        wps.append(Waypoint((b, T + 1), "gap", 4 + f, upper=0.0))  # ... and against the wall
+    return MotionSpec(
+        name="go1_wall_stand", robot=ROBOT, T=T, h=WALL_H, guess=wall_guess,
+        q_start=np.tile(q0, (2, 1)), q_goal=np.tile(q_end, (2, 1)), waypoints=tuple(wps),
+        q_lower=lo, q_upper=hi, u_lower=ul, u_upper=uh, w_effort=1e-3, w_smooth=1e-4,
+        terrain=lambda: make_terrain("wall", wall_x=WALL_X), terrain_name="wall",
+        forward_index=0, options=SNOPT_SCHEDULE,
+        description=f"Go1 onto its hind feet, front feet against a wall {WALL_X:g} m ahead, {T * WALL_H:g} s",
+        checks=leg_check,
+    )
+
+
 def go1_motions() -> list:
     """The Go1 motions for the registry (:mod:`cimpc_drake.planning.motions`)."""
-    return [go1_stand(), go1_trot(), go1_step()]
+    return [go1_stand(), go1_trot(), go1_step(), go1_wall_stand()]
