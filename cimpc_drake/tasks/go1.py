@@ -215,11 +215,11 @@ def go1_step() -> MotionSpec:
     T = STEP_T
     lo, hi = _bounds(q0)
     lo[0], hi[0] = -0.1, 0.15
-    lo[2], hi[2] = 0.22, 0.38
-    lo[4], hi[4] = -0.3, 0.1
+    lo[2], hi[2] = 0.22, 0.34  # body height and pitch bounded so the hind legs stay bent
+    lo[4], hi[4] = -0.2, 0.1
     for f in (0, 1):
         lo[6 + 3 * f], hi[6 + 3 * f] = 0.1, 0.45
-        hi[8 + 3 * f] = 0.35
+        hi[8 + 3 * f] = 0.25
     ul, uh = _force_bounds()
     wps = []
     for f, ph in ((1, "swing_FR"), (0, "swing_FL")):
