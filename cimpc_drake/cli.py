@@ -119,6 +119,8 @@ def _reference(args) -> int:
     from cimpc_drake.progress import progress_enabled
 
     outputs = Outputs(f"cimpc reference {args.action}")
+    if args.action == "show":  # a replay of the shipped (or --file) reference on the full robot
+        return _reference_show(args, m)
     if args.action == "generate":
         out = str(args.out or motions.reference_path(args.name))
         if not out.endswith(".npz"):
@@ -150,6 +152,29 @@ def _reference(args) -> int:
     return EXIT_INTERNAL if outputs.failures else 0
 
 
+def _reference_show(args, m) -> int:
+    """``cimpc reference show NAME --record FILE.html``: the point-foot plan replayed on the full Go1."""
+    from cimpc_drake.planning.reference import Reference
+    from cimpc_drake.planning.trajopt import make_model
+    from cimpc_drake.tasks import registry as motions
+
+    if not args.record:
+        raise UsageError("--record", "reference show needs --record FILE.html")
+    if m.robot != "go1_point_foot":
+        raise UsageError("name", f"only Go1 point-foot references can be replayed on the full Go1, "
+                                 f"{args.name!r} is for robot {m.robot!r}")
+    try:
+        ref = Reference.load(args.file, robot=m.robot) if args.file else motions.load_reference(args.name)
+    except ValueError as exc:
+        raise UsageError("--file" if args.file else "name", str(exc)) from None
+    from cimpc_drake.diagrams.go1_replay import record_reference
+
+    _, model = make_model(m)
+    out = record_reference(ref, args.record, terrain=model.terrain, cycles=args.cycles)
+    print(json.dumps(out, indent=2))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """The ``cimpc`` command; returns its exit code (0 ok, 1 failed its criterion, 2 usage, 3 internal, 130 Ctrl-C)."""
     common = argparse.ArgumentParser(add_help=False)
@@ -177,14 +202,16 @@ def main(argv: list[str] | None = None) -> int:
                      help="watch in a browser: Meshcat on localhost (URL printed), paced at real time")
     run.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     run.set_defaults(fn=_run)
-    ref = sub.add_parser("reference", help="reference motions: list, generate, check", parents=[common])
-    ref.add_argument("action", choices=("list", "generate", "check"))
+    ref = sub.add_parser("reference", help="reference motions: list, generate, check, show", parents=[common])
+    ref.add_argument("action", choices=("list", "generate", "check", "show"))
     ref.add_argument("name", nargs="?", help="reference name (see `cimpc reference list`)")
     ref.add_argument("--out", metavar="FILE.npz", help="generate: write here (default: the shipped file)")
     ref.add_argument("--json", metavar="FILE", help="check: also write the residuals JSON here")
     ref.add_argument("--file", metavar="FILE", help="check: a reference file instead of the shipped one")
     ref.add_argument("--no-replay", action="store_true", help="check: skip the open-loop replay")
     ref.add_argument("--quiet", "-q", action="store_true", help="generate: no progress bar")
+    ref.add_argument("--record", metavar="FILE.html", help="show: write a static Meshcat replay here")
+    ref.add_argument("--cycles", type=positive_int, default=1, help="show: periods to replay (periodic references)")
     ref.set_defaults(fn=_reference)
     from cimpc_drake.experiments.cli import add_subparser as _add_experiment  # issue 16: cimpc experiment
 

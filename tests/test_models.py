@@ -30,7 +30,7 @@ REFERENCES = Path(__file__).resolve().parents[1].parent / "shared" / "references
 
 
 def test_registry_lists_all_robots():
-    assert set(robot_names()) == set(EXPECTED)
+    assert set(robot_names()) == set(EXPECTED) | {"go1", "go1_point_foot"}  # Go1: tests/test_go1_*.py
     for name in robot_names():
         assert get_robot(name) is ROBOTS[name]
         assert get_robot(name).name == name
@@ -333,7 +333,10 @@ def test_shipped_robot_defaults_fit_their_robots():
 
     from cimpc_drake.robots import FallCriterion, RobotDefaults, robot_names
 
-    for name in robot_names():
+    with_defaults = [n for n in robot_names() if getattr(get_robot(n), "defaults", None) is not None]
+    # every robot with a tracking scenario has typed defaults (the Go1 models get theirs with its closed loop)
+    assert {"pushbot", "hopper", "hopper3d", "quadruped", "biped"} <= set(with_defaults)
+    for name in with_defaults:
         spec = get_robot(name)
         assert isinstance(spec.defaults, RobotDefaults)
         spec.check_defaults()

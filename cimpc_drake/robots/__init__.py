@@ -11,6 +11,7 @@ A user's own robot (its SDF/URDF at an absolute path) joins the registry with
 from __future__ import annotations
 
 from cimpc_drake.robots import biped, hopper, hopper3d, pushbot, quadruped
+from cimpc_drake.robots import go1, go1_point_foot  # the Go1: full plant and its point-foot planning model
 from cimpc_drake.robots.spec import FallCriterion, RobotDefaults, RobotSpec
 
 __all__ = ["ROBOTS", "FallCriterion", "RobotDefaults", "RobotSpec", "get_robot", "register_robot", "robot_names"]
@@ -18,6 +19,8 @@ __all__ = ["ROBOTS", "FallCriterion", "RobotDefaults", "RobotSpec", "get_robot",
 ROBOTS: dict[str, RobotSpec] = {
     m.SPEC.name: m.SPEC for m in (pushbot, hopper, hopper3d, quadruped, biped)
 }
+ROBOTS.update({m.SPEC.name: m.SPEC for m in (go1, go1_point_foot)})
+ROBOTS.update({m.SPEC.name: m.SPEC for m in (go1, go1_point_foot)})
 
 
 def robot_names() -> tuple[str, ...]:

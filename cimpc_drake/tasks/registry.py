@@ -15,7 +15,7 @@ from pathlib import Path
 
 from cimpc_drake.planning.reference import Reference
 from cimpc_drake.resources import models_dir
-from cimpc_drake.tasks import biped, hopper, parkour, pushbot, quadruped
+from cimpc_drake.tasks import biped, go1, hopper, parkour, pushbot, quadruped
 
 __all__ = ["get_motion", "load_reference", "motion_names", "reference_path", "references_dir", "register_motion"]
 
@@ -28,6 +28,10 @@ _BUILDERS: dict[str, Callable] = {
     "quadruped_gait": quadruped.quadruped_gait,
     "biped_walk": biped.biped_walk,
     "hopper_parkour": parkour.hopper_parkour,  # a SegmentedMotion (stitched rest-to-rest segments)
+    "go1_stand": go1.go1_stand,  # Go1 point-foot model (paper §V-B)
+    "go1_trot": go1.go1_trot,
+    "go1_step": go1.go1_step,
+    "go1_wall_stand": go1.go1_wall_stand,
 }
 _BUILT: dict[str, object] = {}
 
