@@ -38,10 +38,11 @@ def _info(args) -> int:
 def _robots(args) -> int:
     from cimpc_drake.robots import get_robot, robot_names
 
+    width = max(len(name) for name in robot_names())
     for name in robot_names():
         s = get_robot(name)
         kind = "planar" if s.planar else "3-D"
-        print(f"{name:10s} {kind:6s} nq={s.nq:2d} nu={s.nu:2d} contacts={s.nc}  {s.description}")
+        print(f"{name:{width}s} {kind:6s} nq={s.nq:2d} nu={s.nu:2d} contacts={s.nc}  {s.description}")
     return 0
 
 
@@ -108,7 +109,7 @@ def _reference(args) -> int:
             m = motions.get_motion(name)
             path = motions.reference_path(name)
             state = "shipped" if path.is_file() else "not generated"
-            print(f"{name:18s} {m.robot:10s} T={m.T:4d} h={m.h:g}  [{state}]  {m.description}")
+            print(f"{name:18s} {m.robot:14s} T={m.T:4d} h={m.h:g}  [{state}]  {m.description}")
         return 0
     if not args.name:
         raise UsageError("name", f"reference {args.action} needs a reference NAME (see `cimpc reference list`)")
