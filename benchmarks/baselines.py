@@ -1,0 +1,115 @@
+#!/usr/bin/env python
+"""Baselines side by side with CI-MPC (issue 17; paper Tables I-III).
+
+Table I: CI-MPC on the pushbot (``pushbot-push``, LcpSimulator) vs hybrid MPC by MIQP on the
+pendulum between stiff walls (PWA model, the reference code's push schedule), planning time
+per step in thread CPU time (mean ± std, max) and success:
+  * ``miqp_time_limited``: 1 s CPU per step, the whole 380-step run;
+  * ``miqp_optimal``: to optimality (relative gap 1e-6) but capped at ``--optimal-cap`` s per
+    step, for the first ``--optimal-steps`` steps (the cap and the partial run are reported).
+Table II: Raibert hopping vs CI-MPC on the planar hopper (hops before failure).
+
+    python benchmarks/baselines.py --json baselines.json [--parts miqp,cimpc,raibert]
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+PARTS = ("miqp", "cimpc", "raibert")
+
+
+def _stats_ms(seconds) -> dict:
+    s = 1e3 * np.asarray(seconds, float)
+    if not len(s):
+        return {}
+    return {"mean": float(s.mean()), "std": float(s.std()), "max": float(s.max()), "p50": float(np.median(s)),
+            "n": int(len(s))}
+
+
+def miqp_run(time_limit, steps: int, solver: str = "scip") -> dict:
+    from cimpc_drake.baselines.miqp_controller import MiqpConfig
+    from cimpc_drake.diagrams import run_scenario
+    from cimpc_drake.diagrams.baselines import build_pendulum_miqp
+
+    cfg = MiqpConfig(time_limit=time_limit, solver=solver)
+    sc = build_pendulum_miqp(config=cfg)
+    p = sc.controller.problem
+    t0 = time.perf_counter()
+    res = run_scenario(sc, steps * cfg_dt(sc))
+    sols = sc.controller.solutions
+    status = [s.status for s in sols]
+    return {
+        "solver": sc.controller.solver.name, "time_limit_s": time_limit, "steps": steps,
+        "variables": p.n_vars, "binary": p.n_binary, "constraints": p.n_constraints,
+        "planning_ms": _stats_ms(sc.controller.solve_times),
+        "status_counts": {k: status.count(k) for k in sorted(set(status))},
+        "steps_over_budget_0.04s": int(np.sum(np.asarray(sc.controller.solve_times) > 0.04)),
+        "fallbacks": int(np.sum(res.diagnostics[:, 4] > 0)),
+        "success": bool(res.success), "failure_reason": res.failure_reason,
+        "max_abs_theta": float(np.abs(res.x[:, 0]).max()),
+        "final_state": res.x[-1].tolist(),
+        "wall_time_s": time.perf_counter() - t0,
+    }
+
+
+def cfg_dt(sc) -> float:
+    return sc.reference.h
+
+
+def cimpc_pushbot(duration: float = 12.0) -> dict:
+    from cimpc_drake.diagrams import run_scenario
+    from cimpc_drake.diagrams.pushbot import build_pushbot_push
+
+    sc = build_pushbot_push(plant="lcp")
+    res = run_scenario(sc, duration)
+    cpu = [t["update_cpu"] for t in sc.controller.timings]
+    return {"scenario": "pushbot-push", "plant": "lcp", "duration_s": duration,
+            "period_ms": sc.reference.h * 1e3, "planning_ms": _stats_ms(cpu),
+            "steps_over_budget": int(np.sum(np.asarray(cpu) > sc.reference.h)),
+            "success": bool(res.success), "failure_reason": res.failure_reason}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--json", metavar="PATH")
+    ap.add_argument("--parts", default=",".join(PARTS), help=f"comma-separated subset of {', '.join(PARTS)}")
+    ap.add_argument("--optimal-steps", type=int, default=30, help="steps of the solve-to-optimality run")
+    ap.add_argument("--optimal-cap", type=float, default=60.0, help="CPU s cap per step of that run")
+    ap.add_argument("--miqp-steps", type=int, default=380, help="steps of the time-limited run")
+    args = ap.parse_args(argv)
+    parts = args.parts.split(",")
+    unknown = [p for p in parts if p not in PARTS]
+    if unknown:
+        ap.error(f"unknown part(s) {', '.join(unknown)}; known: {', '.join(PARTS)}")
+    out = {}
+    if "miqp" in parts:
+        out["miqp_time_limited"] = miqp_run(1.0, args.miqp_steps)
+        print("miqp 1 s/step:", json.dumps(out["miqp_time_limited"]), flush=True)
+        out["miqp_optimal"] = miqp_run(args.optimal_cap, args.optimal_steps)
+        print("miqp to optimality:", json.dumps(out["miqp_optimal"]), flush=True)
+    if "cimpc" in parts:
+        out["cimpc_pushbot"] = cimpc_pushbot()
+        print("cimpc pushbot:", json.dumps(out["cimpc_pushbot"]), flush=True)
+    if "raibert" in parts:
+        from cimpc_drake.baselines.raibert_benchmark import hops_table
+
+        out["raibert"] = hops_table()
+        print("raibert:", json.dumps(out["raibert"]), flush=True)
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(out, fh, indent=2)
+        print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,90 @@
+"""Scenarios of the baseline controllers (issue 17): the same robots, plants and pushes with a
+baseline in place of CI-MPC. :data:`BASELINES` maps (scenario, controller) to a builder with the
+scenario builders' keywords (plant, meshcat, config, substeps)."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import DiagramBuilder
+
+from cimpc_drake.planning import Reference
+
+from .common import ImpulseSchedule, Scenario, add_logger
+
+__all__ = ["BASELINES", "CONTROLLERS", "baseline_builder", "build_pendulum_miqp", "PENDULUM_PUSH_STEPS",
+           "PENDULUM_PUSH_TORQUES", "PENDULUM_STEPS"]
+
+# the reference code's push schedule: torques added to u at these steps of a 380-step run
+PENDULUM_PUSH_STEPS = (20, 120, 160, 260, 320)
+PENDULUM_PUSH_TORQUES = (-15.5, 15.5, 15.5, -11.5, -10.5)
+PENDULUM_STEPS = 380
+
+
+def build_pendulum_miqp(*, plant: str = "pwa", meshcat=None, config=None, substeps=None,
+                        push_steps=PENDULUM_PUSH_STEPS, push_torques=PENDULUM_PUSH_TORQUES,
+                        params=None, x0=(0.0, 0.0), settle_tol=(0.01, 0.05)) -> Scenario:
+    """Table I's MIQP policy: the pendulum between stiff walls (PWA model) under hybrid MPC by
+    MIQP, torque pushes at ``push_steps``. ``plant`` and ``substeps`` do not apply (the plant is the
+    PWA map itself); ``meshcat`` is not supported (no geometry).
+
+    Success: |θ| never beyond the modelled range, and before each later push and at the end
+    |θ| < settle_tol[0] rad and |θ̇| < settle_tol[1] rad/s (regulated back to upright).
+    """
+    from cimpc_drake.baselines.miqp_controller import AddMiqpController, MiqpConfig, PwaPendulumSimulator
+    from cimpc_drake.baselines.pwa_pendulum import PendulumWallsParams, PwaPendulum
+
+    if len(push_steps) != len(push_torques):
+        raise ValueError(f"push_steps and push_torques must have the same length, got {len(push_steps)} "
+                         f"and {len(push_torques)}")
+    params = PendulumWallsParams() if params is None else params
+    cfg = MiqpConfig() if config is None else config
+    dt = params.dt
+    b = DiagramBuilder()
+    sim = b.AddSystem(PwaPendulumSimulator(PwaPendulum(params), x0))
+    ctrl = AddMiqpController(b, params, cfg)
+    b.Connect(sim.state_port, ctrl.state_port)
+    b.Connect(ctrl.control_port, sim.u_port)
+    if len(push_steps):
+        pushes = b.AddSystem(ImpulseSchedule(1, np.asarray(push_steps) * dt, np.asarray(push_torques, float), dt))
+        b.Connect(pushes.get_output_port(), sim.disturbance_port)
+    slog = add_logger(b, sim.state_port, dt)
+    dlog = add_logger(b, ctrl.diagnostics_port, dt)
+    flog = add_logger(b, sim.contact_forces_port, dt)
+    diagram = b.Build()
+    ref = Reference.constant("pendulum_walls", [0.0], PENDULUM_STEPS, dt, 1, 2, 0)
+    theta_max = params.theta_max
+
+    def success(res):
+        th, thd = res.x[:, 0], res.x[:, 1]
+        if not np.all(np.isfinite(res.x)) or np.any(np.abs(th) > theta_max):
+            return False, f"|theta| left the modelled range ({theta_max} rad)"
+        steps = np.round(res.t / dt).astype(int)
+        checks = [s for s in push_steps[1:] if s <= steps[-1]] + [int(steps[-1])]
+        for s in checks:
+            k = int(np.searchsorted(steps, s))
+            k = min(k, len(th) - 1)
+            if abs(th[k]) >= settle_tol[0] or abs(thd[k]) >= settle_tol[1]:
+                return False, (f"not back upright at step {s} (theta {th[k]:.4f} rad, "
+                               f"theta_dot {thd[k]:.4f} rad/s)")
+        return True, ""
+
+    return Scenario("pendulum-walls-miqp", "pwa", diagram, ctrl, slog, dlog, flog, None, None, ref, success,
+                    extra={"push_steps": tuple(push_steps), "push_torques": tuple(push_torques)})
+
+
+#: (scenario, controller) -> builder
+BASELINES = {
+    ("pushbot-push", "miqp"): build_pendulum_miqp,
+}
+
+CONTROLLERS = ("cimpc",) + tuple(sorted({c for _, c in BASELINES}))
+
+
+def baseline_builder(scenario: str, controller: str):
+    """The builder of ``scenario`` under the baseline ``controller``; ValueError when not offered."""
+    try:
+        return BASELINES[(scenario, controller)]
+    except KeyError:
+        offered = sorted(f"{s} --controller {c}" for s, c in BASELINES)
+        raise ValueError(f"controller {controller!r} is not offered for scenario {scenario!r}; offered: "
+                         f"{'; '.join(offered)}") from None
