@@ -88,6 +88,13 @@ def run(args, *, plot=None) -> int:
 
     choice_of("scenario", args.scenario, SCENARIOS, "scenario")
     builder = SCENARIOS[args.scenario]
+    if getattr(args, "controller", "cimpc") != "cimpc":  # a baseline in place of CI-MPC (issue 17)
+        from cimpc_drake.diagrams.baselines import baseline_builder
+
+        try:
+            builder = baseline_builder(args.scenario, args.controller)
+        except ValueError as exc:
+            raise UsageError("--controller", str(exc)) from None
     outputs = Outputs(PROG)
     outputs.add("--json", args.json)
     outputs.add("--record", args.record)

@@ -36,6 +36,8 @@ def build_pendulum_miqp(*, plant: str = "pwa", meshcat=None, config=None, subste
     if len(push_steps) != len(push_torques):
         raise ValueError(f"push_steps and push_torques must have the same length, got {len(push_steps)} "
                          f"and {len(push_torques)}")
+    if meshcat is not None:
+        raise ValueError("the MIQP pendulum is a PWA map without geometry: --record and --live do not apply")
     params = PendulumWallsParams() if params is None else params
     cfg = MiqpConfig() if config is None else config
     dt = params.dt
@@ -77,7 +79,7 @@ BASELINES = {
     ("pushbot-push", "miqp"): build_pendulum_miqp,
 }
 
-CONTROLLERS = ("cimpc",) + tuple(sorted({c for _, c in BASELINES}))
+CONTROLLERS = ("cimpc", "miqp", "raibert")
 
 
 def baseline_builder(scenario: str, controller: str):
@@ -88,3 +90,76 @@ def baseline_builder(scenario: str, controller: str):
         offered = sorted(f"{s} --controller {c}" for s, c in BASELINES)
         raise ValueError(f"controller {controller!r} is not offered for scenario {scenario!r}; offered: "
                          f"{'; '.join(offered)}") from None
+
+
+def build_hopper_raibert(*, plant: str = "lcp", meshcat=None, config=None, substeps=None, terrain=None,
+                         name: str = "hopper-raibert", min_hops: int = 0, x0: float = 0.0) -> Scenario:
+    """The planar hopper under Raibert's controller (Table II) on ``terrain`` (a zero-argument
+    callable returning a Terrain; None: flat), the LcpSimulator or Drake's MultibodyPlant.
+
+    Success: no fall (the hopper's FALL limits) and at least ``min_hops`` lift-offs.
+    """
+    from cimpc_drake.baselines.raibert import AddRaibertHopperController, RaibertConfig
+    from cimpc_drake.contact.model import PlantContactModel
+    from cimpc_drake.robots import get_robot
+    from cimpc_drake.robots import hopper as defaults
+
+    from .common import AddSimulatedRobot, simulator_step
+
+    spec = get_robot("hopper")
+    cfg = RaibertConfig() if config is None else config
+    terr = None if terrain is None else terrain()
+    model = PlantContactModel.from_spec(spec, terrain=terr)
+    h = defaults.TIME_STEP
+    sim_h = simulator_step(h, substeps, defaults.SUBSTEPS)
+    q0 = np.array(spec.q_nominal, float)
+    q0[0] = x0
+    if terr is not None:
+        q0[1] += float(terr.height(np.array([x0]))[0]) if hasattr(terr, "height") else 0.0
+    q0[1] += 0.05  # dropped from 5 cm
+    b = DiagramBuilder()
+    ctrl = AddRaibertHopperController(b, cfg)
+    sim = AddSimulatedRobot(b, spec, model, plant, step=sim_h, q0=q0, meshcat=meshcat,
+                            render_box=(-1.0, 3.0, -0.2, 1.4), drake_time_step=1e-3, terrain=terr)
+    b.Connect(sim.state_port, ctrl.state_port)
+    b.Connect(ctrl.control_port, sim.command_port)
+    log_h = sim_h if plant == "lcp" else 0.005
+    slog = add_logger(b, sim.state_port, log_h)
+    dlog = add_logger(b, ctrl.diagnostics_port, cfg.period)
+    flog = add_logger(b, sim.force_port, log_h)
+    diagram = b.Build()
+    ref = Reference.constant("hopper", spec.q_nominal, 100, h, model.nu, model.nc, model.friction_directions)
+    z_min, pitch_max = defaults.FALL["height_min"], defaults.FALL["pitch_max"]
+
+    def success(res):
+        ok, why, _ = hopper_fall(res.x, z_min, pitch_max)
+        if not ok:
+            return False, why
+        hops = int(res.diagnostics[-1, 2]) if len(res.diagnostics) else 0
+        if hops < min_hops:
+            return False, f"{hops} hops < {min_hops}"
+        return True, ""
+
+    return Scenario(name, plant, diagram, ctrl, slog, dlog, flog, sim.visualizer, meshcat, ref, success,
+                    extra={"initial_plant_state": sim.initial_state})
+
+
+def hopper_fall(x, z_min: float, pitch_max: float):
+    """(no fall, reason, index of the first fall sample or None) of logged hopper states."""
+    q = np.asarray(x)[:, :4]
+    bad = (np.abs(q[:, 2]) >= pitch_max) | (q[:, 1] <= z_min) | ~np.all(np.isfinite(q), axis=1)
+    if bad.any():
+        k = int(np.argmax(bad))
+        return False, f"fell at sample {k}: z {q[k, 1]:.3f} m, pitch {q[k, 2]:.3f} rad", k
+    return True, "", None
+
+
+BASELINES[("hopper-in-place", "raibert")] = build_hopper_raibert
+BASELINES[("hopper-forward", "raibert")] = lambda **kw: build_hopper_raibert(
+    config=kw.pop("config", None) or _forward_raibert(), name="hopper-forward-raibert", **kw)
+
+
+def _forward_raibert():
+    from cimpc_drake.baselines.raibert import RaibertConfig
+
+    return RaibertConfig(forward_speed=0.1 / 0.92)  # the hopper-forward reference's average speed

@@ -36,7 +36,7 @@ class MiqpConfig:
     Attributes:
         horizon: T; q, q_final, r: the weights Q, Q_f, R (times identity); big_m: M.
         solver: "auto" (Gurobi when its licence takes the problem, else SCIP), "scip", "gurobi".
-        time_limit: CPU seconds per solve (None: to optimality, the relative gap ``gap``).
+        time_limit: CPU seconds per solve (default 1 s; None: to optimality, the relative gap ``gap``).
         warm_start: hand the solver start solutions: the previous plan's inputs shifted by one
             step and the zero input, each rolled out through the PWA map from the measured state
             (kept when they stay in the modes' domains; cf. the paper's ref. [50]).
@@ -48,7 +48,7 @@ class MiqpConfig:
     r: float = 1.0
     big_m: float = 1e3
     solver: str = "scip"
-    time_limit: float | None = None
+    time_limit: float | None = 1.0
     gap: float = 1e-6
     warm_start: bool = True
 
