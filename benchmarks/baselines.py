@@ -78,12 +78,57 @@ def cimpc_pushbot(duration: float = 12.0) -> dict:
             "success": bool(res.success), "failure_reason": res.failure_reason}
 
 
+def rough_terrain():
+    """The rough terrain of the hopping comparison: a 3 cm sinusoid of 1 m wavelength."""
+    from cimpc_drake.contact import terrain
+
+    return terrain.sinusoid(0.03, 1.0, x_range=(-2.0, 6.0))
+
+
+def count_hops(res) -> dict:
+    """Lift-offs (foot normal force > 0 then 0) before the first fall (the hopper's FALL limits)."""
+    from cimpc_drake.diagrams.baselines import hopper_fall
+    from cimpc_drake.robots import hopper
+
+    ok, why, k = hopper_fall(res.x, hopper.FALL["height_min"], hopper.FALL["pitch_max"])
+    f = res.forces[: (len(res.forces) if k is None else k), 0]
+    hops = int(np.sum((f[:-1] > 1e-6) & (f[1:] <= 1e-6)))
+    return {"hops": hops, "fell": not ok, "fall": why, "x_progress_m": float(res.x[-1, 0] - res.x[0, 0]),
+            "simulated_s": float(res.sim_time_s)}
+
+
+def hops_table(duration: float) -> dict:
+    """Table II: hops before failure of Raibert's controller and CI-MPC (hopper-forward), on flat
+    ground and on :func:`rough_terrain`, LcpSimulator. CI-MPC's planner model has the terrain;
+    Raibert's controller knows nothing of it."""
+    from cimpc_drake.diagrams import run_scenario
+    from cimpc_drake.diagrams.baselines import BASELINES, build_hopper_raibert
+    from cimpc_drake.diagrams.gait import build_gait
+
+    out = {}
+    for terrain_name, terrain in (("flat", None), ("sinusoid_3cm", rough_terrain)):
+        raibert_forward = BASELINES[("hopper-forward", "raibert")]
+        runs = {
+            "raibert": lambda: raibert_forward(plant="lcp", terrain=terrain) if terrain else raibert_forward(plant="lcp"),
+            "cimpc": lambda: build_gait(robot="hopper", reference="hopper_forward", name="hopper-forward",
+                                        plant="lcp", terrain=terrain),
+        }
+        for policy, build in runs.items():
+            sc = build()
+            res = run_scenario(sc, duration)
+            out[f"{policy}/{terrain_name}"] = count_hops(res)
+            print(policy, terrain_name, out[f"{policy}/{terrain_name}"], flush=True)
+    del build_hopper_raibert
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--json", metavar="PATH")
     ap.add_argument("--parts", default=",".join(PARTS), help=f"comma-separated subset of {', '.join(PARTS)}")
     ap.add_argument("--optimal-steps", type=int, default=30, help="steps of the solve-to-optimality run")
     ap.add_argument("--optimal-cap", type=float, default=60.0, help="CPU s cap per step of that run")
+    ap.add_argument("--hop-duration", type=float, default=10.0, help="simulated s of each hopping run")
     ap.add_argument("--miqp-steps", type=int, default=380, help="steps of the time-limited run")
     args = ap.parse_args(argv)
     parts = args.parts.split(",")
@@ -100,9 +145,7 @@ def main(argv=None) -> int:
         out["cimpc_pushbot"] = cimpc_pushbot()
         print("cimpc pushbot:", json.dumps(out["cimpc_pushbot"]), flush=True)
     if "raibert" in parts:
-        from cimpc_drake.baselines.raibert_benchmark import hops_table
-
-        out["raibert"] = hops_table()
+        out["raibert"] = hops_table(args.hop_duration)
         print("raibert:", json.dumps(out["raibert"]), flush=True)
     if args.json:
         with open(args.json, "w") as fh:

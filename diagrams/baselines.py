@@ -115,7 +115,7 @@ def build_hopper_raibert(*, plant: str = "lcp", meshcat=None, config=None, subst
     q0 = np.array(spec.q_nominal, float)
     q0[0] = x0
     if terr is not None:
-        q0[1] += float(terr.height(np.array([x0]))[0]) if hasattr(terr, "height") else 0.0
+        q0[1] += float(np.ravel(terr.surface("ground").height(np.array([x0])))[0])  # start on the ground
     q0[1] += 0.05  # dropped from 5 cm
     b = DiagramBuilder()
     ctrl = AddRaibertHopperController(b, cfg)
@@ -155,11 +155,16 @@ def hopper_fall(x, z_min: float, pitch_max: float):
 
 
 BASELINES[("hopper-in-place", "raibert")] = build_hopper_raibert
-BASELINES[("hopper-forward", "raibert")] = lambda **kw: build_hopper_raibert(
-    config=kw.pop("config", None) or _forward_raibert(), name="hopper-forward-raibert", **kw)
+def build_hopper_forward_raibert(*, config=None, **kw) -> Scenario:
+    """hopper-forward's speed (0.1 m per 0.92 s hop) under Raibert's controller."""
+    return build_hopper_raibert(config=config or _forward_raibert(), name="hopper-forward-raibert", **kw)
+
+
+BASELINES[("hopper-forward", "raibert")] = build_hopper_forward_raibert
 
 
 def _forward_raibert():
     from cimpc_drake.baselines.raibert import RaibertConfig
 
     return RaibertConfig(forward_speed=0.1 / 0.92)  # the hopper-forward reference's average speed
+
