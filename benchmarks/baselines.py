@@ -24,7 +24,7 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-PARTS = ("miqp", "cimpc", "raibert")
+PARTS = ("miqp", "miqp_optimal", "cimpc", "raibert")
 
 
 def _stats_ms(seconds) -> dict:
@@ -124,7 +124,7 @@ def hops_table(duration: float) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--json", metavar="PATH")
+    ap.add_argument("--json", metavar="PATH", help="write the results here (merged into the file when it exists)")
     ap.add_argument("--parts", default=",".join(PARTS), help=f"comma-separated subset of {', '.join(PARTS)}")
     ap.add_argument("--optimal-steps", type=int, default=30, help="steps of the solve-to-optimality run")
     ap.add_argument("--optimal-cap", type=float, default=60.0, help="CPU s cap per step of that run")
@@ -139,6 +139,7 @@ def main(argv=None) -> int:
     if "miqp" in parts:
         out["miqp_time_limited"] = miqp_run(1.0, args.miqp_steps)
         print("miqp 1 s/step:", json.dumps(out["miqp_time_limited"]), flush=True)
+    if "miqp_optimal" in parts:
         out["miqp_optimal"] = miqp_run(args.optimal_cap, args.optimal_steps)
         print("miqp to optimality:", json.dumps(out["miqp_optimal"]), flush=True)
     if "cimpc" in parts:
@@ -148,6 +149,9 @@ def main(argv=None) -> int:
         out["raibert"] = hops_table(args.hop_duration)
         print("raibert:", json.dumps(out["raibert"]), flush=True)
     if args.json:
+        if os.path.isfile(args.json):  # runs of other parts kept
+            with open(args.json) as fh:
+                out = {**json.load(fh), **out}
         with open(args.json, "w") as fh:
             json.dump(out, fh, indent=2)
         print(f"wrote {args.json}")
