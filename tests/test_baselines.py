@@ -5,12 +5,12 @@ import json
 import numpy as np
 import pytest
 
-pytest.importorskip("pyscipopt")
-
-from cimpc_drake.baselines.miqp import (HybridMpcProblem, ScipMiqpSolver, gurobi_available,  # noqa: E402
+from cimpc_drake.baselines.miqp import (HybridMpcProblem, ScipMiqpSolver, gurobi_available, scip_available,
                                         solve_by_enumeration)
-from cimpc_drake.baselines.miqp_controller import MiqpConfig  # noqa: E402
-from cimpc_drake.baselines.pwa_pendulum import PendulumWallsParams, PwaPendulum  # noqa: E402
+from cimpc_drake.baselines.miqp_controller import MiqpConfig
+from cimpc_drake.baselines.pwa_pendulum import PendulumWallsParams, PwaPendulum
+
+needs_scip = pytest.mark.skipif(not scip_available(), reason="PySCIPOpt not installed (pip install '.[baselines]')")
 
 # post-push states: the first two reach a wall within the short horizon
 STATES = ([0.05, 1.0], [0.09, 0.6], [-0.02, -1.2], [0.0, -0.62])
@@ -36,6 +36,7 @@ def test_pwa_modes_and_wall_force():
         PendulumWallsParams(stiffness=-1.0)
 
 
+@needs_scip
 @pytest.mark.parametrize("x0", STATES)
 def test_scip_plan_is_optimal_and_matches_the_pwa_simulation(x0):
     p = HybridMpcProblem(PwaPendulum(), 4)
@@ -53,6 +54,7 @@ def test_scip_plan_is_optimal_and_matches_the_pwa_simulation(x0):
         assert np.any(brute.modes != 0)
 
 
+@needs_scip
 def test_scip_and_gurobi_agree():
     if not gurobi_available():
         pytest.skip("gurobipy not installed (or no licence)")
@@ -66,6 +68,7 @@ def test_scip_and_gurobi_agree():
         assert a.cost == pytest.approx(b.cost, rel=1e-4)
 
 
+@needs_scip
 def test_miqp_closed_loop_is_the_pwa_map_of_optimal_plans():
     """A short horizon (T = 4, 0.16 s) keeps the test fast; it is too short to regulate the
     unstable pendulum back upright (the T = 40 policy is measured in benchmarks/baselines.py)."""
