@@ -87,10 +87,9 @@ def rough_terrain():
 
 def count_hops(res) -> dict:
     """Lift-offs (foot normal force > 0 then 0) before the first fall (the hopper's FALL limits)."""
-    from cimpc_drake.diagrams.baselines import hopper_fall
-    from cimpc_drake.robots import hopper
+    from cimpc_drake.diagrams.baselines import HOPPER_FALL, hopper_fall
 
-    ok, why, k = hopper_fall(res.x, hopper.FALL["height_min"], hopper.FALL["pitch_max"])
+    ok, why, k = hopper_fall(res.x, *HOPPER_FALL)
     f = res.forces[: (len(res.forces) if k is None else k), 0]
     hops = int(np.sum((f[:-1] > 1e-6) & (f[1:] <= 1e-6)))
     return {"hops": hops, "fell": not ok, "fall": why, "x_progress_m": float(res.x[-1, 0] - res.x[0, 0]),

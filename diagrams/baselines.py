@@ -19,6 +19,13 @@ PENDULUM_PUSH_STEPS = (20, 120, 160, 260, 320)
 PENDULUM_PUSH_TORQUES = (-15.5, 15.5, 15.5, -11.5, -10.5)
 PENDULUM_STEPS = 380
 
+# the hopper scenarios' settings (as the CI-MPC hopper scenarios): reference step, LcpSimulator
+# sub-steps per step, and the fall limits (base height, |pitch|)
+HOPPER_TIME_STEP = 0.01
+HOPPER_SUBSTEPS = 5
+HOPPER_FALL = (0.2, 0.5)
+HOPS = 9  # the Raibert controller's diagnostics entry counting lift-offs
+
 
 def build_pendulum_miqp(*, plant: str = "pwa", meshcat=None, config=None, substeps=None,
                         push_steps=PENDULUM_PUSH_STEPS, push_torques=PENDULUM_PUSH_TORQUES,
@@ -102,7 +109,6 @@ def build_hopper_raibert(*, plant: str = "lcp", meshcat=None, config=None, subst
     from cimpc_drake.baselines.raibert import AddRaibertHopperController, RaibertConfig
     from cimpc_drake.contact.model import PlantContactModel
     from cimpc_drake.robots import get_robot
-    from cimpc_drake.robots import hopper as defaults
 
     from .common import AddSimulatedRobot, simulator_step
 
@@ -110,8 +116,8 @@ def build_hopper_raibert(*, plant: str = "lcp", meshcat=None, config=None, subst
     cfg = RaibertConfig() if config is None else config
     terr = None if terrain is None else terrain()
     model = PlantContactModel.from_spec(spec, terrain=terr)
-    h = defaults.TIME_STEP
-    sim_h = simulator_step(h, substeps, defaults.SUBSTEPS)
+    h = HOPPER_TIME_STEP
+    sim_h = simulator_step(h, substeps, HOPPER_SUBSTEPS)
     q0 = np.array(spec.q_nominal, float)
     q0[0] = x0
     if terr is not None:
@@ -129,13 +135,13 @@ def build_hopper_raibert(*, plant: str = "lcp", meshcat=None, config=None, subst
     flog = add_logger(b, sim.force_port, log_h)
     diagram = b.Build()
     ref = Reference.constant("hopper", spec.q_nominal, 100, h, model.nu, model.nc, model.friction_directions)
-    z_min, pitch_max = defaults.FALL["height_min"], defaults.FALL["pitch_max"]
+    z_min, pitch_max = HOPPER_FALL
 
     def success(res):
         ok, why, _ = hopper_fall(res.x, z_min, pitch_max)
         if not ok:
             return False, why
-        hops = int(res.diagnostics[-1, 2]) if len(res.diagnostics) else 0
+        hops = int(res.diagnostics[-1, HOPS]) if len(res.diagnostics) else 0
         if hops < min_hops:
             return False, f"{hops} hops < {min_hops}"
         return True, ""

@@ -101,7 +101,7 @@ def test_raibert_hops_20_times_on_flat_ground():
     sc = build_hopper_raibert(plant="lcp", min_hops=20)
     res = run_scenario(sc, 9.5)
     assert res.success, res.failure_reason
-    hops = int(res.diagnostics[-1, 2])
+    hops = int(res.diagnostics[-1, 9])
     assert hops >= 20
     # upright, in place, hopping near the commanded height (0.1 m) at the end
     assert np.abs(res.x[:, 2]).max() < 0.05 and abs(res.x[-1, 0]) < 0.05

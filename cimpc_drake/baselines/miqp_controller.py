@@ -25,6 +25,8 @@ from .pwa_pendulum import PendulumWallsParams, PwaPendulum
 
 __all__ = ["MiqpConfig", "MiqpController", "PwaPendulumSimulator", "AddMiqpController", "PLAN_STATUS"]
 
+#: diagnostics entries (CiMpcController's DIAGNOSTICS layout, cpu_ms at 8)
+N_DIAGNOSTICS = 12
 #: diagnostics plan_status codes
 PLAN_STATUS = {"optimal": 0, "time_limit": 1, "previous_plan": 2, "zero": 3}
 
@@ -96,9 +98,9 @@ class MiqpController(LeafSystem):
 
     Ports: input ``state`` (θ, θ̇); output ``control`` (1) the plan's first torque
     (when the solve ends without a plan: the previous plan's next input, else 0);
-    output ``diagnostics`` (8) with CiMpcController's layout:
+    output ``diagnostics`` (12) with CiMpcController's layout:
     [solve_ms (thread CPU), nodes, plan_status (see PLAN_STATUS), 0, fallback (0/1),
-    step, relative gap, state fault (0/1)].
+    step, relative gap, state fault (0/1), cpu_ms, 0, 0, 0].
     ``solve_times`` (s) and ``solutions`` collect every solve.
     """
 
@@ -110,6 +112,7 @@ class MiqpController(LeafSystem):
         if cfg.time_limit is not None and not (np.isfinite(cfg.time_limit) and cfg.time_limit > 0):
             raise ValueError(f"time_limit must be positive or None, got {cfg.time_limit!r}")
         self.config, self.pwa = cfg, pwa
+        self.h = pwa.params.dt  # update period (s)
         self.problem = HybridMpcProblem(pwa, cfg.horizon, q=cfg.q, q_final=cfg.q_final, r=cfg.r,
                                         big_m=cfg.big_m)
         self.solver = make_solver(self.problem, cfg.solver, time_limit=cfg.time_limit, gap=cfg.gap)
@@ -118,7 +121,7 @@ class MiqpController(LeafSystem):
         self.solutions: list[MiqpSolution] = []
         self._previous: list = [None, 0]  # (plan, steps since it was made)
         self.state_port = self.DeclareVectorInputPort("state", 2)
-        model_value = AbstractValue.Make((0.0, np.zeros(8)))
+        model_value = AbstractValue.Make((0.0, np.zeros(N_DIAGNOSTICS)))
         self._plan = self.DeclareCacheEntry(
             "plan", ValueProducer(allocate=model_value.Clone, calc=self.CalcPlan),
             prerequisites_of_calc={self.input_port_ticket(self.state_port.get_index())})
@@ -126,13 +129,13 @@ class MiqpController(LeafSystem):
             "control", 1, lambda c, o: o.SetAtIndex(0, self._plan.Eval(c)[0]),
             prerequisites_of_calc={self._plan.ticket()})
         self.diagnostics_port = self.DeclareVectorOutputPort(
-            "diagnostics", BasicVector(8), lambda c, o: o.SetFromVector(self._plan.Eval(c)[1]),
+            "diagnostics", BasicVector(N_DIAGNOSTICS), lambda c, o: o.SetFromVector(self._plan.Eval(c)[1]),
             prerequisites_of_calc={self._plan.ticket()})
 
     def CalcPlan(self, context, value):
         x = np.asarray(self.state_port.Eval(context), dtype=float)
         step = int(round(context.get_time() / self.pwa.params.dt))
-        diag = np.zeros(8)
+        diag = np.zeros(N_DIAGNOSTICS)
         diag[5] = step
         if not np.all(np.isfinite(x)):
             diag[2], diag[4], diag[7] = PLAN_STATUS["zero"], 1.0, 1.0
@@ -151,7 +154,7 @@ class MiqpController(LeafSystem):
         self.solve_times.append(sol.cpu_s)
         self.solutions.append(sol)
         self.timings.append({"update": sol.cpu_s})
-        diag[0], diag[1] = 1e3 * sol.cpu_s, sol.nodes
+        diag[0], diag[1], diag[8] = 1e3 * sol.cpu_s, sol.nodes, 1e3 * sol.cpu_s
         if sol.has_plan:
             self._previous = [sol, 0]
             u = float(sol.u[0, 0])

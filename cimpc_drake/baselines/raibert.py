@@ -89,8 +89,9 @@ class RaibertHopperController(LeafSystem):
     """Raibert hopping for the planar hopper q = (x, z, θ, r), u = (body torque, leg force).
 
     Ports (as :class:`~cimpc_drake.systems.cimpc_controller.CiMpcController`): input ``state``
-    (8) plant-style (q, v); output ``control`` (2); output ``diagnostics`` (8):
-    [compute ms, phase, hops, 0, 0, update count, apex height of the last flight, state fault].
+    (8) plant-style (q, v); output ``control`` (2); output ``diagnostics`` (12, CiMpcController's
+    layout, plan_status always 0): [compute ms, phase, 0, 0, 0, update count, apex height of the
+    last flight, state fault, cpu ms, hops, 0, 0].
     ``hops`` counts lift-offs. The command is held between updates (no direct feedthrough).
     """
 
@@ -107,7 +108,8 @@ class RaibertHopperController(LeafSystem):
         #          thrust force, energy correction, hops, updates, last apex height]
         self._mem = self.DeclareDiscreteState(np.array([0, 0, 0.2, 0, np.nan, -np.inf, 0, 0, 0, 0, 0], float))
         self._u = self.DeclareDiscreteState(2)
-        self._diag = self.DeclareDiscreteState(8)
+        self._diag = self.DeclareDiscreteState(12)
+        self.h = cfg.period  # update period (s)
         self.DeclarePeriodicDiscreteUpdateEvent(cfg.period, 0.0, self.Update)
         self.control_port = self.DeclareStateOutputPort("control", self._u)
         self.diagnostics_port = self.DeclareStateOutputPort("diagnostics", self._diag)
@@ -118,7 +120,7 @@ class RaibertHopperController(LeafSystem):
         x = np.asarray(self.state_port.Eval(context), float)
         m = context.get_discrete_state(self._mem).get_value().copy()
         t = context.get_time()
-        diag = np.zeros(8)
+        diag = np.zeros(12)
         if not np.all(np.isfinite(x)):
             discrete_state.get_mutable_vector(self._u).SetFromVector(np.zeros(2))
             diag[7] = 1.0
@@ -159,7 +161,7 @@ class RaibertHopperController(LeafSystem):
         cpu, wall = time.thread_time() - c0, time.perf_counter() - w0
         self.solve_times.append(wall)
         self.timings.append({"update": wall, "update_cpu": cpu})
-        diag[:] = [1e3 * cpu, phase, m[8], 0.0, 0.0, m[9], m[10], 0.0]
+        diag[:] = [1e3 * cpu, phase, 0.0, 0.0, 0.0, m[9], m[10], 0.0, 1e3 * cpu, m[8], 0.0, 0.0]
         discrete_state.get_mutable_vector(self._diag).SetFromVector(diag)
 
 
