@@ -11,8 +11,9 @@ from cimpc_drake.planning import Reference
 
 from .common import ImpulseSchedule, Scenario, add_logger
 
-__all__ = ["BASELINES", "CONTROLLERS", "baseline_builder", "build_pendulum_miqp", "PENDULUM_PUSH_STEPS",
-           "PENDULUM_PUSH_TORQUES", "PENDULUM_STEPS"]
+__all__ = ["BASELINES", "CONTROLLERS", "baseline_builder", "build_pendulum_miqp", "build_hopper_raibert",
+           "build_hopper_forward_raibert", "hopper_fall", "PENDULUM_PUSH_STEPS", "PENDULUM_PUSH_TORQUES",
+           "PENDULUM_STEPS", "HOPPER_FALL", "HOPS"]
 
 # the reference code's push schedule: torques added to u at these steps of a 380-step run
 PENDULUM_PUSH_STEPS = (20, 120, 160, 260, 320)

@@ -35,6 +35,7 @@ __all__ = ["HybridMpcProblem", "MiqpSolution", "ScipMiqpSolver", "GurobiMiqpSolv
 
 
 def scip_available() -> bool:
+    """PySCIPOpt importable (the ``baselines`` extra)."""
     try:
         import pyscipopt  # noqa: F401
     except ImportError:
