@@ -1,0 +1,161 @@
+#!/usr/bin/env python
+"""Baselines side by side with CI-MPC (issue 17; paper Tables I-III).
+
+Table I: CI-MPC on the pushbot (``pushbot-push``, LcpSimulator) vs hybrid MPC by MIQP on the
+pendulum between stiff walls (PWA model, the reference code's push schedule), planning time
+per step in thread CPU time (mean ± std, max) and success:
+  * ``miqp_time_limited``: 1 s CPU per step, the whole 380-step run;
+  * ``miqp_optimal``: to optimality (relative gap 1e-6) but capped at ``--optimal-cap`` s per
+    step, for the first ``--optimal-steps`` steps (the cap and the partial run are reported).
+Table II: Raibert hopping vs CI-MPC on the planar hopper (hops before failure).
+
+    python benchmarks/baselines.py --json baselines.json [--parts miqp,cimpc,raibert]
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+PARTS = ("miqp", "miqp_optimal", "cimpc", "raibert")
+
+
+def _stats_ms(seconds) -> dict:
+    s = 1e3 * np.asarray(seconds, float)
+    if not len(s):
+        return {}
+    return {"mean": float(s.mean()), "std": float(s.std()), "max": float(s.max()), "p50": float(np.median(s)),
+            "n": int(len(s))}
+
+
+def miqp_run(time_limit, steps: int, solver: str = "scip") -> dict:
+    from cimpc_drake.baselines.miqp_controller import MiqpConfig
+    from cimpc_drake.diagrams import run_scenario
+    from cimpc_drake.diagrams.baselines import build_pendulum_miqp
+
+    cfg = MiqpConfig(time_limit=time_limit, solver=solver)
+    sc = build_pendulum_miqp(config=cfg)
+    p = sc.controller.problem
+    t0 = time.perf_counter()
+    res = run_scenario(sc, steps * cfg_dt(sc))
+    sols = sc.controller.solutions
+    status = [s.status for s in sols]
+    return {
+        "solver": sc.controller.solver.name, "time_limit_s": time_limit, "steps": steps,
+        "variables": p.n_vars, "binary": p.n_binary, "constraints": p.n_constraints,
+        "planning_ms": _stats_ms(sc.controller.solve_times),
+        "status_counts": {k: status.count(k) for k in sorted(set(status))},
+        "steps_over_budget_0.04s": int(np.sum(np.asarray(sc.controller.solve_times) > 0.04)),
+        "fallbacks": int(np.sum(res.diagnostics[:, 4] > 0)),
+        "success": bool(res.success), "failure_reason": res.failure_reason,
+        "max_abs_theta": float(np.abs(res.x[:, 0]).max()),
+        "final_state": res.x[-1].tolist(),
+        "wall_time_s": time.perf_counter() - t0,
+    }
+
+
+def cfg_dt(sc) -> float:
+    return sc.reference.h
+
+
+def cimpc_pushbot(duration: float = 12.0) -> dict:
+    from cimpc_drake.diagrams import run_scenario
+    from cimpc_drake.diagrams.pushbot import build_pushbot_push
+
+    sc = build_pushbot_push(plant="lcp")
+    res = run_scenario(sc, duration)
+    cpu = [t["update_cpu"] for t in sc.controller.timings]
+    return {"scenario": "pushbot-push", "plant": "lcp", "duration_s": duration,
+            "period_ms": sc.reference.h * 1e3, "planning_ms": _stats_ms(cpu),
+            "steps_over_budget": int(np.sum(np.asarray(cpu) > sc.reference.h)),
+            "success": bool(res.success), "failure_reason": res.failure_reason}
+
+
+def rough_terrain():
+    """The rough terrain of the hopping comparison: a 3 cm sinusoid of 1 m wavelength."""
+    from cimpc_drake.contact import terrain
+
+    return terrain.sinusoid(0.03, 1.0, x_range=(-2.0, 6.0))
+
+
+def count_hops(res) -> dict:
+    """Lift-offs (foot normal force > 0 then 0) before the first fall (the hopper's FALL limits)."""
+    from cimpc_drake.diagrams.baselines import HOPPER_FALL, hopper_fall
+
+    ok, why, k = hopper_fall(res.x, *HOPPER_FALL)
+    f = res.forces[: (len(res.forces) if k is None else k), 0]
+    hops = int(np.sum((f[:-1] > 1e-6) & (f[1:] <= 1e-6)))
+    return {"hops": hops, "fell": not ok, "fall": why, "x_progress_m": float(res.x[-1, 0] - res.x[0, 0]),
+            "simulated_s": float(res.sim_time_s)}
+
+
+def hops_table(duration: float) -> dict:
+    """Table II: hops before failure of Raibert's controller and CI-MPC (hopper-forward), on flat
+    ground and on :func:`rough_terrain`, LcpSimulator. CI-MPC's planner model has the terrain;
+    Raibert's controller knows nothing of it."""
+    from cimpc_drake.diagrams import run_scenario
+    from cimpc_drake.diagrams.baselines import BASELINES, build_hopper_raibert
+    from cimpc_drake.diagrams.gait import build_gait
+
+    out = {}
+    for terrain_name, terrain in (("flat", None), ("sinusoid_3cm", rough_terrain)):
+        raibert_forward = BASELINES[("hopper-forward", "raibert")]
+        runs = {
+            "raibert": lambda: raibert_forward(plant="lcp", terrain=terrain) if terrain else raibert_forward(plant="lcp"),
+            "cimpc": lambda: build_gait(robot="hopper", reference="hopper_forward", name="hopper-forward",
+                                        plant="lcp", terrain=terrain),
+        }
+        for policy, build in runs.items():
+            sc = build()
+            res = run_scenario(sc, duration)
+            out[f"{policy}/{terrain_name}"] = count_hops(res)
+            print(policy, terrain_name, out[f"{policy}/{terrain_name}"], flush=True)
+    del build_hopper_raibert
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--json", metavar="PATH", help="write the results here (merged into the file when it exists)")
+    ap.add_argument("--parts", default=",".join(PARTS), help=f"comma-separated subset of {', '.join(PARTS)}")
+    ap.add_argument("--optimal-steps", type=int, default=30, help="steps of the solve-to-optimality run")
+    ap.add_argument("--optimal-cap", type=float, default=60.0, help="CPU s cap per step of that run")
+    ap.add_argument("--hop-duration", type=float, default=10.0, help="simulated s of each hopping run")
+    ap.add_argument("--miqp-steps", type=int, default=380, help="steps of the time-limited run")
+    args = ap.parse_args(argv)
+    parts = args.parts.split(",")
+    unknown = [p for p in parts if p not in PARTS]
+    if unknown:
+        ap.error(f"unknown part(s) {', '.join(unknown)}; known: {', '.join(PARTS)}")
+    out = {}
+    if "miqp" in parts:
+        out["miqp_time_limited"] = miqp_run(1.0, args.miqp_steps)
+        print("miqp 1 s/step:", json.dumps(out["miqp_time_limited"]), flush=True)
+    if "miqp_optimal" in parts:
+        out["miqp_optimal"] = miqp_run(args.optimal_cap, args.optimal_steps)
+        print("miqp to optimality:", json.dumps(out["miqp_optimal"]), flush=True)
+    if "cimpc" in parts:
+        out["cimpc_pushbot"] = cimpc_pushbot()
+        print("cimpc pushbot:", json.dumps(out["cimpc_pushbot"]), flush=True)
+    if "raibert" in parts:
+        out["raibert"] = hops_table(args.hop_duration)
+        print("raibert:", json.dumps(out["raibert"]), flush=True)
+    if args.json:
+        if os.path.isfile(args.json):  # runs of other parts kept
+            with open(args.json) as fh:
+                out = {**json.load(fh), **out}
+        with open(args.json, "w") as fh:
+            json.dump(out, fh, indent=2)
+        print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

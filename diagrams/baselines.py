@@ -1,0 +1,177 @@
+"""Scenarios of the baseline controllers (issue 17): the same robots, plants and pushes with a
+baseline in place of CI-MPC. :data:`BASELINES` maps (scenario, controller) to a builder with the
+scenario builders' keywords (plant, meshcat, config, substeps)."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import DiagramBuilder
+
+from cimpc_drake.planning import Reference
+
+from .common import ImpulseSchedule, Scenario, add_logger
+
+__all__ = ["BASELINES", "CONTROLLERS", "baseline_builder", "build_pendulum_miqp", "build_hopper_raibert",
+           "build_hopper_forward_raibert", "hopper_fall", "PENDULUM_PUSH_STEPS", "PENDULUM_PUSH_TORQUES",
+           "PENDULUM_STEPS", "HOPPER_FALL", "HOPS"]
+
+# the reference code's push schedule: torques added to u at these steps of a 380-step run
+PENDULUM_PUSH_STEPS = (20, 120, 160, 260, 320)
+PENDULUM_PUSH_TORQUES = (-15.5, 15.5, 15.5, -11.5, -10.5)
+PENDULUM_STEPS = 380
+
+# the hopper scenarios' settings (as the CI-MPC hopper scenarios): reference step, LcpSimulator
+# sub-steps per step, and the fall limits (base height, |pitch|)
+HOPPER_TIME_STEP = 0.01
+HOPPER_SUBSTEPS = 5
+HOPPER_FALL = (0.2, 0.5)
+HOPS = 9  # the Raibert controller's diagnostics entry counting lift-offs
+
+
+def build_pendulum_miqp(*, plant: str = "pwa", meshcat=None, config=None, substeps=None,
+                        push_steps=PENDULUM_PUSH_STEPS, push_torques=PENDULUM_PUSH_TORQUES,
+                        params=None, x0=(0.0, 0.0), settle_tol=(0.01, 0.05)) -> Scenario:
+    """Table I's MIQP policy: the pendulum between stiff walls (PWA model) under hybrid MPC by
+    MIQP, torque pushes at ``push_steps``. ``plant`` and ``substeps`` do not apply (the plant is the
+    PWA map itself); ``meshcat`` is not supported (no geometry).
+
+    Success: |θ| never beyond the modelled range, and before each later push and at the end
+    |θ| < settle_tol[0] rad and |θ̇| < settle_tol[1] rad/s (regulated back to upright).
+    """
+    from cimpc_drake.baselines.miqp_controller import AddMiqpController, MiqpConfig, PwaPendulumSimulator
+    from cimpc_drake.baselines.pwa_pendulum import PendulumWallsParams, PwaPendulum
+
+    if len(push_steps) != len(push_torques):
+        raise ValueError(f"push_steps and push_torques must have the same length, got {len(push_steps)} "
+                         f"and {len(push_torques)}")
+    if meshcat is not None:
+        raise ValueError("the MIQP pendulum is a PWA map without geometry: --record and --live do not apply")
+    params = PendulumWallsParams() if params is None else params
+    cfg = MiqpConfig() if config is None else config
+    dt = params.dt
+    b = DiagramBuilder()
+    sim = b.AddSystem(PwaPendulumSimulator(PwaPendulum(params), x0))
+    ctrl = AddMiqpController(b, params, cfg)
+    b.Connect(sim.state_port, ctrl.state_port)
+    b.Connect(ctrl.control_port, sim.u_port)
+    if len(push_steps):
+        pushes = b.AddSystem(ImpulseSchedule(1, np.asarray(push_steps) * dt, np.asarray(push_torques, float), dt))
+        b.Connect(pushes.get_output_port(), sim.disturbance_port)
+    slog = add_logger(b, sim.state_port, dt)
+    dlog = add_logger(b, ctrl.diagnostics_port, dt)
+    flog = add_logger(b, sim.contact_forces_port, dt)
+    diagram = b.Build()
+    ref = Reference.constant("pendulum_walls", [0.0], PENDULUM_STEPS, dt, 1, 2, 0)
+    theta_max = params.theta_max
+
+    def success(res):
+        th, thd = res.x[:, 0], res.x[:, 1]
+        if not np.all(np.isfinite(res.x)) or np.any(np.abs(th) > theta_max):
+            return False, f"|theta| left the modelled range ({theta_max} rad)"
+        steps = np.round(res.t / dt).astype(int)
+        checks = [s for s in push_steps[1:] if s <= steps[-1]] + [int(steps[-1])]
+        for s in checks:
+            k = int(np.searchsorted(steps, s))
+            k = min(k, len(th) - 1)
+            if abs(th[k]) >= settle_tol[0] or abs(thd[k]) >= settle_tol[1]:
+                return False, (f"not back upright at step {s} (theta {th[k]:.4f} rad, "
+                               f"theta_dot {thd[k]:.4f} rad/s)")
+        return True, ""
+
+    return Scenario("pendulum-walls-miqp", "pwa", diagram, ctrl, slog, dlog, flog, None, None, ref, success,
+                    extra={"push_steps": tuple(push_steps), "push_torques": tuple(push_torques)})
+
+
+#: (scenario, controller) -> builder
+BASELINES = {
+    ("pushbot-push", "miqp"): build_pendulum_miqp,
+}
+
+CONTROLLERS = ("cimpc", "miqp", "raibert")
+
+
+def baseline_builder(scenario: str, controller: str):
+    """The builder of ``scenario`` under the baseline ``controller``; ValueError when not offered."""
+    try:
+        return BASELINES[(scenario, controller)]
+    except KeyError:
+        offered = sorted(f"{s} --controller {c}" for s, c in BASELINES)
+        raise ValueError(f"controller {controller!r} is not offered for scenario {scenario!r}; offered: "
+                         f"{'; '.join(offered)}") from None
+
+
+def build_hopper_raibert(*, plant: str = "lcp", meshcat=None, config=None, substeps=None, terrain=None,
+                         name: str = "hopper-raibert", min_hops: int = 0, x0: float = 0.0) -> Scenario:
+    """The planar hopper under Raibert's controller (Table II) on ``terrain`` (a zero-argument
+    callable returning a Terrain; None: flat), the LcpSimulator or Drake's MultibodyPlant.
+
+    Success: no fall (the hopper's FALL limits) and at least ``min_hops`` lift-offs.
+    """
+    from cimpc_drake.baselines.raibert import AddRaibertHopperController, RaibertConfig
+    from cimpc_drake.contact.model import PlantContactModel
+    from cimpc_drake.robots import get_robot
+
+    from .common import AddSimulatedRobot, simulator_step
+
+    spec = get_robot("hopper")
+    cfg = RaibertConfig() if config is None else config
+    terr = None if terrain is None else terrain()
+    model = PlantContactModel.from_spec(spec, terrain=terr)
+    h = HOPPER_TIME_STEP
+    sim_h = simulator_step(h, substeps, HOPPER_SUBSTEPS)
+    q0 = np.array(spec.q_nominal, float)
+    q0[0] = x0
+    if terr is not None:
+        q0[1] += float(np.ravel(terr.surface("ground").height(np.array([x0])))[0])  # start on the ground
+    q0[1] += 0.05  # dropped from 5 cm
+    b = DiagramBuilder()
+    ctrl = AddRaibertHopperController(b, cfg)
+    sim = AddSimulatedRobot(b, spec, model, plant, step=sim_h, q0=q0, meshcat=meshcat,
+                            render_box=(-1.0, 3.0, -0.2, 1.4), drake_time_step=1e-3, terrain=terr)
+    b.Connect(sim.state_port, ctrl.state_port)
+    b.Connect(ctrl.control_port, sim.command_port)
+    log_h = sim_h if plant == "lcp" else 0.005
+    slog = add_logger(b, sim.state_port, log_h)
+    dlog = add_logger(b, ctrl.diagnostics_port, cfg.period)
+    flog = add_logger(b, sim.force_port, log_h)
+    diagram = b.Build()
+    ref = Reference.constant("hopper", spec.q_nominal, 100, h, model.nu, model.nc, model.friction_directions)
+    z_min, pitch_max = HOPPER_FALL
+
+    def success(res):
+        ok, why, _ = hopper_fall(res.x, z_min, pitch_max)
+        if not ok:
+            return False, why
+        hops = int(res.diagnostics[-1, HOPS]) if len(res.diagnostics) else 0
+        if hops < min_hops:
+            return False, f"{hops} hops < {min_hops}"
+        return True, ""
+
+    return Scenario(name, plant, diagram, ctrl, slog, dlog, flog, sim.visualizer, meshcat, ref, success,
+                    extra={"initial_plant_state": sim.initial_state})
+
+
+def hopper_fall(x, z_min: float, pitch_max: float):
+    """(no fall, reason, index of the first fall sample or None) of logged hopper states."""
+    q = np.asarray(x)[:, :4]
+    bad = (np.abs(q[:, 2]) >= pitch_max) | (q[:, 1] <= z_min) | ~np.all(np.isfinite(q), axis=1)
+    if bad.any():
+        k = int(np.argmax(bad))
+        return False, f"fell at sample {k}: z {q[k, 1]:.3f} m, pitch {q[k, 2]:.3f} rad", k
+    return True, "", None
+
+
+BASELINES[("hopper-in-place", "raibert")] = build_hopper_raibert
+def build_hopper_forward_raibert(*, config=None, **kw) -> Scenario:
+    """hopper-forward's speed (0.1 m per 0.92 s hop) under Raibert's controller."""
+    return build_hopper_raibert(config=config or _forward_raibert(), name="hopper-forward-raibert", **kw)
+
+
+BASELINES[("hopper-forward", "raibert")] = build_hopper_forward_raibert
+
+
+def _forward_raibert():
+    from cimpc_drake.baselines.raibert import RaibertConfig
+
+    return RaibertConfig(forward_speed=0.1 / 0.92)  # the hopper-forward reference's average speed
+
