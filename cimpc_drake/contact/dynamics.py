@@ -46,7 +46,7 @@ from cimpc_drake.lcp import FactoredLcp, LcpSolverOptions, LcpStatus, polish
 from .model import ContactTerms
 
 __all__ = ["ContactLayout", "StepLcp", "build_step_lcp", "linearize_step", "step_lcp", "nonlinear_step",
-           "StepResult"]
+           "StepResult", "limit_energy", "ENERGY_TOL"]
 
 
 @dataclass(frozen=True)
@@ -280,6 +280,44 @@ class StepResult:
     converged: bool
     lcp: object = field(default=None, repr=False)
     fallback: bool = False  # the nonlinear iteration failed; this is the eq. 12 step
+    energy_scale: float = 1.0  # α < 1: the step q⁺ − q was shortened to α of it (see limit_energy)
+
+
+#: energy (J) a step may gain beyond the work of its inputs before :func:`limit_energy` acts
+ENERGY_TOL = 1e-8
+
+
+def limit_energy(model, q_prev, q, q_next, h: float, u, impulse=None, *, tol: float = ENERGY_TOL):
+    """Shorten a step so that it creates no mechanical energy: returns (q⁺', α).
+
+    With v = (q − q⁻)/h and v⁺ = (q⁺ − q)/h, the step may raise E = T + V by at most
+    the work of the inputs and the external impulse, W(α) = α (h B(q) u + j)·v⁺, plus
+    ``tol``.  If E(q⁺, v⁺) exceeds that, q⁺' = q + α (q⁺ − q) with the largest α in
+    [0, 1] (bisection) that satisfies it; α = 0 holds q (E = V(q) ≤ E(q, v) when no
+    work is done): contact and friction impulses of eqs. 11-12 only dissipate, so a
+    rise comes from the linearisation of a failed or fallback step, never from physics.
+    Models without ``mechanical_energy`` are returned unchanged (α = 1).
+    """
+    energy = getattr(model, "mechanical_energy", None)
+    if energy is None or not np.all(np.isfinite(q_next)):
+        return q_next, 1.0
+    v, dq = (q - q_prev) / h, q_next - q
+    e0 = energy(q, v)
+    if energy(q_next, dq / h) <= e0 + tol:
+        return q_next, 1.0
+    g = h * (model.evaluate(q).B @ u) + (0.0 if impulse is None else impulse)
+    w1 = float(g @ (dq / h))
+
+    def excess(a):
+        return energy(q + a * dq, a * dq / h) - e0 - max(a * w1, 0.0) - tol
+
+    if excess(1.0) <= 0.0:
+        return q_next, 1.0
+    lo, hi = 0.0, 1.0
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if excess(mid) <= 0.0 else (lo, mid)
+    return q + lo * dq, lo
 
 
 def _active_set(lay: ContactLayout, y: np.ndarray, z: np.ndarray):
@@ -335,7 +373,7 @@ _TIGHT_OPTIONS = LcpSolverOptions(kappa_tol=_TIGHT_KAPPA, residual_tol=1e-11, ma
 def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float = 1e-6,
                    tol: float = 1e-10, max_fixed_point: int = 30, warm=None,
                    polish_active_set: bool = True,
-                   picard_iterations: int = 4) -> StepResult:
+                   picard_iterations: int = 4, energy_guard: str = "fallback") -> StepResult:
     """One step of the nonlinear contact dynamics (eq. 11): terms at q⁺.
 
     Solved by iterating on the linearisation point q_lin: solve an LCP to
@@ -361,7 +399,12 @@ def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float 
             that gives a non-negative solution: exact complementarity, no
             penetration or stored barrier energy from the relaxation κ.  When it
             does not, the interior point is continued to complementarity 1e-11.
+        energy_guard: ``"fallback"`` (default): a step that did not converge (the
+            eq. 12 fallback or the last iterate) is shortened by :func:`limit_energy`
+            so that it creates no energy; ``"always"``: every step is; ``"off"``.
     """
+    if energy_guard not in ("off", "fallback", "always"):
+        raise ValueError(f"energy_guard must be 'off', 'fallback' or 'always', got {energy_guard!r}")
     nq, nu = model.nq, model.nu
     q_prev = _check_vec("q_prev", q_prev, nq)
     q = _check_vec("q", q, nq)
@@ -422,13 +465,20 @@ def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float 
         total_it += rl.iterations
         if rl.status == LcpStatus.CONVERGED:
             y = rl.y
+            q_next, alpha = rl.x.copy(), 1.0
+            if energy_guard != "off":
+                q_next, alpha = limit_energy(model, q_prev, q, q_next, h, u, j)
             return StepResult(
-                q_next=rl.x.copy(), gamma=y[lay.gamma].copy(), beta=y[lay.beta].copy(), psi=y[lay.psi].copy(),
+                q_next=q_next, gamma=y[lay.gamma].copy(), beta=y[lay.beta].copy(), psi=y[lay.psi].copy(),
                 status=status, lcp_iterations=total_it, fixed_point_iterations=k, converged=False, lcp=rl,
-                fallback=True)
+                fallback=True, energy_scale=alpha)
         x, y = res.x, res.y
+    converged = conv and status == LcpStatus.CONVERGED
+    q_next, alpha = np.array(x, dtype=float), 1.0
+    if energy_guard == "always" or (energy_guard == "fallback" and not converged):
+        q_next, alpha = limit_energy(model, q_prev, q, q_next, h, u, j)
     return StepResult(
-        q_next=np.array(x, dtype=float), gamma=y[lay.gamma].copy(), beta=y[lay.beta].copy(), psi=y[lay.psi].copy(),
+        q_next=q_next, gamma=y[lay.gamma].copy(), beta=y[lay.beta].copy(), psi=y[lay.psi].copy(),
         status=status, lcp_iterations=total_it, fixed_point_iterations=k,
-        converged=conv and status == LcpStatus.CONVERGED, lcp=res,
+        converged=converged, lcp=res, energy_scale=alpha,
     )

@@ -298,6 +298,7 @@ class PlantContactModel:
         self.contacts = contacts
         self.terrain = terrain
         self.input_names = input_names
+        self._inputs = inputs
         self.position_names = _position_names(plant)
 
         self._kV = JacobianWrtVariable.kV
@@ -361,6 +362,25 @@ class PlantContactModel:
             planar=spec.planar,
             joint_limits=joint_limits,
         )
+
+    def mechanical_energy(self, q, v) -> float:
+        """Kinetic plus potential (gravity) energy of the plant at (q, v), in J."""
+        plant, context = self.plant, self.context
+        plant.SetPositionsAndVelocities(context, np.concatenate((_vector("q", q, self.nq), _vector("v", v, self.nv))))
+        return float(plant.CalcKineticEnergy(context) + plant.CalcPotentialEnergy(context))
+
+    def has_joint_limits(self) -> bool:
+        """Whether the plant has any finite joint position limit."""
+        lo, hi = self.plant.GetPositionLowerLimits(), self.plant.GetPositionUpperLimits()
+        return bool(np.any(np.isfinite(lo)) or np.any(np.isfinite(hi)))
+
+    def with_joint_limits(self) -> "PlantContactModel":
+        """A model of the same plant, contacts, terrain and friction that also reports the
+        plant's joint limits (``joint_limits=True``); ``self`` when it already does."""
+        if self.nl or not self.has_joint_limits():
+            return self
+        return PlantContactModel(self.plant, self.contacts, self.terrain, self.friction, self._inputs,
+                                 planar=self.planar, joint_limits=True)
 
     def __repr__(self) -> str:
         return (

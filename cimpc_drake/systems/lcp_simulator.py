@@ -15,11 +15,14 @@ Ports:
                               in contact order: what the controller's
                               ``contact_forces`` input takes, and what the
                               MultibodyPlant's ContactForceReporter outputs.
-    output ``diagnostics`` (3) named by :data:`SIM_DIAGNOSTICS`: status of the
+    output ``diagnostics`` (4) named by :data:`SIM_DIAGNOSTICS`: status of the
                               last step (0 = converged; a negative value: the
                               nonlinear iteration failed and the partially
-                              linearised step of eq. 12 was taken), LCP
-                              iterations, fixed-point iterations.
+                              linearised step of eq. 12 was taken; 3: no
+                              solution, the configuration was held), LCP
+                              iterations, fixed-point iterations, energy_scale
+                              (1: the step as solved; α < 1: shortened so that
+                              it creates no energy).
 
 The whole memory of the simulator is its discrete state (including the warm
 start of the next step: whether the last step converged, in which case the next
@@ -42,7 +45,7 @@ from cimpc_drake.contact.dynamics import ContactLayout, nonlinear_step
 __all__ = ["LcpSimulator", "AddLcpSimulator", "SIM_DIAGNOSTICS"]
 
 #: names of the ``diagnostics`` output entries, in order
-SIM_DIAGNOSTICS = ("step_status", "lcp_iterations", "fixed_point_iterations")
+SIM_DIAGNOSTICS = ("step_status", "lcp_iterations", "fixed_point_iterations", "energy_scale")
 
 
 class LcpSimulator(LeafSystem):
@@ -53,15 +56,30 @@ class LcpSimulator(LeafSystem):
         time_step: h (s).
         kappa: complementarity tolerance of each step.
         q0, v0: default initial configuration and velocity.
+        joint_limits: enforce the model's joint position limits (a
+            ``PlantContactModel`` built without them is rebuilt with them by
+            ``with_joint_limits``; the planner's model keeps its own setting).
+        energy_guard: ``"always"`` (default): no step creates mechanical energy
+            beyond the work of the inputs (:func:`~cimpc_drake.contact.dynamics.limit_energy`;
+            the fraction of the step kept is the ``energy_scale`` diagnostic);
+            ``"fallback"``: only failed steps are guarded; ``"off"``.
     """
 
-    def __init__(self, model, time_step: float, *, kappa: float = 1e-6, q0=None, v0=None):
+    def __init__(self, model, time_step: float, *, kappa: float = 1e-6, q0=None, v0=None,
+                 joint_limits: bool = True, energy_guard: str = "always"):
         super().__init__()
         if not (isinstance(time_step, (int, float)) and np.isfinite(time_step) and time_step > 0):
             raise ValueError(f"time_step must be positive, got {time_step!r}")
         if not (np.isfinite(kappa) and kappa > 0):
             raise ValueError(f"kappa must be positive, got {kappa!r}")
+        if not isinstance(joint_limits, bool):
+            raise ValueError(f"joint_limits must be a bool, got {joint_limits!r}")
+        if energy_guard not in ("off", "fallback", "always"):
+            raise ValueError(f"energy_guard must be 'off', 'fallback' or 'always', got {energy_guard!r}")
+        if joint_limits and hasattr(model, "with_joint_limits"):
+            model = model.with_joint_limits()
         self.model = model
+        self.energy_guard = energy_guard
         self.h = float(time_step)
         self.kappa = float(kappa)
         nq, nu, nc = model.nq, model.nu, model.nc
@@ -117,19 +135,20 @@ class LcpSimulator(LeafSystem):
         if not np.all(np.isfinite(u)):
             u = np.zeros(nu)  # a non-finite command is treated as zero; reported below
         try:
-            r = nonlinear_step(self.model, q_prev, q, u, self.h, impulse=j, kappa=self.kappa, warm=warm)
+            r = nonlinear_step(self.model, q_prev, q, u, self.h, impulse=j, kappa=self.kappa, warm=warm,
+                               energy_guard=self.energy_guard)
         except ValueError:
             r = None
         if r is not None and np.all(np.isfinite(r.q_next)):
             out[self._q_prev], out[self._q] = q, r.q_next
             out[self._lam] = np.concatenate([r.gamma, r.beta])
             code = 0 if r.converged else (-(int(r.status) or 1) if r.fallback else (int(r.status) or 1))
-            out[self._dg] = (code, r.lcp_iterations, r.fixed_point_iterations)
+            out[self._dg] = (code, r.lcp_iterations, r.fixed_point_iterations, r.energy_scale)
             out[self._warm] = 1.0 if r.converged else 0.0
         else:  # hold the configuration (zero velocity) and report the failure
             out[self._q_prev], out[self._q] = q, q
             out[self._lam] = 0.0
-            out[self._dg] = (3, 0, 0)
+            out[self._dg] = (3, 0, 0, 0.0)
             out[self._warm] = 0.0
         discrete_state.get_mutable_vector(self._xd).SetFromVector(out)
 
