@@ -31,25 +31,44 @@ __all__ = ["build_gait", "fall_check", "DRAKE_TIME_STEP"]
 DRAKE_TIME_STEP = 1e-3  # s
 
 
-def fall_check(spec: RobotSpec):
-    """(q) -> reason or "" from the robot's :class:`~cimpc_drake.robots.spec.FallCriterion`
-    (coordinates by name): base height at or below ``height_min``, or an attitude coordinate
-    ``attitude_max`` or more away from its nominal value."""
+def fall_check(spec: RobotSpec, reference: Reference | None = None):
+    """(q, t=None) -> reason or "" from the robot's :class:`~cimpc_drake.robots.spec.FallCriterion`
+    (coordinates by name).
+
+    Without ``reference`` (or ``t``): base height at or below ``height_min``, or an attitude
+    coordinate ``attitude_max`` or more away from its nominal value.  With ``reference`` and
+    the sample times ``t`` (s; row i of ``q`` is at reference index 1 + round(t_i / h), as in
+    :func:`build_gait`): the height more than ``height_drop`` below the reference's at the
+    same time, or an attitude ``attitude_max`` or more away from the reference's, with the
+    absolute floor min(``height_min``, half the reference's lowest height) as a safety net.
+    """
     fall = spec.defaults.fall if spec.defaults is not None else None
     if fall is None:
-        return lambda q: ""
+        return lambda q, t=None: ""
     iz = spec.index(fall.height)
     ia = [spec.index(a) for a in fall.attitude]
-    att0 = np.asarray(spec.q_nominal, dtype=float)[ia]
+    q_nom = np.asarray(spec.q_nominal, dtype=float)
+    att0 = q_nom[ia]
+    drop = fall.height_drop if fall.height_drop is not None else max(q_nom[iz] - fall.height_min, 1e-3)
+    floor = fall.height_min
+    if reference is not None:
+        floor = min(fall.height_min, 0.5 * float(np.min(reference.q[:, iz])))
 
-    def check(q) -> str:
+    def check(q, t=None) -> str:
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        relative = reference is not None and t is not None
+        if relative:
+            qref = reference.q_at(np.round(np.asarray(t, dtype=float) / reference.h).astype(np.int64) + 1)
         if ia:
-            dev = np.abs(q[:, ia] - att0)
+            dev = np.abs(q[:, ia] - (qref[:, ia] if relative else att0))
             if np.any(dev >= fall.attitude_max):
                 worst = fall.attitude[int(np.argmax(dev.max(axis=0)))].removeprefix("base_")
-                return f"fell: |{worst} - nominal| >= {fall.attitude_max} rad"
-        if np.any(q[:, iz] <= fall.height_min):
-            return f"fell: base height <= {fall.height_min} m"
+                what = "reference" if relative else "nominal"
+                return f"fell: |{worst} - {what}| >= {fall.attitude_max} rad"
+        if relative and np.any(q[:, iz] < qref[:, iz] - drop):
+            return f"fell: base height more than {drop:.3g} m below the reference's"
+        if np.any(q[:, iz] <= floor):
+            return f"fell: base height <= {floor:.3g} m"
         return ""
 
     return check
@@ -123,10 +142,10 @@ def build_gait(*, robot, reference, name: str, plant: str = "lcp", meshcat=None,
     dlog = add_logger(b, ctrl.diagnostics_port, h)
     flog = add_logger(b, sim.force_port, log_h)
     diagram = b.Build()
-    fell = fall_check(spec)
+    fell = fall_check(spec, ref)
 
     def default_success(res):
-        why = fell(res.x[:, : spec.nq])
+        why = fell(res.x[:, : spec.nq], res.t)
         if why:
             return False, why
         s = res.summary(ref, h * 1e3)

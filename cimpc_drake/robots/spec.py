@@ -27,14 +27,23 @@ def _positive(name: str, value) -> float:
 
 @dataclass(frozen=True)
 class FallCriterion:
-    """What counts as a fall in a scenario: the ``height`` coordinate at or below
-    ``height_min`` (m), or any ``attitude`` coordinate ``attitude_max`` (rad) or more away
-    from its value in ``q_nominal``.  Coordinates are position names of the robot."""
+    """What counts as a fall in a scenario.  Coordinates are position names of the robot.
+
+    Judged against a reference (``diagrams.gait.fall_check`` with a reference): the
+    ``height`` coordinate more than ``height_drop`` (m) below the reference's at the same
+    time, or an ``attitude`` coordinate ``attitude_max`` (rad) or more away from the
+    reference's at the same time; with an absolute safety net, the height at or below
+    min(``height_min``, half the reference's lowest height), so crouched starts and flips
+    are judged fairly.  Without a reference: the height at or below ``height_min``, or an
+    attitude coordinate ``attitude_max`` or more away from its value in ``q_nominal``.
+    ``height_drop`` None: the nominal height minus ``height_min``.
+    """
 
     height_min: float
     attitude_max: float = 0.5
     height: str = "base_z"
     attitude: tuple[str, ...] = ("base_pitch",)
+    height_drop: float | None = None
 
     def __post_init__(self):
         try:
@@ -46,6 +55,8 @@ class FallCriterion:
         if not isinstance(self.height, str) or not self.height:
             raise ValueError(f"fall.height must be a coordinate name, got {self.height!r}")
         object.__setattr__(self, "attitude", _names("fall.attitude", self.attitude, allow_empty=True))
+        if self.height_drop is not None:
+            object.__setattr__(self, "height_drop", _positive("fall.height_drop", self.height_drop))
 
 
 @dataclass(frozen=True)
