@@ -176,7 +176,7 @@ def _momentum_residual(model, q_prev, q, q_next, u, lam, h, d):
 
 
 def linearize_step(model, q_prev, q, q_next, u, gamma, beta, h: float, *, eps: float = 1e-6,
-                   limit_impulse=None) -> StepLcp:
+                   limit_impulse=None, friction: float | None = None) -> StepLcp:
     """First-order expansion of the nonlinear step (eqs. 5-11) about a reference point (eq. 19).
 
     The momentum residual d(q⁻, q, q⁺, u, λ) of eq. 11 is expanded to first
@@ -195,6 +195,8 @@ def linearize_step(model, q_prev, q, q_next, u, gamma, beta, h: float, *, eps: f
         eps: finite-difference step.
         limit_impulse: (nl,) joint-limit impulses of the reference (zeros if None),
             when the model enforces joint limits.
+        friction: μ of the friction cone row ψ ⟂ μγ − Σβ (eq. 10; None: the model's), e.g.
+            a planner's margin μ_plan < μ.
     """
     nq, nu, nc, d = model.nq, model.nu, model.nc, model.friction_directions
     q_prev, q, q_next = (np.asarray(a, dtype=float) for a in (q_prev, q, q_next))
@@ -251,7 +253,7 @@ def linearize_step(model, q_prev, q, q_next, u, gamma, beta, h: float, *, eps: f
     G[lay.gamma] = -terms.N
     G[lay.beta] = -T_qp
     H = np.zeros((m, m))
-    H[lay.psi, lay.gamma] = -model.friction * np.eye(nc)
+    H[lay.psi, lay.gamma] = -(model.friction if friction is None else friction) * np.eye(nc)
     H[lay.psi, lay.beta] = Ed.T
     H[lay.beta, lay.psi] = -Ed
     eta0 = terms.P @ (q_next - q) / h  # tangential velocity at the reference

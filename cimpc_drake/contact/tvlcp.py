@@ -71,7 +71,8 @@ class TimeVaryingLcp:
         q_ref: (T + 2, nq) reference configurations; knot t maps
             (q_ref[t], q_ref[t+1], u_t) to q_ref[t+2].
         h: time step (s).
-        friction: μ used by the planner (default: the model's).
+        friction: μ used by the planner (default: the model's), with either
+            linearization (a friction margin: μ_plan < μ).
         stride: (nq,) shift of the configuration per period for periodic
             references (None: not periodic; knots past the end repeat the last).
         linear_solver: passed to :class:`~cimpc_drake.lcp.FactoredLcp`.
@@ -103,8 +104,6 @@ class TimeVaryingLcp:
                 raise ValueError(f"stride must be a finite vector of shape ({nq},)")
         if linearization not in ("first_order", "frozen"):
             raise ValueError(f"linearization must be 'first_order' or 'frozen', got {linearization!r}")
-        if friction is not None and linearization == "first_order" and mu != model.friction:
-            raise ValueError("friction: a planner friction different from the model's needs linearization='frozen'")
         self.model, self.h, self.friction, self.stride = model, float(h), mu, stride
         self.linearization = linearization
         self.nq, self.nu, self.nc = nq, nu, model.nc
@@ -129,7 +128,7 @@ class TimeVaryingLcp:
             q_lin = q_ref[t + 2]
             if linearization == "first_order":
                 s = linearize_step(model, q_ref[t], q_ref[t + 1], q_lin, refs["u_ref"][t],
-                                   refs["gamma_ref"][t], refs["beta_ref"][t], h)
+                                   refs["gamma_ref"][t], refs["beta_ref"][t], h, friction=mu)
             else:
                 terms = model.evaluate(q_lin, (q_lin - q_ref[t + 1]) / h)
                 s = build_step_lcp(terms, h, mu, q_lin, d)

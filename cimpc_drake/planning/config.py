@@ -41,6 +41,9 @@ class CiMpcConfig:
         impact_threshold: normal impulse (N·s over one period) above which a
             contact counts as an impact for the contact-height heuristic
             (eq. 38); None disables it (the reference code uses 0.02-0.1).
+        friction_scale: the planner's friction margin μ_plan / μ in (0, 1]: the
+            time-varying LCP's friction cone (eq. 10) uses μ_plan = friction_scale · μ,
+            so planned contact forces keep away from the plant's cone (1: none).
     """
 
     horizon: int = 10
@@ -55,6 +58,7 @@ class CiMpcConfig:
     impact_threshold: Optional[float] = None
     input_limits: Optional[list[float]] = None
     expansion: str = "reference"
+    friction_scale: float = 1.0
 
     @classmethod
     def from_yaml(cls, source: str) -> "CiMpcConfig":

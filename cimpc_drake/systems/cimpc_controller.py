@@ -98,11 +98,15 @@ class CiMpcController(LeafSystem):
                 raise ValueError(f"config.input_limits must be {nu} positive numbers, got {config.input_limits!r}")
         if config.expansion not in EXPANSIONS:
             raise ValueError(f"config.expansion must be one of {EXPANSIONS}, got {config.expansion!r}")
+        fs = config.friction_scale
+        if isinstance(fs, bool) or not isinstance(fs, (int, float)) or not (0.0 < fs <= 1.0):
+            raise ValueError(f"config.friction_scale must be in (0, 1], got {fs!r}")
         self.model, self.reference, self.config = model, reference, config
         self.h = reference.h
         self.start_knot = int(start_knot)
         # eqs. 19-21 about the reference's (q̄, ū, γ̄, β̄) (config.expansion)
-        self.tvlcp = time_varying_lcp(model, reference, expansion=config.expansion)
+        self.tvlcp = time_varying_lcp(model, reference, expansion=config.expansion,
+                                      **({} if fs == 1.0 else {"friction": fs * model.friction}))
         self.optimizer = TrackingOptimizer(self.tvlcp, reference, config.cost(reference.h), config.options())
         self._u_limit = None if config.input_limits is None else np.asarray(config.input_limits, float)
         self.nq, self.nu = nq, nu
