@@ -57,44 +57,11 @@ DEFAULT_REFERENCES = Path(__file__).resolve().parents[1].parent / "shared" / "re
 
 
 # ----------------------------------------------------------------------------- Julia models
-def _julia_hopper_B(qj: np.ndarray) -> np.ndarray:
-    """Julia hopper_2D ``B_func`` (nu × nq): u1 torque on θ, u2 leg force acting on the
-    leg length r AND, as a reaction, on the body position (−sin θ, cos θ)."""
-    th = qj[2]
-    return np.array([[0.0, 0.0, 1.0, 0.0], [-math.sin(th), math.cos(th), 0.0, 1.0]])
-
-
-def _relative_torques(pairs, nq: int) -> np.ndarray:
-    """Julia B for torques on relative angles: row k is +1 on the child, −1 on the parent."""
-    B = np.zeros((len(pairs), nq))
-    for k, (parent, child) in enumerate(pairs):
-        B[k, parent] = -1.0
-        B[k, child] = 1.0
-    return B
-
-
-# Julia q (0-based): quadruped (x, z, torso, thigh1, calf1, thigh2, calf2, thigh3, calf3, thigh4, calf4)
-_QUADRUPED_BJ = _relative_torques([(2, 3), (3, 4), (2, 5), (5, 6), (2, 7), (7, 8), (2, 9), (9, 10)], 11)
-# flamingo (x, z, torso, thigh1, calf1, thigh2, calf2, foot1, foot2); u = (hip1, knee1, hip2, knee2, ankle1, ankle2)
-_FLAMINGO_BJ = _relative_torques([(2, 3), (3, 4), (2, 5), (5, 6), (4, 7), (6, 8)], 9)
-
-
-@dataclass(frozen=True)
-class ReferenceInfo:
-    """How one reference maps onto one of our robots."""
-
-    robot: str  # our registry name
-    julia_B: object  # callable q_julia -> (nu, nq) Julia input map
-    julia_joint_damping: tuple[float, ...] = field(default=())  # μ_joint per Julia coordinate
-
-
-REFERENCES: dict[str, ReferenceInfo] = {
-    "hopper_2D__gait_forward": ReferenceInfo("hopper", _julia_hopper_B),
-    "quadruped__gait2": ReferenceInfo(
-        "quadruped", lambda qj: _QUADRUPED_BJ, (0.0, 0.0, 0.0) + (0.1,) * 8
-    ),
-    "flamingo__gait_forward_36_4": ReferenceInfo("biped", lambda qj: _FLAMINGO_BJ),
-}
+# The conversion (Julia input maps, coordinate Jacobian, .npz loading) lives in the package:
+# cimpc_drake.tasks.published (published_reference builds a Reference from it).
+from cimpc_drake.tasks.published import PUBLISHED as REFERENCES  # noqa: E402
+from cimpc_drake.tasks.published import PublishedInfo as ReferenceInfo  # noqa: E402,F401
+from cimpc_drake.tasks.published import _julia_hopper_B, _robot_module, coordinate_jacobian, load_published  # noqa: E402
 
 
 def julia_hopper_residual(data: dict) -> np.ndarray:
@@ -119,39 +86,13 @@ def julia_hopper_residual(data: dict) -> np.ndarray:
 
 # ----------------------------------------------------------------------------- conversion
 def load_reference(name: str, references: Path = DEFAULT_REFERENCES) -> dict:
-    """The .npz arrays of reference ``name`` as a dict, with ``psi`` unpacked from ``z`` when needed."""
-    with np.load(Path(references) / f"{name}.npz") as f:
-        data = {k: f[k] for k in f.files}
-    if "psi" not in data and "z" in data:
-        nq, nc, nb = data["q"].shape[1], data["gamma"].shape[1], data["b"].shape[1]
-        o = nq + nc + nb  # z = [q⁺, γ, b, ψ, η, s_φ, s_ψ]
-        data["psi"] = data["z"][:, o : o + nc]
-        data["eta"] = data["z"][:, o + nc : o + nc + nb]
-    if "mu" not in data and "theta" in data:
-        data["mu"] = data["theta"][0, -2]  # θ = [q⁻, q, u, w, μ, h]
-    return data
-
-
-def _robot_module(robot: str):
-    from cimpc_drake import robots
-
-    return {"hopper": robots.hopper, "quadruped": robots.quadruped, "biped": robots.biped}[robot]
+    """The .npz arrays of reference ``name`` as a dict (:func:`cimpc_drake.tasks.published.load_published`)."""
+    return load_published(name, references)
 
 
 def convert_q(module, q_julia: np.ndarray) -> np.ndarray:
     """Our plant q for Julia configurations (``module.from_julia``)."""
     return np.array(module.from_julia(q_julia), dtype=float)
-
-
-def coordinate_jacobian(module, q_julia: np.ndarray, eps: float = 1e-6) -> np.ndarray:
-    """A = ∂ from_julia / ∂ q_julia at ``q_julia`` (central differences; exact for affine maps)."""
-    n = q_julia.shape[0]
-    A = np.zeros((n, n))
-    for i in range(n):
-        d = np.zeros(n)
-        d[i] = eps
-        A[:, i] = (np.asarray(module.from_julia(q_julia + d)) - np.asarray(module.from_julia(q_julia - d))) / (2 * eps)
-    return A
 
 
 # ----------------------------------------------------------------------------- analysis
