@@ -284,7 +284,11 @@ def AddSimulatedRobot(builder, spec, model, plant: str, *, step: float, q0, v0=N
         robot = SimulatedRobot("lcp", sim.state_port, sim.normal_forces_port, sim.u_port, step, vis, None,
                                impulse_port=sim.impulse_port)
     else:
-        mbp, scene_graph, mi = add_robot_plant(builder, spec, terrain=terrain, time_step=drake_time_step)
+        # SAP explicitly: Drake's default discrete approximation (kLagged in Drake 1.51) lets a
+        # touching-down foot slide under large joint torques (issue 11: quadruped__gait2's rear foot
+        # slides 14 cm at t = 0.47 s with kLagged, 2 cm with SAP)
+        mbp, scene_graph, mi = add_robot_plant(builder, spec, terrain=terrain, time_step=drake_time_step,
+                                               discrete_contact_approximation="sap")
         inputs = AddRobotInputs(builder, mbp, spec, mi)
         forces = AddContactForceReporter(builder, mbp, scene_graph, spec.contact_names)
         if meshcat is not None:
