@@ -225,17 +225,19 @@ def test_sigint_writes_the_partial_summary_and_recording(tmp_path):
     assert "interrupted at" in term and "Traceback" not in term
 
 
-def test_internal_error_exits_3_traceback_only_with_debug():
+def test_internal_error_exits_3_traceback_only_with_debug(tmp_path):
+    # cwd away from the checkout: `python -c` puts the cwd first on sys.path, and the source
+    # tree's cimpc_drake/ has no diagrams subpackage (it is mapped there only when installed)
     code = ("import sys, cimpc_drake.diagrams as d\n"
             "def boom(*a, **k):\n    raise RuntimeError('solver exploded')\n"
             "d.run_scenario = boom\n"
             "from cimpc_drake.cli import main\nraise SystemExit(main(sys.argv[1:]))\n")
     base = [sys.executable, "-c", code, "run", "pushbot-push", "--duration", "0.5"]
-    p = subprocess.run(base, capture_output=True, text=True, env=ENV, timeout=TIMEOUT)
+    p = subprocess.run(base, capture_output=True, text=True, env=ENV, timeout=TIMEOUT, cwd=tmp_path)
     assert p.returncode == 3
     assert_one_line_error(p, "internal error: RuntimeError: solver exploded", "--debug")
     for debug in (base + ["--debug"], base[:3] + ["--debug"] + base[3:]):  # after or before the command
-        p = subprocess.run(debug, capture_output=True, text=True, env=ENV, timeout=TIMEOUT)
+        p = subprocess.run(debug, capture_output=True, text=True, env=ENV, timeout=TIMEOUT, cwd=tmp_path)
         assert p.returncode == 3 and "Traceback" in p.stderr and "solver exploded" in p.stderr
 
 

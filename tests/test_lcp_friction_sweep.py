@@ -36,10 +36,21 @@ def _states(model, spec, rng, count):
     return np.array(qp), np.array(q), np.array(u)
 
 
-@pytest.fixture(scope="module", params=robot_names())
+# every planning model; "go1" is the full quaternion-base plant, which only Drake simulates
+# (its planning model is go1_point_foot)
+PLANNING_ROBOTS = tuple(n for n in robot_names() if n != "go1")
+
+
+def _model(spec, mu):
+    if hasattr(spec, "contact_model"):  # a planning model that is not a plant (go1_point_foot)
+        return spec.contact_model(friction=mu)
+    return PlantContactModel.from_spec(spec, friction=mu)
+
+
+@pytest.fixture(scope="module", params=PLANNING_ROBOTS)
 def robot(request):
     spec = get_robot(request.param)
-    return spec, {mu: PlantContactModel.from_spec(spec, friction=mu) for mu in FRICTIONS}
+    return spec, {mu: _model(spec, mu) for mu in FRICTIONS}
 
 
 @pytest.mark.parametrize("mu", FRICTIONS)
