@@ -138,6 +138,10 @@ class TimeVaryingLcp:
         self.lcp = FactoredLcp(E, F, G, H, batched=True, linear_solver=linear_solver)
         self._window_key = None
         self._window = None
+        self._ext = None  # (indices, batch, f0, Df, h0, Dh) of the extended batch (see _take_window)
+        self._windows: dict = {}
+        self._knots_key = None  # the last evaluation's knots and their (index, periods, shift)
+        self._knots_val = None
 
     def knot_index(self, knots) -> tuple[np.ndarray, np.ndarray]:
         """(knot in [0, T), number of whole periods) for absolute knot indices."""
@@ -153,9 +157,31 @@ class TimeVaryingLcp:
         evaluation of one horizon (Gauss-Newton iterations, line search) shares the knots."""
         key = idx.tobytes()
         if key != self._window_key:
-            self._window = (self.lcp.take(idx), self.f0[idx], self.Df[idx], self.h0[idx], self.Dh[idx])
+            self._window = self._take_window(idx)
             self._window_key = key
         return self._window
+
+    def _take_window(self, idx: np.ndarray) -> tuple:
+        """The knots ``idx`` as views of an extended batch (the T knots followed by the
+        H − 1 a horizon can run past the end: wrapped, or the last held) when they are a
+        horizon of consecutive knots, the usual case; such windows are kept (they share
+        the extended batch's arrays, nothing is copied).  Any other set is taken anew."""
+        H = idx.shape[0]
+        if self._ext is None or self._ext[0].shape[0] < self.T + H - 1:
+            j = np.arange(self.T + H - 1)
+            ext_idx = j % self.T if self.stride is not None else np.minimum(j, self.T - 1)
+            self._ext = (ext_idx, self.lcp.take(ext_idx), self.f0[ext_idx], self.Df[ext_idx],
+                         self.h0[ext_idx], self.Dh[ext_idx])
+            self._windows = {}
+        ext_idx, lcp, f0, Df, h0, Dh = self._ext
+        s = int(idx[0])
+        if s + H <= ext_idx.shape[0] and np.array_equal(ext_idx[s : s + H], idx):
+            win = self._windows.get((s, H))
+            if win is None:
+                sl = slice(s, s + H)
+                win = self._windows[(s, H)] = (lcp.take(sl), f0[sl], Df[sl], h0[sl], Dh[sl])
+            return win
+        return (self.lcp.take(idx), self.f0[idx], self.Df[idx], self.h0[idx], self.Dh[idx])
 
     def evaluate(self, knots, q_prev, q, u, *, offsets=None, options: LcpSolverOptions | None = None,
                  warm_start=None, derivatives: bool = True, timing: dict | None = None) -> HorizonStep:
@@ -172,7 +198,16 @@ class TimeVaryingLcp:
             timing: optional dict; seconds of the batched LCP solve and of the implicit
                 derivatives are added to its ``"lcp_solve"`` and ``"derivatives"`` entries.
         """
-        idx, periods = self.knot_index(knots)
+        knots = np.asarray(knots)
+        kkey = (knots.dtype.str, knots.tobytes())
+        if kkey == self._knots_key:  # every evaluation of one horizon has the same knots
+            idx, periods, shift0 = self._knots_val
+        else:
+            idx, periods = self.knot_index(knots)
+            shift0 = None
+            if self.stride is not None and np.any(periods):
+                shift0 = periods[:, None] * self.stride[None, :]
+            self._knots_key, self._knots_val = kkey, (idx, periods, shift0)
         Hn = idx.shape[0]
         nq, nu = self.nq, self.nu
         q_prev = np.asarray(q_prev, dtype=float)
@@ -186,10 +221,10 @@ class TimeVaryingLcp:
             for name, a in (("q_prev", q_prev), ("q", q), ("u", u)):
                 if not np.all(np.isfinite(a)):
                     raise ValueError(f"{name} contains NaN or Inf")
-        shift = None
-        if self.stride is not None and np.any(periods):
-            shift = periods[:, None] * self.stride[None, :]
-            theta[:, : 2 * nq] -= np.concatenate([shift, shift], axis=1)
+        shift = shift0
+        if shift is not None:
+            theta[:, :nq] -= shift
+            theta[:, nq : 2 * nq] -= shift
         lcp, f0, Df, h0, Dh = self._sub(idx)
         f = f0 + np.matmul(Df, theta[:, :, None])[:, :, 0]
         hv = h0 + np.matmul(Dh, theta[:, :, None])[:, :, 0]

@@ -200,6 +200,7 @@ class TrackingOptimizer:
         self._build_cost()
         self._build_kkt_pattern()
         self._solver = None
+        self._knots = None  # the absolute knots of the horizon being solved
 
     # -- constant structure -------------------------------------------------
     def _build_cost(self) -> None:
@@ -232,6 +233,9 @@ class TrackingOptimizer:
         self.S, self.St = S, S.T.tocsr()
         self.W = (S.T @ S).tocoo()
         self._term, self._sq, self._sv, self._su = term, sq, sv, su
+        # the rows of S by block, for _cost (S z without a sparse product): q rows cq q_{t+1},
+        # v rows cv (q_{t+1} − q_t) (q_0 is in r), u rows su u_t
+        self._cq, self._cv = term[:, None] * sq, wv
         self.nz = nz
 
     def _targets(self, t0: int, q0: np.ndarray) -> np.ndarray:
@@ -290,8 +294,36 @@ class TrackingOptimizer:
         self._C_shape = (nk, nz)
         self._crow, self._ccol = crow, ccol
         self.nk = nk
+        # K.data = data[perm] directly: the constant entries (W, the identity blocks, −δ placed
+        # by _kkt_values) in a template, the varying ones written through their K positions
+        inv = np.empty_like(self._perm)
+        inv[self._perm] = np.arange(len(self._perm))
+        nw = len(self._W_data)
+        c0 = nw + np.cumsum([0] + self._c_sizes)
+        self._k_wdiag = inv[np.flatnonzero(self._W_diag)]
+        self._k_bu, self._k_a2, self._k_a1 = inv[c0[0] : c0[1]], inv[c0[2] : c0[3]], inv[c0[3] : c0[4]]
+        self._k_dual = inv[c0[4] :]
+        eye = np.broadcast_to(np.eye(nq), (H, nq, nq)).ravel()
+        template = np.concatenate([self._W_data, np.zeros(c0[1] - nw), eye, np.zeros(c0[4] - c0[2] + nk)])
+        self._k_template = template[self._perm]
+        self._k_wdiag_data = self._W_data[self._W_diag]
 
     def _kkt_values(self, A1, A2, Bu, rho: float, delta: float, extra_diag=None) -> np.ndarray:
+        """K.data (CSC order of the KKT pattern) at the Jacobians A1 = ∂q⁺/∂q_{t−1},
+        A2 = ∂q⁺/∂q_t, Bu = ∂q⁺/∂u_t (eq. 37)."""
+        data = self._k_template.copy()
+        wd = self._k_wdiag_data + rho
+        if extra_diag is not None:
+            wd += extra_diag[self._W_diag_index]
+        data[self._k_wdiag] = wd
+        data[self._k_bu] = -Bu.ravel()
+        data[self._k_a2] = -A2[1:].ravel()
+        data[self._k_a1] = -A1[2:].ravel()
+        data[self._k_dual] = -delta
+        return data
+
+    def _kkt_values_reference(self, A1, A2, Bu, rho: float, delta: float, extra_diag=None) -> np.ndarray:
+        """:meth:`_kkt_values` assembled block by block and permuted (the reference for tests)."""
         nq = self.nq
         eye = np.broadcast_to(np.eye(nq), (self.H, nq, nq))
         # element order of each block: (row i, col j) with i major — matches block()
@@ -311,24 +343,37 @@ class TrackingOptimizer:
 
     def _evaluate(self, t0, qm1, q0, z, warm, derivatives=True, offsets=None):
         u, qf = self._unpack(z)
-        Q = np.vstack([qm1[None], q0[None], qf])
-        knots = t0 + np.arange(self.H)
-        out = self.tv.evaluate(knots, Q[:-2], Q[1:-1], u, options=self.lcp_options, warm_start=warm,
+        Q = np.empty((self.H + 2, self.nq))
+        Q[0], Q[1], Q[2:] = qm1, q0, qf
+        if self._knots is None or self._knots[0] != t0:
+            self._knots = t0 + np.arange(self.H)
+        out = self.tv.evaluate(self._knots, Q[:-2], Q[1:-1], u, options=self.lcp_options, warm_start=warm,
                                derivatives=derivatives, offsets=offsets, timing=self._timing)
         k = qf - out.q_next
         return out, k.ravel()
 
     def _cost(self, z, r):
-        e = self.S @ z - r
-        J, g = 0.5 * float(e @ e), self.St @ e
+        """J = ½‖S z − r‖² (plus the input-bound penalty) and its gradient Sᵀ(S z − r), by
+        blocks of S (one diagonal per block: no sparse products)."""
+        H, nq, nu = self.H, self.nq, self.nu
+        u, qf = self._unpack(z)
+        rq, rv, ru = r[: H * nq].reshape(H, nq), r[H * nq : 2 * H * nq].reshape(H, nq), r[2 * H * nq :].reshape(H, nu)
+        dq = qf.copy()
+        dq[1:] -= qf[:-1]
+        eq = self._cq * qf - rq
+        ev = self._cv * dq - rv
+        eu = self._su * u - ru
+        J = 0.5 * (float(np.vdot(eq, eq)) + float(np.vdot(ev, ev)) + float(np.vdot(eu, eu)))
+        G = np.empty((H, nu + nq))
+        gv = self._cv * ev
+        G[:, nu:] = self._cq * eq + gv
+        G[:-1, nu:] -= gv[1:]
+        G[:, :nu] = self._su * eu
         if self.u_max is not None:
-            u = self._unpack(z)[0]
             over = np.maximum(np.abs(u) - self.u_max, 0.0)
             J += 0.5 * self.u_limit_weight * float(np.sum(over**2))
-            gu = self.u_limit_weight * over * np.sign(u)
-            g = g.copy()
-            g.reshape(self.H, self.nu + self.nq)[:, : self.nu] += gu
-        return J, g
+            G[:, :nu] += self.u_limit_weight * over * np.sign(u)
+        return J, G.ravel()
 
     def _limit_hessian(self, z) -> np.ndarray | None:
         """Diagonal Gauss-Newton Hessian of the input-bound penalty (over the decision vector)."""

@@ -174,7 +174,8 @@ class CiMpcController(LeafSystem):
         vec[i["kkt_ms"]] = 1e3 * timing.get("kkt", 0.0)
         vec[i["solve_ms"]] = 1e3 * (time.perf_counter() - t0)
         vec[i["cpu_ms"]] = 1e3 * (time.thread_time() - c0)
-        vec = np.nan_to_num(vec, posinf=1e300)
+        if not np.isfinite(vec).all():
+            vec = np.nan_to_num(vec, posinf=1e300)
         state.get_mutable_discrete_state(self._diag).SetFromVector(vec)
         state.get_mutable_discrete_state(self._offsets).SetFromVector(offsets)
         state.get_mutable_abstract_state(self._plan).set_value(plan if ok else prev)
