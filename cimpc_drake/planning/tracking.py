@@ -241,9 +241,8 @@ class TrackingOptimizer:
     def _targets(self, t0: int, q0: np.ndarray) -> np.ndarray:
         """r of the cost for a horizon starting at absolute knot t0 from q_0."""
         H, h = self.H, self.h
-        j = t0 + 2 + np.arange(H)  # absolute configuration indices of q_1 .. q_H
-        qbar = self.ref.q_at(j)
-        qbar_prev = self.ref.q_at(j - 1)
+        qq = self.ref.q_at(t0 + 1 + np.arange(H + 1))  # absolute configuration indices of q_0 .. q_H
+        qbar, qbar_prev = qq[1:], qq[:-1]
         vbar = (qbar - qbar_prev) / h
         ubar = self.ref.u_at(t0 + np.arange(H))
         term = self._term[:, None]
@@ -397,14 +396,15 @@ class TrackingOptimizer:
         """Warm start for the next knot: drop the first knot, append the reference's next."""
         t0 = plan.t0 + 1
         j = t0 + 2 + self.H - 1
-        q = np.vstack([plan.q[1:], self.ref.q_at(j)[None]])
-        u = np.vstack([plan.u[1:], self.ref.u_at(t0 + self.H - 1)[None]])
-        g = np.vstack([plan.gamma[1:], plan.gamma[-1:]])
-        b = np.vstack([plan.beta[1:], plan.beta[-1:]])
+        cat = np.concatenate
+        q = cat((plan.q[1:], self.ref.q_at(j)[None]))
+        u = cat((plan.u[1:], self.ref.u_at(t0 + self.H - 1)[None]))
+        g = cat((plan.gamma[1:], plan.gamma[-1:]))
+        b = cat((plan.beta[1:], plan.beta[-1:]))
         warm = None
         if plan._lcp_warm is not None:
             x, y, zz = plan._lcp_warm
-            warm = (np.vstack([x[1:], x[-1:]]), np.vstack([y[1:], y[-1:]]), np.vstack([zz[1:], zz[-1:]]))
+            warm = (cat((x[1:], x[-1:])), cat((y[1:], y[-1:])), cat((zz[1:], zz[-1:])))
         return Plan(t0, q, u, g, b, _lcp_warm=warm)
 
     def solve(self, t0: int, q_prev, q, warm: Plan | None = None, *, contact_offsets=None) -> Plan:
