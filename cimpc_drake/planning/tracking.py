@@ -442,13 +442,14 @@ class TrackingOptimizer:
         out, k = self._evaluate(t0, qm1, q0, z, warm._lcp_warm, derivatives=False, offsets=offs)
         J, g = self._cost(z, r)
         mu = 10.0
-        merit = J + mu * np.abs(k).sum()
+        k1, kinf = float(np.abs(k).sum()), float(np.abs(k).max())  # ‖k‖₁, ‖k‖∞ of the current iterate
+        merit = J + mu * k1
         status = PlanStatus.ITERATION_LIMIT
         it = 0
         rho = opt.primal_reg
         last_step = np.inf
         for it in range(1, opt.iterations + 1):
-            if np.abs(k).max() < opt.residual_tol and last_step < opt.step_tol:
+            if kinf < opt.residual_tol and last_step < opt.step_tol:
                 status = PlanStatus.CONVERGED
                 it -= 1
                 break
@@ -462,20 +463,22 @@ class TrackingOptimizer:
             except Exception:  # noqa: BLE001 - any factorisation failure is a Newton failure
                 sol = None
             timing["kkt"] += time.perf_counter() - t_kkt
-            if sol is None or not np.all(np.isfinite(sol)):
+            if sol is None or not np.isfinite(sol).all():
                 status = PlanStatus.NEWTON_FAILURE
                 break
             dz, nu_ = sol[: self.nz], sol[self.nz :]
             mu = max(mu, 1.1 * np.abs(nu_).max())
-            merit = J + mu * np.abs(k).sum()
-            D = float(g @ dz) - mu * np.abs(k).sum()
+            merit = J + mu * k1
+            D = float(g @ dz) - mu * k1
             alpha, accepted = 1.0, False
             for _ in range(opt.max_halvings + 1):
                 zt = z + alpha * dz
                 out_t, k_t = self._evaluate(t0, qm1, q0, zt, (out.result.x, out.result.y, out.result.z),
                                             derivatives=False, offsets=offs)
                 J_t, g_t = self._cost(zt, r)
-                m_t = J_t + mu * np.abs(k_t).sum()
+                kabs_t = np.abs(k_t)
+                k1_t = float(kabs_t.sum())
+                m_t = J_t + mu * k1_t
                 if np.isfinite(m_t) and m_t <= merit + 1e-4 * alpha * min(D, 0.0):
                     accepted = True
                     break
@@ -488,10 +491,11 @@ class TrackingOptimizer:
             # accepted steps decrease the merit: the current iterate is the best one
             last_step = alpha * float(np.abs(dz).max())
             z, out, k, J, g = zt, out_t, k_t, J_t, g_t
+            k1, kinf = k1_t, float(kabs_t.max())
             merit = m_t
             status = PlanStatus.ITERATION_LIMIT
         else:
-            if np.abs(k).max() < opt.residual_tol and last_step < opt.step_tol:
+            if kinf < opt.residual_tol and last_step < opt.step_tol:
                 status = PlanStatus.CONVERGED
         u, qf = self._unpack(z)
         lcp_fail = int(np.sum(out.status != LcpStatus.CONVERGED))
@@ -500,7 +504,7 @@ class TrackingOptimizer:
         res = out.result
         timing["total"] = time.perf_counter() - t_start
         return Plan(t0, np.vstack([qm1[None], q0[None], qf]), u.copy(), out.gamma.copy(), out.beta.copy(),
-                    status=status, iterations=it, violation=float(np.abs(k).max()), cost=J, merit=float(merit),
+                    status=status, iterations=it, violation=kinf, cost=J, merit=float(merit),
                     lcp_failures=lcp_fail, timing=timing, _lcp_warm=(res.x.copy(), res.y.copy(), res.z.copy()))
 
     def _factor_solve(self, K, rhs):
