@@ -140,6 +140,7 @@ class TimeVaryingLcp:
         self._window = None
         self._ext = None  # (indices, batch, f0, Df, h0, Dh) of the extended batch (see _take_window)
         self._windows: dict = {}
+        self._window_idx = None
         self._knots_key = None  # the last evaluation's knots and their (index, periods, shift)
         self._knots_val = None
 
@@ -155,6 +156,9 @@ class TimeVaryingLcp:
     def _sub(self, idx: np.ndarray) -> tuple:
         """The sub-batch of the knots ``idx`` and their data (f0, Df, h0, Dh), cached: every
         evaluation of one horizon (Gauss-Newton iterations, line search) shares the knots."""
+        if idx is self._window_idx:  # the cached knot indices of the horizon being solved
+            return self._window
+        self._window_idx = idx
         key = idx.tobytes()
         if key != self._window_key:
             self._window = self._take_window(idx)
@@ -201,13 +205,14 @@ class TimeVaryingLcp:
         knots = np.asarray(knots)
         kkey = (knots.dtype.str, knots.tobytes())
         if kkey == self._knots_key:  # every evaluation of one horizon has the same knots
-            idx, periods, shift0 = self._knots_val
+            idx, periods, shift0, shift_theta = self._knots_val
         else:
             idx, periods = self.knot_index(knots)
-            shift0 = None
+            shift0 = shift_theta = None
             if self.stride is not None and np.any(periods):
                 shift0 = periods[:, None] * self.stride[None, :]
-            self._knots_key, self._knots_val = kkey, (idx, periods, shift0)
+                shift_theta = np.concatenate([shift0, shift0, np.zeros((shift0.shape[0], self.nu))], axis=1)
+            self._knots_key, self._knots_val = kkey, (idx, periods, shift0, shift_theta)
         Hn = idx.shape[0]
         nq, nu = self.nq, self.nu
         q_prev = np.asarray(q_prev, dtype=float)
@@ -222,9 +227,8 @@ class TimeVaryingLcp:
                 if not np.all(np.isfinite(a)):
                     raise ValueError(f"{name} contains NaN or Inf")
         shift = shift0
-        if shift is not None:
-            theta[:, :nq] -= shift
-            theta[:, nq : 2 * nq] -= shift
+        if shift is not None:  # (q_prev, q) − periods·stride; u unchanged
+            theta -= shift_theta
         lcp, f0, Df, h0, Dh = self._sub(idx)
         f = f0 + np.matmul(Df, theta[:, :, None])[:, :, 0]
         hv = h0 + np.matmul(Dh, theta[:, :, None])[:, :, 0]
