@@ -201,6 +201,7 @@ class TrackingOptimizer:
         self._build_kkt_pattern()
         self._solver = None
         self._knots = None  # the absolute knots of the horizon being solved
+        self._r_key, self._r_blocks = None, None
 
     # -- constant structure -------------------------------------------------
     def _build_cost(self) -> None:
@@ -356,7 +357,11 @@ class TrackingOptimizer:
         blocks of S (one diagonal per block: no sparse products)."""
         H, nq, nu = self.H, self.nq, self.nu
         u, qf = self._unpack(z)
-        rq, rv, ru = r[: H * nq].reshape(H, nq), r[H * nq : 2 * H * nq].reshape(H, nq), r[2 * H * nq :].reshape(H, nu)
+        if r is not self._r_key:  # the blocks of r, kept over one horizon's evaluations
+            self._r_key = r
+            self._r_blocks = (r[: H * nq].reshape(H, nq), r[H * nq : 2 * H * nq].reshape(H, nq),
+                              r[2 * H * nq :].reshape(H, nu))
+        rq, rv, ru = self._r_blocks
         dq = qf.copy()
         dq[1:] -= qf[:-1]
         eq = self._cq * qf - rq
