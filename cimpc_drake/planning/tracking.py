@@ -200,6 +200,8 @@ class TrackingOptimizer:
         self._build_cost()
         self._build_kkt_pattern()
         self._solver = None
+        self._knots = None  # the absolute knots of the horizon being solved
+        self._r_key, self._r_blocks = None, None
 
     # -- constant structure -------------------------------------------------
     def _build_cost(self) -> None:
@@ -232,14 +234,16 @@ class TrackingOptimizer:
         self.S, self.St = S, S.T.tocsr()
         self.W = (S.T @ S).tocoo()
         self._term, self._sq, self._sv, self._su = term, sq, sv, su
+        # the rows of S by block, for _cost (S z without a sparse product): q rows cq q_{t+1},
+        # v rows cv (q_{t+1} − q_t) (q_0 is in r), u rows su u_t
+        self._cq, self._cv = term[:, None] * sq, wv
         self.nz = nz
 
     def _targets(self, t0: int, q0: np.ndarray) -> np.ndarray:
         """r of the cost for a horizon starting at absolute knot t0 from q_0."""
         H, h = self.H, self.h
-        j = t0 + 2 + np.arange(H)  # absolute configuration indices of q_1 .. q_H
-        qbar = self.ref.q_at(j)
-        qbar_prev = self.ref.q_at(j - 1)
+        qq = self.ref.q_at(t0 + 1 + np.arange(H + 1))  # absolute configuration indices of q_0 .. q_H
+        qbar, qbar_prev = qq[1:], qq[:-1]
         vbar = (qbar - qbar_prev) / h
         ubar = self.ref.u_at(t0 + np.arange(H))
         term = self._term[:, None]
@@ -290,8 +294,36 @@ class TrackingOptimizer:
         self._C_shape = (nk, nz)
         self._crow, self._ccol = crow, ccol
         self.nk = nk
+        # K.data = data[perm] directly: the constant entries (W, the identity blocks, −δ placed
+        # by _kkt_values) in a template, the varying ones written through their K positions
+        inv = np.empty_like(self._perm)
+        inv[self._perm] = np.arange(len(self._perm))
+        nw = len(self._W_data)
+        c0 = nw + np.cumsum([0] + self._c_sizes)
+        self._k_wdiag = inv[np.flatnonzero(self._W_diag)]
+        self._k_bu, self._k_a2, self._k_a1 = inv[c0[0] : c0[1]], inv[c0[2] : c0[3]], inv[c0[3] : c0[4]]
+        self._k_dual = inv[c0[4] :]
+        eye = np.broadcast_to(np.eye(nq), (H, nq, nq)).ravel()
+        template = np.concatenate([self._W_data, np.zeros(c0[1] - nw), eye, np.zeros(c0[4] - c0[2] + nk)])
+        self._k_template = template[self._perm]
+        self._k_wdiag_data = self._W_data[self._W_diag]
 
     def _kkt_values(self, A1, A2, Bu, rho: float, delta: float, extra_diag=None) -> np.ndarray:
+        """K.data (CSC order of the KKT pattern) at the Jacobians A1 = ∂q⁺/∂q_{t−1},
+        A2 = ∂q⁺/∂q_t, Bu = ∂q⁺/∂u_t (eq. 37)."""
+        data = self._k_template.copy()
+        wd = self._k_wdiag_data + rho
+        if extra_diag is not None:
+            wd += extra_diag[self._W_diag_index]
+        data[self._k_wdiag] = wd
+        data[self._k_bu] = -Bu.ravel()
+        data[self._k_a2] = -A2[1:].ravel()
+        data[self._k_a1] = -A1[2:].ravel()
+        data[self._k_dual] = -delta
+        return data
+
+    def _kkt_values_reference(self, A1, A2, Bu, rho: float, delta: float, extra_diag=None) -> np.ndarray:
+        """:meth:`_kkt_values` assembled block by block and permuted (the reference for tests)."""
         nq = self.nq
         eye = np.broadcast_to(np.eye(nq), (self.H, nq, nq))
         # element order of each block: (row i, col j) with i major — matches block()
@@ -311,24 +343,41 @@ class TrackingOptimizer:
 
     def _evaluate(self, t0, qm1, q0, z, warm, derivatives=True, offsets=None):
         u, qf = self._unpack(z)
-        Q = np.vstack([qm1[None], q0[None], qf])
-        knots = t0 + np.arange(self.H)
-        out = self.tv.evaluate(knots, Q[:-2], Q[1:-1], u, options=self.lcp_options, warm_start=warm,
+        Q = np.empty((self.H + 2, self.nq))
+        Q[0], Q[1], Q[2:] = qm1, q0, qf
+        if self._knots is None or self._knots[0] != t0:
+            self._knots = t0 + np.arange(self.H)
+        out = self.tv.evaluate(self._knots, Q[:-2], Q[1:-1], u, options=self.lcp_options, warm_start=warm,
                                derivatives=derivatives, offsets=offsets, timing=self._timing)
         k = qf - out.q_next
         return out, k.ravel()
 
     def _cost(self, z, r):
-        e = self.S @ z - r
-        J, g = 0.5 * float(e @ e), self.St @ e
+        """J = ½‖S z − r‖² (plus the input-bound penalty) and its gradient Sᵀ(S z − r), by
+        blocks of S (one diagonal per block: no sparse products)."""
+        H, nq, nu = self.H, self.nq, self.nu
+        u, qf = self._unpack(z)
+        if r is not self._r_key:  # the blocks of r, kept over one horizon's evaluations
+            self._r_key = r
+            self._r_blocks = (r[: H * nq].reshape(H, nq), r[H * nq : 2 * H * nq].reshape(H, nq),
+                              r[2 * H * nq :].reshape(H, nu))
+        rq, rv, ru = self._r_blocks
+        dq = qf.copy()
+        dq[1:] -= qf[:-1]
+        eq = self._cq * qf - rq
+        ev = self._cv * dq - rv
+        eu = self._su * u - ru
+        J = 0.5 * (float(np.vdot(eq, eq)) + float(np.vdot(ev, ev)) + float(np.vdot(eu, eu)))
+        G = np.empty((H, nu + nq))
+        gv = self._cv * ev
+        G[:, nu:] = self._cq * eq + gv
+        G[:-1, nu:] -= gv[1:]
+        G[:, :nu] = self._su * eu
         if self.u_max is not None:
-            u = self._unpack(z)[0]
             over = np.maximum(np.abs(u) - self.u_max, 0.0)
             J += 0.5 * self.u_limit_weight * float(np.sum(over**2))
-            gu = self.u_limit_weight * over * np.sign(u)
-            g = g.copy()
-            g.reshape(self.H, self.nu + self.nq)[:, : self.nu] += gu
-        return J, g
+            G[:, :nu] += self.u_limit_weight * over * np.sign(u)
+        return J, G.ravel()
 
     def _limit_hessian(self, z) -> np.ndarray | None:
         """Diagonal Gauss-Newton Hessian of the input-bound penalty (over the decision vector)."""
@@ -352,14 +401,15 @@ class TrackingOptimizer:
         """Warm start for the next knot: drop the first knot, append the reference's next."""
         t0 = plan.t0 + 1
         j = t0 + 2 + self.H - 1
-        q = np.vstack([plan.q[1:], self.ref.q_at(j)[None]])
-        u = np.vstack([plan.u[1:], self.ref.u_at(t0 + self.H - 1)[None]])
-        g = np.vstack([plan.gamma[1:], plan.gamma[-1:]])
-        b = np.vstack([plan.beta[1:], plan.beta[-1:]])
+        cat = np.concatenate
+        q = cat((plan.q[1:], self.ref.q_at(j)[None]))
+        u = cat((plan.u[1:], self.ref.u_at(t0 + self.H - 1)[None]))
+        g = cat((plan.gamma[1:], plan.gamma[-1:]))
+        b = cat((plan.beta[1:], plan.beta[-1:]))
         warm = None
         if plan._lcp_warm is not None:
             x, y, zz = plan._lcp_warm
-            warm = (np.vstack([x[1:], x[-1:]]), np.vstack([y[1:], y[-1:]]), np.vstack([zz[1:], zz[-1:]]))
+            warm = (cat((x[1:], x[-1:])), cat((y[1:], y[-1:])), cat((zz[1:], zz[-1:])))
         return Plan(t0, q, u, g, b, _lcp_warm=warm)
 
     def solve(self, t0: int, q_prev, q, warm: Plan | None = None, *, contact_offsets=None) -> Plan:
@@ -397,13 +447,14 @@ class TrackingOptimizer:
         out, k = self._evaluate(t0, qm1, q0, z, warm._lcp_warm, derivatives=False, offsets=offs)
         J, g = self._cost(z, r)
         mu = 10.0
-        merit = J + mu * np.abs(k).sum()
+        k1, kinf = float(np.abs(k).sum()), float(np.abs(k).max())  # ‖k‖₁, ‖k‖∞ of the current iterate
+        merit = J + mu * k1
         status = PlanStatus.ITERATION_LIMIT
         it = 0
         rho = opt.primal_reg
         last_step = np.inf
         for it in range(1, opt.iterations + 1):
-            if np.abs(k).max() < opt.residual_tol and last_step < opt.step_tol:
+            if kinf < opt.residual_tol and last_step < opt.step_tol:
                 status = PlanStatus.CONVERGED
                 it -= 1
                 break
@@ -417,20 +468,22 @@ class TrackingOptimizer:
             except Exception:  # noqa: BLE001 - any factorisation failure is a Newton failure
                 sol = None
             timing["kkt"] += time.perf_counter() - t_kkt
-            if sol is None or not np.all(np.isfinite(sol)):
+            if sol is None or not np.isfinite(sol).all():
                 status = PlanStatus.NEWTON_FAILURE
                 break
             dz, nu_ = sol[: self.nz], sol[self.nz :]
             mu = max(mu, 1.1 * np.abs(nu_).max())
-            merit = J + mu * np.abs(k).sum()
-            D = float(g @ dz) - mu * np.abs(k).sum()
+            merit = J + mu * k1
+            D = float(g @ dz) - mu * k1
             alpha, accepted = 1.0, False
             for _ in range(opt.max_halvings + 1):
                 zt = z + alpha * dz
                 out_t, k_t = self._evaluate(t0, qm1, q0, zt, (out.result.x, out.result.y, out.result.z),
                                             derivatives=False, offsets=offs)
                 J_t, g_t = self._cost(zt, r)
-                m_t = J_t + mu * np.abs(k_t).sum()
+                kabs_t = np.abs(k_t)
+                k1_t = float(kabs_t.sum())
+                m_t = J_t + mu * k1_t
                 if np.isfinite(m_t) and m_t <= merit + 1e-4 * alpha * min(D, 0.0):
                     accepted = True
                     break
@@ -443,10 +496,11 @@ class TrackingOptimizer:
             # accepted steps decrease the merit: the current iterate is the best one
             last_step = alpha * float(np.abs(dz).max())
             z, out, k, J, g = zt, out_t, k_t, J_t, g_t
+            k1, kinf = k1_t, float(kabs_t.max())
             merit = m_t
             status = PlanStatus.ITERATION_LIMIT
         else:
-            if np.abs(k).max() < opt.residual_tol and last_step < opt.step_tol:
+            if kinf < opt.residual_tol and last_step < opt.step_tol:
                 status = PlanStatus.CONVERGED
         u, qf = self._unpack(z)
         lcp_fail = int(np.sum(out.status != LcpStatus.CONVERGED))
@@ -455,7 +509,7 @@ class TrackingOptimizer:
         res = out.result
         timing["total"] = time.perf_counter() - t_start
         return Plan(t0, np.vstack([qm1[None], q0[None], qf]), u.copy(), out.gamma.copy(), out.beta.copy(),
-                    status=status, iterations=it, violation=float(np.abs(k).max()), cost=J, merit=float(merit),
+                    status=status, iterations=it, violation=kinf, cost=J, merit=float(merit),
                     lcp_failures=lcp_fail, timing=timing, _lcp_warm=(res.x.copy(), res.y.copy(), res.z.copy()))
 
     def _factor_solve(self, K, rhs):
