@@ -217,7 +217,7 @@ def main(argv: list[str] | None = None) -> int:
     ref.add_argument("--record", metavar="FILE.html", help="show: write a static Meshcat replay here")
     ref.add_argument("--cycles", type=positive_int, default=1, help="show: periods to replay (periodic references)")
     ref.set_defaults(fn=_reference)
-    from cimpc_drake.experiments.cli import add_subparser as _add_experiment  # issue 16: cimpc experiment
+    from cimpc_drake.experiment_command import add_subparser as _add_experiment  # issue 16: cimpc experiment
 
     _add_experiment(sub)
     args = ap.parse_args(argv)

@@ -21,7 +21,7 @@ import pytest
 pytest.importorskip("dask.distributed")
 
 from cimpc_drake.experiments import EXPERIMENTS, Experiment, ExperimentError, Job, Options, run_experiment, run_job
-from cimpc_drake.experiments.cli import main as experiment_main
+from cimpc_drake.experiment_command import main as experiment_main
 from cimpc_drake.experiments.definitions import push_chain
 from cimpc_drake.experiments.runner import check_out_dir, load_records
 

@@ -5,47 +5,29 @@ from __future__ import annotations
 import argparse
 import sys
 
+from cimpc_drake.cli_args import positive_float, positive_int
+
 __all__ = ["add_subparser", "main"]
 
 NAMES = ("monte-carlo", "terrains", "payload", "incline", "pushes")
-
-
-def _positive_int(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {n}")
-    return n
-
-
-def _positive_float(text: str) -> float:
-    try:
-        x = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
-    if not x > 0 or x == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
-    return x
 
 
 def add_subparser(sub) -> argparse.ArgumentParser:
     """Add ``experiment`` to the ``cimpc`` subcommands."""
     ex = sub.add_parser("experiment", help="the paper's simulation experiments on Dask (" + ", ".join(NAMES) + ")")
     ex.add_argument("name", help="experiment: " + ", ".join(NAMES))
-    ex.add_argument("--samples", type=_positive_int, default=None,
+    ex.add_argument("--samples", type=positive_int, default=None,
                     help="monte-carlo: starts per robot and plant (100); terrains: amplitude levels (2); "
                          "incline: levels from 0 deg (6); pushes: bisection steps (6)")
-    ex.add_argument("--scale", type=_positive_float, default=1.0, help="scale of the perturbation ranges (1.5: 1.5x)")
-    ex.add_argument("--duration", type=_positive_float, default=None, help="simulated seconds per job")
+    ex.add_argument("--scale", type=positive_float, default=1.0, help="scale of the perturbation ranges (1.5: 1.5x)")
+    ex.add_argument("--duration", type=positive_float, default=None, help="simulated seconds per job")
     ex.add_argument("--seed", type=int, default=0)
     ex.add_argument("--plants", default="lcp,drake", help="comma list of lcp, drake")
     ex.add_argument("--out", default=None, help="results folder (default: ./experiment-results/NAME)")
     ex.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT", help="an existing Dask scheduler")
-    ex.add_argument("--workers", type=_positive_int, default=None,
+    ex.add_argument("--workers", type=positive_int, default=None,
                     help="LocalCluster worker processes (default: one per core)")
-    ex.add_argument("--timeout", type=_positive_float, default=None,
+    ex.add_argument("--timeout", type=positive_float, default=None,
                     help="wall-time limit per job in s (default 60 + 40 x duration)")
     ex.add_argument("--retry-failed", action="store_true", help="rerun the jobs recorded as failed")
     ex.add_argument("--no-progress", "--quiet", "-q", dest="no_progress", action="store_true",
@@ -56,8 +38,8 @@ def add_subparser(sub) -> argparse.ArgumentParser:
 
 def main(args) -> int:
     """Run ``cimpc experiment`` with parsed ``args``; exit code 0, or 2 for bad input / no scheduler."""
-    from .definitions import EXPERIMENTS, Options
-    from .runner import ExperimentError, run_experiment
+    from cimpc_drake.experiments.definitions import EXPERIMENTS, Options
+    from cimpc_drake.experiments.runner import ExperimentError, run_experiment
 
     if args.name not in EXPERIMENTS:
         print(f"unknown experiment {args.name!r}; known: {', '.join(EXPERIMENTS)}", file=sys.stderr)
