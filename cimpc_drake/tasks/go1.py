@@ -242,72 +242,142 @@ def go1_step() -> MotionSpec:
 
 
 # ----------------------------------------------------------------------------- wall stand
-WALL_T, WALL_H = 50, 0.05
-WALL_X = 0.45  # wall face (m); the front foot centres touch it at x = 0.43
-WALL_FOOT_Z = 0.45
-WALL_BODY = (0.0, 0.36, -0.6)  # final body x, z, pitch (nose up)
-WALL_PHASES = dict(shift=(4, 10), lift=(12, 32))
+WALL_H = 0.05
+WALL_X = 0.45  # wall face (m); a front foot centre touches it at x = WALL_X - foot radius = 0.43
+WALL_FOOT_Z = 0.32  # height of the front feet on the wall
+#: the body pose the robot rears to (offsets from the stand: x, CoM height, pitch; nose up) and keeps
+#: while each front foot moves to the wall: a static pose on every support of the motion (four feet;
+#: FR + hind feet; FL on the wall + FR + hind feet; FL on the wall + hind feet; both front feet on the
+#: wall + hind feet), every leg within its joint limits and below 0.5 of its effort limits
+WALL_BODY = (-0.04, 0.30, -0.35)
+#: (segment, steps): rear up on four feet, FL to the wall, FR to the wall, hold
+WALL_SEGMENTS = (("rear", 12), ("FL_to_wall", 14), ("FR_to_wall", 14), ("hold", 6))
+WALL_SWING = (3, 11)  # lift-off and wall-contact knots of a swing segment (14 steps)
 
 
 def wall_keyframes():
+    """The rest configurations between the segments: stand, reared, FL on the wall, both on the wall."""
+    from cimpc_drake.robots.go1_point_foot import go1_params
+
     q0 = _stand()
-    q_end = q0.copy()
-    q_end[0], q_end[2], q_end[4] = WALL_BODY
-    for f in (0, 1):
-        q_end[6 + 3 * f] = WALL_X - 0.02
-        q_end[8 + 3 * f] = WALL_FOOT_Z
-    return q0, q_end
+    qa = q0.copy()
+    qa[0] += WALL_BODY[0]
+    qa[2], qa[4] = WALL_BODY[1], WALL_BODY[2]
+    x_foot = WALL_X - go1_params().params.foot_radius
+    qb = qa.copy()
+    qb[6], qb[8] = x_foot, WALL_FOOT_Z  # FL
+    qc = qb.copy()
+    qc[9], qc[11] = x_foot, WALL_FOOT_Z  # FR
+    return q0, qa, qb, qc
 
 
-def wall_guess(spec, model, motion):
-    """Shift back, then the front feet on arcs to the wall while the body pitches up, then hold."""
-    q0, q_end = wall_keyframes()
-    q = np.tile(q0, (motion.T + 2, 1))
-    a0, b0 = WALL_PHASES["shift"]
-    a, b = WALL_PHASES["lift"]
-    for k in range(motion.T + 2):
-        s0 = _smooth((k - a0) / (b0 - a0))
-        s = _smooth((k - a) / (b - a))
-        q[k, 0] = q0[0] - 0.04 * s0 * (1 - s) + s * (q_end[0] - q0[0])
-        q[k, 2] = q0[2] + s * (q_end[2] - q0[2])
-        q[k, 4] = s * q_end[4]
-        for f in (0, 1):
-            i = 6 + 3 * f
-            q[k, i] = q0[i] + s * (q_end[i] - q0[i])
-            q[k, i + 2] = q0[i + 2] + s * (q_end[i + 2] - q0[i + 2]) + 0.05 * math.sin(math.pi * s)
-    q[-2:] = q_end
+def _wall_rear_guess(spec, model, motion):
+    """The body moves smoothly from the stand to the reared pose, the feet stay."""
+    q0, qa, _, _ = wall_keyframes()
+    T = motion.T
+    q = np.empty((T + 2, 18))
+    for k in range(T + 2):
+        q[k] = q0 + _smooth((k - 1) / (T - 1)) * (qa - q0)
     return q
 
 
-def go1_wall_stand() -> MotionSpec:
-    """From the stand to standing on the hind feet with both front feet against a wall ahead, holding."""
+def _wall_swing_guess(foot: int, start, goal):
+    """One front foot on an arc (up first, then forward) from ``start`` to ``goal``, the rest still."""
+    a, b = WALL_SWING
+
+    def guess(spec, model, motion):
+        q = np.tile(start, (motion.T + 2, 1))
+        i = 6 + 3 * foot
+        for k in range(motion.T + 2):
+            s = min(max((k - a) / (b - a), 0.0), 1.0)
+            rise = _smooth(min(1.0, 1.5 * s))  # the height first, the wall last
+            q[k, i] = start[i] + _smooth(s) ** 2 * (goal[i] - start[i])
+            q[k, i + 2] = start[i + 2] + rise * (goal[i + 2] - start[i + 2]) + 0.04 * math.sin(math.pi * s)
+        q[-2:] = goal
+        return q
+
+    return guess
+
+
+def _wall_hold_guess(spec, model, motion):
+    return np.tile(wall_keyframes()[3], (motion.T + 2, 1))
+
+
+def wall_check(ref, model) -> dict:
+    """Task checks of the wall stand: the hind feet loaded on the ground at every step, and at the end
+    both front feet on the wall (gap ≤ 1 mm, loaded) and off the ground (gap ≥ 5 cm); plus
+    :func:`leg_check`."""
+    out = leg_check(ref, model)
+    names = list(model.contact_names)
+    hind = [names.index(f"{f}_ground") for f in ("RL", "RR")]
+    front_wall = [names.index(f"{f}_wall") for f in ("FL", "FR")]
+    front_ground = [names.index(f"{f}_ground") for f in ("FL", "FR")]
+    phi = np.array([model.evaluate(q).phi for q in ref.q])  # (T + 2, nc)
+    end = slice(ref.T - WALL_SEGMENTS[-1][1] + 2, ref.T + 2)  # the hold
+    out["hind_feet_on_ground"] = bool(np.all(np.abs(phi[:, hind]) <= 1e-3) and np.all(ref.gamma[:, hind] > 0))
+    out["front_feet_on_wall"] = bool(np.all(np.abs(phi[end][:, front_wall]) <= 1e-3)
+                                     and np.all(ref.gamma[end.start - 2:, front_wall] > 0)
+                                     and np.all(phi[end][:, front_ground] >= 0.05))
+    out["front_feet_wall_force_n"] = [float(x) for x in ref.gamma[-1, front_wall] / ref.h]
+    return out
+
+
+def go1_wall_stand():
+    """From the stand to standing on the hind feet with both front feet against a wall ahead, holding:
+    a :class:`~cimpc_drake.planning.segmented.SegmentedMotion` of rest-to-rest segments (rear up on
+    four feet, FL to the wall, FR to the wall, hold), each a short program on the wall terrain."""
+    from cimpc_drake.planning.segmented import SegmentedMotion
     from cimpc_drake.robots.go1_point_foot import make_terrain
 
-    q0, q_end = wall_keyframes()
-    T = WALL_T
-    lo, hi = _bounds(q0)
-    lo[0], hi[0] = -0.1, 0.1
-    lo[2], hi[2] = 0.22, 0.42
-    lo[4], hi[4] = -0.8, 0.1
-    for f in (0, 1):
-        lo[6 + 3 * f], hi[6 + 3 * f] = 0.1, WALL_X
-        hi[8 + 3 * f] = 0.6
+    q0, qa, qb, qc = wall_keyframes()
+    spec = get_robot(ROBOT)
+    terrain = lambda: make_terrain("wall", wall_x=WALL_X)  # noqa: E731 (one object shared by the segments)
+    lo, hi = _bounds(q0, body_xy=0.05)
+    lo[0], hi[0] = q0[0] - 0.1, q0[0] + 0.05
+    lo[2], hi[2] = 0.22, 0.36
+    lo[4], hi[4] = -0.5, 0.1
+    for f in (0, 1):  # the front feet up to the wall
+        hi[6 + 3 * f] = WALL_X
+        hi[8 + 3 * f] = 0.5
+    # while a front foot swings the body stays near the reared pose: left free, the cheapest plan pitches
+    # the body further up and lifts it, and the stance front leg's knee straightens past its limit
+    lo_s, hi_s = lo.copy(), hi.copy()
+    lo_s[0], hi_s[0] = qa[0] - 0.03, qa[0] + 0.03
+    lo_s[2], hi_s[2] = qa[2] - 0.02, qa[2] + 0.01
+    lo_s[3:6], hi_s[3:6] = -0.05, 0.05
+    lo_s[4], hi_s[4] = qa[4] - 0.05, qa[4] + 0.05
     ul, uh = _force_bounds()
-    a, b = WALL_PHASES["lift"]
-    wps = [Waypoint((0, T + 1), "gap", f, upper=0.0) for f in (2, 3)]  # hind feet on the ground
-    for f in (0, 1):
-        wps.append(Waypoint((0, a), "gap", f, upper=0.0))  # front feet on the ground, then off it
-        wps.append(Waypoint((a + 3, T + 1), "gap", f, lower=0.02))
-        wps.append(Waypoint((b, T + 1), "gap", 4 + f, upper=0.0))  # ... and against the wall
-    return MotionSpec(
-        name="go1_wall_stand", robot=ROBOT, spec=get_robot(ROBOT), T=T, h=WALL_H, guess=wall_guess,
-        q_start=np.tile(q0, (2, 1)), q_goal=np.tile(q_end, (2, 1)), waypoints=tuple(wps),
-        q_lower=lo, q_upper=hi, u_lower=ul, u_upper=uh, w_effort=1e-3, w_smooth=1e-4,
-        terrain=lambda: make_terrain("wall", wall_x=WALL_X), terrain_name="wall",
-        forward_index=0, options=SNOPT_SCHEDULE,
-        description=f"Go1 onto its hind feet, front feet against a wall {WALL_X:g} m ahead, {T * WALL_H:g} s",
-        checks=leg_check,
+    FL, FR, RL, RR, FLw, FRw = 0, 1, 2, 3, 4, 5
+    a, b = WALL_SWING
+    (n_rear, T_rear), (n_fl, T_fl), (n_fr, T_fr), (n_hold, T_hold) = WALL_SEGMENTS
+
+    def on(c, T, first=0, last=None):
+        return Waypoint((first, T + 1 if last is None else last), "gap", c, upper=0.0)
+
+    def swing(foot, wall, T):
+        return [on(foot, T, 0, a), Waypoint((a + 2, T + 1), "gap", foot, lower=0.03), on(wall, T, b)]
+
+    def segment(name, T, start, goal, guess, wps, bounds=(lo, hi)):
+        return MotionSpec(
+            name=f"go1_wall_stand/{name}", robot=ROBOT, spec=spec, T=T, h=WALL_H, guess=guess,
+            q_start=np.tile(start, (2, 1)), q_goal=np.tile(goal, (2, 1)), waypoints=tuple(wps),
+            q_lower=bounds[0], q_upper=bounds[1], u_lower=ul, u_upper=uh, w_effort=1e-3, w_smooth=1e-4,
+            terrain=terrain, terrain_name="wall", forward_index=0, options=SNOPT_SCHEDULE,
+            description=f"go1_wall_stand segment {name}", checks=leg_check)
+
+    segs = (
+        segment(n_rear, T_rear, q0, qa, _wall_rear_guess, [on(c, T_rear) for c in (FL, FR, RL, RR)]),
+        segment(n_fl, T_fl, qa, qb, _wall_swing_guess(0, qa, qb), [on(c, T_fl) for c in (FR, RL, RR)]
+                + swing(FL, FLw, T_fl), (lo_s, hi_s)),
+        segment(n_fr, T_fr, qb, qc, _wall_swing_guess(1, qb, qc), [on(c, T_fr) for c in (RL, RR, FLw)]
+                + swing(FR, FRw, T_fr), (lo_s, hi_s)),
+        segment(n_hold, T_hold, qc, qc, _wall_hold_guess, [on(c, T_hold) for c in (RL, RR, FLw, FRw)]),
     )
+    T = sum(t for _, t in WALL_SEGMENTS)
+    return SegmentedMotion(
+        name="go1_wall_stand", robot=ROBOT, segments=segs, checks=wall_check, forward_index=0,
+        description=f"Go1 rears up and puts its front feet (FL, then FR) {WALL_FOOT_Z:g} m high on a wall "
+                    f"{WALL_X:g} m ahead, standing on its hind feet, {T * WALL_H:g} s")
 
 
 def go1_motions() -> list:
