@@ -5,10 +5,16 @@
   the diagonal pairs (FL, RR) and (FR, RL) alternate, each 0.3 s in the air
   (6 knots) with a 4 cm apex clearance, two knots of four-foot support between.
 * ``go1_wall_stand``: from the stand to standing on the hind feet with both front
-  feet against a vertical wall in front of the robot, then holding (a
-  :class:`~cimpc_drake.planning.segmented.SegmentedMotion` of rest-to-rest segments).
+  feet against a vertical wall in front of the robot, then holding: a
+  :class:`~cimpc_drake.planning.segmented.SegmentedMotion` of rest-to-rest segments
+  (rear up on four feet; FL to the wall; FR to the wall; hold), every segment
+  starting and ending in a static pose (:data:`WALL_BODY`), so each is a short,
+  quasi-static program (~40 s CPU in all). One program over the whole motion with
+  both front feet lifted together cannot be quasi-static: with only the hind feet
+  down, the CoM is ahead of them and the robot must rear up ballistically, a contact
+  mode far from any hand-written guess.
 * ``go1_step``: both front feet onto a box step in front of the robot, right then
-  left, then holding (segmented alike).
+  left, then holding (one program).
 
 Every motion's task check is the Go1 leg feasibility (reachability within the
 joint limits, knee bent backwards, joint torques within the effort limits) of
@@ -24,7 +30,8 @@ import numpy as np
 from cimpc_drake.planning.trajopt import MotionSpec, Stage, TrajOptOptions, Waypoint
 from cimpc_drake.robots import get_robot
 
-__all__ = ["go1_motions", "go1_stand", "go1_trot", "leg_check", "TROT_T", "TROT_H"]
+__all__ = ["go1_motions", "go1_stand", "go1_trot", "go1_step", "go1_wall_stand", "leg_check", "wall_check",
+           "TROT_T", "TROT_H"]
 
 ROBOT = "go1_point_foot"
 TROT_T, TROT_H = 16, 0.05
@@ -351,11 +358,20 @@ def go1_wall_stand():
     a, b = WALL_SWING
     (n_rear, T_rear), (n_fl, T_fl), (n_fr, T_fr), (n_hold, T_hold) = WALL_SEGMENTS
 
-    def on(c, T, first=0, last=None):
-        return Waypoint((first, T + 1 if last is None else last), "gap", c, upper=0.0)
+    def on(c, T, at, first=0, last=None):
+        """Contact c closed over knots first .. last, its foot pinned where configuration ``at``
+        puts it (a foot in contact does not slide)."""
+        last = T + 1 if last is None else last
+        i0 = 6 + 3 * (c % 4)
+        return [Waypoint((first, last), "gap", c, upper=0.0)] + [
+            Waypoint((first, last), "q", i, lower=at[i], upper=at[i]) for i in range(i0, i0 + 3)]
 
-    def swing(foot, wall, T):
-        return [on(foot, T, 0, a), Waypoint((a + 2, T + 1), "gap", foot, lower=0.03), on(wall, T, b)]
+    def closed(T, at, contacts):
+        return [w for c in contacts for w in on(c, T, at)]
+
+    def swing(foot, wall, T, start, goal):
+        return [*on(foot, T, start, 0, a), Waypoint((a + 2, T + 1), "gap", foot, lower=0.03),
+                *on(wall, T, goal, b)]
 
     def segment(name, T, start, goal, guess, wps, bounds=(lo, hi)):
         return MotionSpec(
@@ -366,12 +382,12 @@ def go1_wall_stand():
             description=f"go1_wall_stand segment {name}", checks=leg_check)
 
     segs = (
-        segment(n_rear, T_rear, q0, qa, _wall_rear_guess, [on(c, T_rear) for c in (FL, FR, RL, RR)]),
-        segment(n_fl, T_fl, qa, qb, _wall_swing_guess(0, qa, qb), [on(c, T_fl) for c in (FR, RL, RR)]
-                + swing(FL, FLw, T_fl), (lo_s, hi_s)),
-        segment(n_fr, T_fr, qb, qc, _wall_swing_guess(1, qb, qc), [on(c, T_fr) for c in (RL, RR, FLw)]
-                + swing(FR, FRw, T_fr), (lo_s, hi_s)),
-        segment(n_hold, T_hold, qc, qc, _wall_hold_guess, [on(c, T_hold) for c in (RL, RR, FLw, FRw)]),
+        segment(n_rear, T_rear, q0, qa, _wall_rear_guess, closed(T_rear, q0, (FL, FR, RL, RR))),
+        segment(n_fl, T_fl, qa, qb, _wall_swing_guess(0, qa, qb), closed(T_fl, qa, (FR, RL, RR))
+                + swing(FL, FLw, T_fl, qa, qb), (lo_s, hi_s)),
+        segment(n_fr, T_fr, qb, qc, _wall_swing_guess(1, qb, qc), closed(T_fr, qb, (RL, RR, FLw))
+                + swing(FR, FRw, T_fr, qb, qc), (lo_s, hi_s)),
+        segment(n_hold, T_hold, qc, qc, _wall_hold_guess, closed(T_hold, qc, (RL, RR, FLw, FRw))),
     )
     T = sum(t for _, t in WALL_SEGMENTS)
     return SegmentedMotion(
