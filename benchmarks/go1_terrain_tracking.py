@@ -46,7 +46,7 @@ def controller_config(horizon: int) -> CiMpcConfig:
     )
 
 
-def run(name: str, *, substeps: int, hold: float) -> dict:
+def run(name: str, *, substeps: int, hold: float, horizon: int | None = None) -> dict:
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import LogVectorOutput
@@ -58,7 +58,7 @@ def run(name: str, *, substeps: int, hold: float) -> dict:
     ref = motions.load_reference(name)
     _, model = make_model(m)
     h = ref.h
-    cfg = controller_config(HORIZON.get(name, 3))
+    cfg = controller_config(horizon or HORIZON.get(name, 3))
     b = DiagramBuilder()
     sim = AddLcpSimulator(b, model, h / substeps, q0=ref.q[1], v0=(ref.q[1] - ref.q[0]) / h)
     ctrl = AddCiMpcController(b, model, ref, cfg)
@@ -93,6 +93,11 @@ def run(name: str, *, substeps: int, hold: float) -> dict:
         "final_body_error_m": float(body_err[-1]),
         "max_body_error_m": float(body_err.max()),
         "final_pitch_error_rad": float(q[-1, 4] - q_ref[-1, 4]),
+        "final_body_m": q[-1, :3].round(4).tolist(),
+        "reference_final_body_m": ref.q[-1, :3].round(4).tolist(),
+        "body_error_at_reference_end_m": float(body_err[min(ref.T, len(body_err) - 1)]),
+        "body_error_after_end_m": {f"{s:g}": float(body_err[min(ref.T + int(round(s / h)), len(body_err) - 1)])
+                                   for s in np.arange(0.25, hold + 1e-9, 0.25)},
         "final_feet_m": q[-1, 6:].reshape(4, 3).round(4).tolist(),
         "reference_final_feet_m": ref.q[-1, 6:].reshape(4, 3).round(4).tolist(),
         "q_rms": float(np.sqrt(np.mean((q - q_ref) ** 2))),
@@ -122,6 +127,7 @@ def main(argv=None) -> int:
     ap.add_argument("--only", nargs="*", default=None, help="reference names (default: go1_step go1_wall_stand)")
     ap.add_argument("--substeps", type=int, default=5, help="simulator steps per controller period")
     ap.add_argument("--hold", type=float, default=1.0, help="seconds simulated after the reference's end")
+    ap.add_argument("--horizon", type=int, default=None, help="planning knots (default: Table V's)")
     args = ap.parse_args(argv)
     names = args.only or ["go1_step", "go1_wall_stand"]
     out = {"machine": {"cpus": os.cpu_count(), "platform": platform.platform()}, "runs": {}}
@@ -129,7 +135,7 @@ def main(argv=None) -> int:
         if not motions.reference_path(name).is_file():
             out["runs"][name] = {"skipped": "not generated"}
             continue
-        out["runs"][name] = run(name, substeps=args.substeps, hold=args.hold)
+        out["runs"][name] = run(name, substeps=args.substeps, hold=args.hold, horizon=args.horizon)
         print(json.dumps({name: out["runs"][name]}), flush=True)
     os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
     with open(args.json, "w") as fh:
