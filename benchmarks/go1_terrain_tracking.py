@@ -118,6 +118,7 @@ def run(name: str, *, substeps: int, hold: float, horizon: int | None = None) ->
         out["front_feet_force_final_n"] = tail.mean(axis=0).round(2).tolist()
         out["front_feet_force_reference_n"] = ref_force[idx].round(2).tolist()
     out["fell"] = bool(q[:, 2].min() < 0.15)
+    out["diverged"] = bool(body_err.max() > 0.1)  # the body more than 10 cm off the reference
     return out
 
 
