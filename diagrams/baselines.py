@@ -175,3 +175,80 @@ def _forward_raibert():
 
     return RaibertConfig(forward_speed=0.1 / 0.92)  # the hopper-forward reference's average speed
 
+
+
+# ----------------------------------------------------------------------------- Pratt walking (Table III)
+BIPED_SUBSTEPS = 5  # LcpSimulator steps per 0.016 s (the biped scenario's setting): 3.2 ms
+
+
+def _biped_start(spec, terr, q0, v0):
+    """The biped at rest on both feet (q_nominal) on ``terr``'s ground under the feet, or ``q0``."""
+    if q0 is not None:
+        return np.asarray(q0, float), (None if v0 is None else np.asarray(v0, float))
+    q = np.array(spec.q_nominal, float)
+    if terr is not None:
+        q[1] += max(0.0, float(np.max(terr.surface("ground").height(np.array([q[0] - 0.06, q[0] + 0.18])))))
+    return q, None
+
+
+def build_biped_pratt(*, plant: str = "lcp", meshcat=None, config=None, substeps=None, terrain=None,
+                      plant_terrain=None, q0=None, v0=None, pushes=None, plant_spec=None,
+                      name: str = "biped-walk-pratt", min_steps: int = 0, **_unused) -> Scenario:
+    """The planar biped under Pratt's walking state machine (Table III) on ``terrain`` (a
+    zero-argument callable returning a Terrain; None: flat; ``plant_terrain`` is a synonym, the
+    experiments' hook: the controller knows no terrain), the LcpSimulator (3.2 ms) or Drake's
+    MultibodyPlant. ``q0``/``v0``: start (None: q_nominal at rest); ``pushes``: (times,
+    impulses (k, 9)); ``plant_spec``: the simulated description.
+
+    Success: no fall (the biped's fall criterion: hip below 0.386 m, |pitch| ≥ 0.5 rad) and at
+    least ``min_steps`` touchdowns.
+    """
+    from cimpc_drake.baselines.pratt import STEPS, AddPrattWalkingController, PrattConfig
+    from cimpc_drake.contact.model import PlantContactModel
+    from cimpc_drake.robots import get_robot
+
+    from .common import AddPushes, AddSimulatedRobot, simulator_step
+    from .gait import fall_check
+
+    spec = get_robot("biped")
+    if config is not None and not isinstance(config, PrattConfig):
+        raise TypeError(f"config must be PrattConfig for the Pratt controller, got {type(config).__name__}")
+    cfg = PrattConfig() if config is None else config
+    make_terrain = plant_terrain if plant_terrain is not None else terrain
+    terr = None if make_terrain is None else make_terrain()
+    sim_spec = spec if plant_spec is None else plant_spec
+    model = PlantContactModel.from_spec(sim_spec, terrain=terr)
+    h = spec.defaults.time_step
+    sim_h = simulator_step(h, substeps, BIPED_SUBSTEPS)
+    q_start, v_start = _biped_start(spec, terr, q0, v0)
+    b = DiagramBuilder()
+    ctrl = AddPrattWalkingController(b, cfg)
+    sim = AddSimulatedRobot(b, sim_spec, model, plant, step=sim_h, q0=q_start, v0=v_start, meshcat=meshcat,
+                            render_box=spec.defaults.render_box, drake_time_step=1e-3, terrain=terr)
+    if pushes is not None:
+        AddPushes(b, sim, model.nq, *pushes)
+    b.Connect(sim.state_port, ctrl.state_port)
+    b.Connect(sim.force_port, ctrl.contact_forces_port)
+    b.Connect(ctrl.control_port, sim.command_port)
+    log_h = sim_h if plant == "lcp" else 0.005
+    slog = add_logger(b, sim.state_port, log_h)
+    dlog = add_logger(b, ctrl.diagnostics_port, cfg.period)
+    flog = add_logger(b, sim.force_port, log_h)
+    diagram = b.Build()
+    ref = Reference.constant("biped", spec.q_nominal, 70, h, model.nu, model.nc, model.friction_directions)
+    fell = fall_check(spec)
+
+    def success(res):
+        why = fell(res.x[:, : spec.nq])
+        if why:
+            return False, why
+        steps = int(res.diagnostics[-1, STEPS]) if len(res.diagnostics) else 0
+        if steps < min_steps:
+            return False, f"{steps} steps < {min_steps}"
+        return True, ""
+
+    return Scenario(name, plant, diagram, ctrl, slog, dlog, flog, sim.visualizer, meshcat, ref, success,
+                    extra={"initial_plant_state": sim.initial_state}, spec=spec, forward_index=0)
+
+
+BASELINES[("biped-walk", "pratt")] = build_biped_pratt
