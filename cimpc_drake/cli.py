@@ -202,9 +202,10 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--live", action="store_true",
                      help="watch in a browser: Meshcat on localhost (URL printed), paced at real time")
     run.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
-    run.add_argument("--controller", default="cimpc", choices=("cimpc", "miqp", "raibert"),
-                     help="cimpc (default) or a baseline: miqp (pushbot-push: Table I's MIQP on the PWA "
-                          "pendulum), raibert (hopper-in-place, hopper-forward)")
+    from cimpc_drake.baselines.registry import CONTROLLERS, controller_help
+
+    run.add_argument("--controller", default="cimpc", choices=tuple(CONTROLLERS),
+                     help="cimpc (default) or a baseline where the scenario offers it: " + controller_help())
     run.set_defaults(fn=_run)
     ref = sub.add_parser("reference", help="reference motions: list, generate, check, show", parents=[common])
     ref.add_argument("action", choices=("list", "generate", "check", "show"))

@@ -23,6 +23,11 @@ def add_subparser(sub) -> argparse.ArgumentParser:
     ex.add_argument("--duration", type=positive_float, default=None, help="simulated seconds per job")
     ex.add_argument("--seed", type=int, default=0)
     ex.add_argument("--plants", default="lcp,drake", help="comma list of lcp, drake")
+    from cimpc_drake.baselines.registry import CONTROLLERS
+
+    ex.add_argument("--controller", default="cimpc", choices=tuple(CONTROLLERS),
+                    help="cimpc, or a baseline in place of CI-MPC for the experiment's scenarios that offer it: "
+                         + ", ".join(CONTROLLERS))
     ex.add_argument("--out", default=None, help="results folder (default: ./experiment-results/NAME)")
     ex.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT", help="an existing Dask scheduler")
     ex.add_argument("--workers", type=positive_int, default=None,
@@ -46,7 +51,8 @@ def main(args) -> int:
         return 2
     try:
         opts = Options(samples=args.samples, scale=args.scale, duration=args.duration, seed=args.seed,
-                       plants=tuple(p.strip() for p in args.plants.split(",") if p.strip()))
+                       plants=tuple(p.strip() for p in args.plants.split(",") if p.strip()),
+                       controller=args.controller)
         results = run_experiment(args.name, args.out or f"experiment-results/{args.name}", options=opts,
                                  scheduler=args.scheduler, workers=args.workers, timeout=args.timeout,
                                  progress=not args.no_progress, retry_failed=args.retry_failed)

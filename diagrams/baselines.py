@@ -87,7 +87,7 @@ BASELINES = {
     ("pushbot-push", "miqp"): build_pendulum_miqp,
 }
 
-CONTROLLERS = ("cimpc", "miqp", "raibert")
+from cimpc_drake.baselines.registry import CONTROLLERS  # noqa: E402  (names; BASELINES says where)
 
 
 def baseline_builder(scenario: str, controller: str):
@@ -101,9 +101,13 @@ def baseline_builder(scenario: str, controller: str):
 
 
 def build_hopper_raibert(*, plant: str = "lcp", meshcat=None, config=None, substeps=None, terrain=None,
-                         name: str = "hopper-raibert", min_hops: int = 0, x0: float = 0.0) -> Scenario:
+                         name: str = "hopper-raibert", min_hops: int = 0, x0: float = 0.0, plant_terrain=None,
+                         q0=None, v0=None, pushes=None, plant_spec=None, **_unused) -> Scenario:
     """The planar hopper under Raibert's controller (Table II) on ``terrain`` (a zero-argument
     callable returning a Terrain; None: flat), the LcpSimulator or Drake's MultibodyPlant.
+    The experiments' hooks: ``plant_terrain`` (a synonym of ``terrain``: the controller knows no
+    terrain), ``q0``/``v0`` (start; None: nominal, dropped from 5 cm), ``pushes`` (times,
+    impulses (k, 4)), ``plant_spec`` (the simulated description).
 
     Success: no fall (the hopper's FALL limits) and at least ``min_hops`` lift-offs.
     """
@@ -114,20 +118,30 @@ def build_hopper_raibert(*, plant: str = "lcp", meshcat=None, config=None, subst
     from .common import AddSimulatedRobot, simulator_step
 
     spec = get_robot("hopper")
+    if config is not None and not isinstance(config, RaibertConfig):
+        raise TypeError(f"config must be RaibertConfig for the Raibert controller, got {type(config).__name__}")
     cfg = RaibertConfig() if config is None else config
+    terrain = plant_terrain if plant_terrain is not None else terrain
     terr = None if terrain is None else terrain()
-    model = PlantContactModel.from_spec(spec, terrain=terr)
+    model = PlantContactModel.from_spec(spec if plant_spec is None else plant_spec, terrain=terr)
     h = HOPPER_TIME_STEP
     sim_h = simulator_step(h, substeps, HOPPER_SUBSTEPS)
+    q_given = q0
     q0 = np.array(spec.q_nominal, float)
     q0[0] = x0
     if terr is not None:
         q0[1] += float(np.ravel(terr.surface("ground").height(np.array([x0])))[0])  # start on the ground
     q0[1] += 0.05  # dropped from 5 cm
+    q_start = q0 if q_given is None else np.asarray(q_given, float)
     b = DiagramBuilder()
     ctrl = AddRaibertHopperController(b, cfg)
-    sim = AddSimulatedRobot(b, spec, model, plant, step=sim_h, q0=q0, meshcat=meshcat,
-                            render_box=(-1.0, 3.0, -0.2, 1.4), drake_time_step=1e-3, terrain=terr)
+    sim = AddSimulatedRobot(b, spec if plant_spec is None else plant_spec, model, plant, step=sim_h, q0=q_start,
+                            v0=v0, meshcat=meshcat, render_box=(-1.0, 3.0, -0.2, 1.4), drake_time_step=1e-3,
+                            terrain=terr)
+    if pushes is not None:
+        from .common import AddPushes
+
+        AddPushes(b, sim, model.nq, *pushes)
     b.Connect(sim.state_port, ctrl.state_port)
     b.Connect(ctrl.control_port, sim.command_port)
     log_h = sim_h if plant == "lcp" else 0.005
@@ -235,7 +249,9 @@ def build_biped_pratt(*, plant: str = "lcp", meshcat=None, config=None, substeps
     dlog = add_logger(b, ctrl.diagnostics_port, cfg.period)
     flog = add_logger(b, sim.force_port, log_h)
     diagram = b.Build()
-    ref = Reference.constant("biped", spec.q_nominal, 70, h, model.nu, model.nc, model.friction_directions)
+    from cimpc_drake.tasks import load_reference
+
+    ref = load_reference("biped_walk")  # CI-MPC's walk: the experiments compare the progress with it
     fell = fall_check(spec)
 
     def success(res):

@@ -6,13 +6,27 @@
 * :mod:`.raibert`: Raibert's hopping controller for the planar hopper (Table II).
 
 Scenarios using them: ``cimpc_drake.diagrams.baselines`` (``cimpc run SCENARIO --controller NAME``).
+
+* :mod:`.pratt`: Pratt's virtual-model-control walking state machine for the planar biped (Table III).
+* :mod:`.registry`: the controller names (``--controller``), importable without pydrake.
+
+The names below load their modules on first use (``cimpc --help`` does not import pydrake).
 """
 
-from .miqp import HybridMpcProblem, MiqpSolution, make_solver, solve_by_enumeration
-from .miqp_controller import MiqpConfig, MiqpController, PwaPendulumSimulator
-from .pwa_pendulum import PendulumWallsParams, PwaPendulum
-from .raibert import RaibertConfig, RaibertHopperController
+import importlib
 
-__all__ = ["HybridMpcProblem", "MiqpSolution", "make_solver", "solve_by_enumeration", "MiqpConfig",
-           "MiqpController", "PwaPendulumSimulator", "PendulumWallsParams", "PwaPendulum", "RaibertConfig",
-           "RaibertHopperController"]
+_WHERE = {
+    "HybridMpcProblem": "miqp", "MiqpSolution": "miqp", "make_solver": "miqp", "solve_by_enumeration": "miqp",
+    "MiqpConfig": "miqp_controller", "MiqpController": "miqp_controller", "PwaPendulumSimulator": "miqp_controller",
+    "PendulumWallsParams": "pwa_pendulum", "PwaPendulum": "pwa_pendulum",
+    "RaibertConfig": "raibert", "RaibertHopperController": "raibert",
+    "PrattConfig": "pratt", "PrattWalkingController": "pratt",
+}
+
+__all__ = list(_WHERE)
+
+
+def __getattr__(name):
+    if name in _WHERE:
+        return getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

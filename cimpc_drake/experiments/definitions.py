@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -27,8 +27,11 @@ class Options:
     duration: float | None = None
     seed: int = 0
     plants: tuple[str, ...] = PLANTS
+    controller: str = "cimpc"  # a baseline of cimpc_drake.diagrams.baselines in place of CI-MPC (issue 17)
 
     def __post_init__(self):
+        if not isinstance(self.controller, str) or not self.controller:
+            raise ValueError(f"controller must be a controller name, got {self.controller!r}")
         if self.samples is not None and (isinstance(self.samples, bool) or not isinstance(self.samples, int)
                                          or self.samples < 1):
             raise ValueError(f"samples must be a positive integer, got {self.samples!r}")
@@ -239,6 +242,37 @@ EXPERIMENTS: dict[str, Experiment] = {
         6, 4.0, "bisection steps per robot and plant", adaptive=True,
         paper={"pushbot": "recovers from pushes with wall contact (§V-B)"}),
 }
+
+
+def for_controller(plan: Callable[[Options, dict], list[Job]]) -> Callable[[Options, dict], list[Job]]:
+    """``plan`` restricted to the jobs whose scenario offers ``opts.controller`` (a baseline of
+    :data:`cimpc_drake.diagrams.baselines.BASELINES`), each job run by it; ValueError naming
+    ``--controller`` when none does (issue 17)."""
+
+    def planned(opts: Options, records: dict) -> list[Job]:
+        jobs = plan(opts, records)
+        if opts.controller == "cimpc":
+            return jobs
+        import dataclasses
+
+        from cimpc_drake.diagrams.baselines import BASELINES, CONTROLLERS
+
+        if opts.controller not in CONTROLLERS:
+            raise ValueError(f"--controller {opts.controller!r} is not known; known: {', '.join(CONTROLLERS)}")
+        kept = [dataclasses.replace(j, controller=opts.controller) for j in jobs
+                if (j.scenario, opts.controller) in BASELINES]
+        if jobs and not kept:
+            scenarios = sorted({j.scenario for j in jobs})
+            offered = sorted(c for s, c in BASELINES if s in scenarios)
+            raise ValueError(f"--controller {opts.controller!r} does not apply to this experiment (its scenarios: "
+                             f"{', '.join(scenarios)}); offered here: {', '.join(['cimpc'] + offered)}")
+        return kept
+
+    return planned
+
+
+for _name, _exp in list(EXPERIMENTS.items()):  # every experiment runs a baseline with --controller
+    EXPERIMENTS[_name] = replace(_exp, plan=for_controller(_exp.plan))
 
 
 def get_experiment(name: str) -> Experiment:

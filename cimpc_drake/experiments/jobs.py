@@ -52,6 +52,7 @@ class Job:
     duration: float
     perturbation: dict = field(default_factory=dict)
     group: str = ""  # the row of the experiment's table this job belongs to
+    controller: str = "cimpc"  # or a baseline (cimpc_drake.diagrams.baselines.BASELINES, issue 17)
 
     def __post_init__(self):
         if self.plant not in PLANTS:
@@ -356,7 +357,15 @@ def _execute(job: Job) -> dict:
         raise ValueError(f"scenario {job.scenario!r} is not known; known: {', '.join(SCENARIOS)}")
     hooks = scenario_hooks(job)
     extra = hooks.pop("_record", {})
-    sc = SCENARIOS[job.scenario](plant=job.plant, **hooks)
+    builder = SCENARIOS[job.scenario]
+    if job.controller != "cimpc":  # a baseline: CI-MPC's settings and its reference's start do not apply
+        from cimpc_drake.diagrams.baselines import baseline_builder
+
+        builder = baseline_builder(job.scenario, job.controller)
+        hooks.pop("config", None)
+        if job.perturbation.get("kind") in ("terrain", "incline"):
+            hooks.pop("q0", None), hooks.pop("v0", None)
+    sc = builder(plant=job.plant, **hooks)
     res = run_scenario(sc, job.duration)
     if "plant_terrain" in hooks:
         res.plant_terrain = hooks["plant_terrain"]()
@@ -377,7 +386,7 @@ def run_job(job: dict, timeout: float | None = None) -> dict:
     ``trajectory`` (subsampled q) and where and how long it ran."""
     t0 = time.perf_counter()
     rec = {"key": job.get("key"), "job": job, "perturbation": job.get("perturbation"),
-           "host": socket.gethostname(), "pid": os.getpid()}
+           "host": socket.gethostname(), "pid": os.getpid(), "controller": job.get("controller", "cimpc")}
     try:
         j = Job.from_dict(job)
         with _deadline(timeout):

@@ -56,7 +56,10 @@ def load_records(out: Path) -> dict[str, dict]:
 
 def _identity(exp: Experiment, opts: Options) -> dict:
     """What must match for a folder's results to be resumed (samples may grow or shrink)."""
-    return {"experiment": exp.name, "scale": opts.scale, "duration": exp.duration(opts), "seed": opts.seed}
+    ident = {"experiment": exp.name, "scale": opts.scale, "duration": exp.duration(opts), "seed": opts.seed}
+    if opts.controller != "cimpc":  # a baseline's results never mix with CI-MPC's (issue 17)
+        ident["controller"] = opts.controller
+    return ident
 
 
 def check_out_dir(out: Path, exp: Experiment, opts: Options) -> None:
