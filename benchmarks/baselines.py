@@ -8,6 +8,9 @@ per step in thread CPU time (mean ± std, max) and success:
   * ``miqp_optimal``: to optimality (relative gap 1e-6) but capped at ``--optimal-cap`` s per
     step, for the first ``--optimal-steps`` steps (the cap and the partial run are reported).
 Table II: Raibert hopping vs CI-MPC on the planar hopper (hops before failure).
+Table II, 3-D (``raibert3d``): Raibert hopping vs CI-MPC on the 3-D hopper, the terrains experiment's grounds.
+Table III (``pratt``): Pratt's walking state machine vs CI-MPC on the planar biped: steps before
+failure on flat ground and on inclines, and the largest incline walked (the incline experiment's jobs).
 
     python benchmarks/baselines.py --json baselines.json [--parts miqp,cimpc,raibert]
 """
@@ -24,7 +27,7 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-PARTS = ("miqp", "miqp_optimal", "cimpc", "raibert")
+PARTS = ("miqp", "miqp_optimal", "cimpc", "raibert", "pratt", "raibert3d")
 
 
 def _stats_ms(seconds) -> dict:
@@ -121,6 +124,99 @@ def hops_table(duration: float) -> dict:
     return out
 
 
+def experiment_job(controller: str, plant: str, degrees: float, duration: float) -> dict:
+    """One job of the ``incline`` experiment (0 deg: flat) run by ``controller``, as ``cimpc experiment
+    incline --controller NAME`` runs it: touchdowns before failure, fall time, progress."""
+    from cimpc_drake.experiments.jobs import Job, run_job
+
+    job = Job(f"biped-{degrees:g}deg-{plant}", "incline", "biped-walk", plant, 0, duration,
+              {"kind": "incline", "degrees": float(degrees), "x0": 0.3}, group=f"{degrees:g} deg", controller=controller)
+    t0 = time.thread_time()
+    rec = run_job(job.to_dict())
+    out = {"status": rec["status"], "cpu_s": round(time.thread_time() - t0, 1)}
+    if rec["status"] == "done":
+        o = rec["outcome"]
+        out.update(ok=o["ok"], touchdowns=o["touchdowns"], fell_at_s=o["fell_at_s"], progress_m=round(o["progress_m"], 3),
+                   reason=o["reason"])
+    else:
+        out["error"] = rec.get("error")
+    return out
+
+
+def walking_table(duration: float, inclines_cimpc, inclines_pratt, flat_plants) -> dict:
+    """Table III: steps before failure on flat ground (each plant) and on inclines (Drake's plant),
+    Pratt's state machine vs CI-MPC, through the incline experiment's jobs; each incline sweep
+    stops at its first failure; the largest incline walked (all smaller ones too)."""
+    out = {"duration_s": duration, "flat": {}, "incline": {}, "largest_incline_deg": {}}
+    for controller in ("pratt", "cimpc"):
+        for plant in flat_plants:
+            r = experiment_job(controller, plant, 0.0, duration)
+            out["flat"][f"{controller}/{plant}"] = r
+            print("flat", controller, plant, r, flush=True)
+        largest = 0.0
+        for deg in (inclines_pratt if controller == "pratt" else inclines_cimpc):
+            r = experiment_job(controller, "drake", deg, duration)
+            out["incline"][f"{controller}/{deg:g}"] = r
+            print("incline", controller, deg, r, flush=True)
+            if not r.get("ok"):
+                break
+            largest = deg
+        out["largest_incline_deg"][controller] = largest
+    return out
+
+
+#: the terrains experiment's ground (cimpc_drake.experiments.jobs.make_terrain), its two amplitude levels
+TERRAINS_3D = ({"terrain": "flat"}, {"terrain": "sinusoid", "amplitude": 0.02}, {"terrain": "sinusoid", "amplitude": 0.04},
+               {"terrain": "steps", "amplitude": 0.02}, {"terrain": "steps", "amplitude": 0.04})
+
+
+def hopper3d_run(controller: str, plant: str, terrain: dict, duration: float) -> dict:
+    """The 3-D hopper on one of the terrains experiment's grounds (features from x0 = 0.2 m, ahead of
+    the foot), hopping forward: Raibert's controller, or CI-MPC on hopper3d_forward with the terrain
+    jobs' settings (planner on flat ground, contact-height heuristic eq. 38, start lifted onto the
+    ground). Hops (touchdowns) before the first fall, as the experiments count them."""
+    from cimpc_drake.diagrams import run_scenario
+    from cimpc_drake.diagrams.baselines import build_hopper3d_raibert
+    from cimpc_drake.diagrams.gait import build_gait
+    from cimpc_drake.experiments.compat import controller_config
+    from cimpc_drake.experiments.jobs import IMPACT_THRESHOLD, fall_time, make_terrain, touchdowns
+    from cimpc_drake.robots import get_robot
+    from cimpc_drake.tasks import load_reference
+
+    spec = get_robot("hopper3d")
+    terr = make_terrain({**terrain, "x0": 0.2})
+    lift = max(0.0, float(np.ravel(terr.surface("ground").height(np.array([0.0])))[0]))
+    if controller == "raibert":
+        sc = build_hopper3d_raibert(plant=plant, terrain=lambda: terr)
+    else:
+        ref = load_reference("hopper3d_forward")
+        q0 = np.array(ref.q[1], float)
+        q0[2] += lift
+        sc = build_gait(robot="hopper3d", reference=ref, name="hopper3d-forward", plant=plant,
+                        plant_terrain=lambda: terr, q0=q0, v0=(ref.q[1] - ref.q[0]) / ref.h,
+                        config=controller_config("hopper3d", impact_threshold=IMPACT_THRESHOLD))
+    t0 = time.thread_time()
+    res = run_scenario(sc, duration)
+    res.plant_terrain = terr
+    t_fall, why = fall_time(res, "hopper3d")
+    return {"hops": touchdowns(res, spec, t_fall), "fell_at_s": t_fall, "fall": why,
+            "x_progress_m": round(float(res.x[-1, 0] - res.x[0, 0]), 3),
+            "max_abs_roll": round(float(np.abs(res.x[:, 5]).max()), 4), "cpu_s": round(time.thread_time() - t0, 1)}
+
+
+def hops3d_table(duration: float, plants) -> dict:
+    """Table II, 3-D: hops before failure of Raibert's controller and CI-MPC on each terrain."""
+    out = {"duration_s": duration}
+    for plant in plants:
+        for terrain in TERRAINS_3D:
+            label = terrain["terrain"] + (f"-{terrain['amplitude']:g}" if "amplitude" in terrain else "")
+            for controller in ("raibert", "cimpc"):
+                r = hopper3d_run(controller, plant, terrain, duration)
+                out[f"{controller}/{label}/{plant}"] = r
+                print("hopper3d", controller, label, plant, r, flush=True)
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--json", metavar="PATH", help="write the results here (merged into the file when it exists)")
@@ -129,6 +225,11 @@ def main(argv=None) -> int:
     ap.add_argument("--optimal-cap", type=float, default=60.0, help="CPU s cap per step of that run")
     ap.add_argument("--hop-duration", type=float, default=10.0, help="simulated s of each hopping run")
     ap.add_argument("--miqp-steps", type=int, default=380, help="steps of the time-limited run")
+    ap.add_argument("--walk-duration", type=float, default=20.0, help="simulated s of each walking run")
+    ap.add_argument("--inclines-cimpc", default="2.5,5,7.5,10", help="incline sweep of CI-MPC (deg)")
+    ap.add_argument("--inclines-pratt", default="2.5,5,10,15,20,25,30,35", help="incline sweep of Pratt (deg)")
+    ap.add_argument("--flat-plants", default="drake,lcp", help="plants of the flat walking runs")
+    ap.add_argument("--hop3d-plants", default="drake", help="plants of the 3-D hopping runs")
     args = ap.parse_args(argv)
     parts = args.parts.split(",")
     unknown = [p for p in parts if p not in PARTS]
@@ -147,6 +248,14 @@ def main(argv=None) -> int:
     if "raibert" in parts:
         out["raibert"] = hops_table(args.hop_duration)
         print("raibert:", json.dumps(out["raibert"]), flush=True)
+    if "pratt" in parts:
+        floats = lambda text: [float(v) for v in text.split(",") if v]  # noqa: E731
+        out["walking"] = walking_table(args.walk_duration, floats(args.inclines_cimpc), floats(args.inclines_pratt),
+                                       [p for p in args.flat_plants.split(",") if p])
+        print("walking:", json.dumps(out["walking"]), flush=True)
+    if "raibert3d" in parts:
+        out["raibert3d"] = hops3d_table(args.hop_duration, [p for p in args.hop3d_plants.split(",") if p])
+        print("raibert3d:", json.dumps(out["raibert3d"]), flush=True)
     if args.json:
         if os.path.isfile(args.json):  # runs of other parts kept
             with open(args.json) as fh:

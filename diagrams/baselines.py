@@ -268,3 +268,72 @@ def build_biped_pratt(*, plant: str = "lcp", meshcat=None, config=None, substeps
 
 
 BASELINES[("biped-walk", "pratt")] = build_biped_pratt
+
+
+# ----------------------------------------------------------------------------- 3-D Raibert hopping (Table II)
+def build_hopper3d_raibert(*, plant: str = "lcp", meshcat=None, config=None, substeps=None, terrain=None,
+                           plant_terrain=None, q0=None, v0=None, pushes=None, plant_spec=None,
+                           name: str = "hopper3d-raibert", min_hops: int = 0, **_unused) -> Scenario:
+    """The 3-D hopper under Raibert's controller (Table II) on ``terrain`` (zero-argument callable
+    returning a Terrain; None: flat; ``plant_terrain`` a synonym: the controller knows no terrain),
+    the LcpSimulator (2 ms) or Drake's MultibodyPlant; default config: hopper3d-forward's speed
+    (0.1 m per 0.92 s hop) along x. Start: nominal dropped from 5 cm (or ``q0``/``v0``).
+
+    Success: no fall (base height 0.2 m above the ground under it at the start, |pitch| or
+    |roll| ≥ 0.5 rad) and at least ``min_hops`` lift-offs.
+    """
+    from cimpc_drake.baselines.raibert3d import HOPS as HOPS3D
+    from cimpc_drake.baselines.raibert3d import AddRaibert3dHopperController, Raibert3dConfig
+    from cimpc_drake.contact.model import PlantContactModel
+    from cimpc_drake.robots import get_robot
+
+    from .common import AddPushes, AddSimulatedRobot, simulator_step
+    from .gait import fall_check
+
+    spec = get_robot("hopper3d")
+    if config is not None and not isinstance(config, Raibert3dConfig):
+        raise TypeError(f"config must be Raibert3dConfig for the 3-D Raibert controller, got {type(config).__name__}")
+    cfg = Raibert3dConfig(forward_speed=0.1 / 0.92) if config is None else config
+    make_terrain = plant_terrain if plant_terrain is not None else terrain
+    terr = None if make_terrain is None else make_terrain()
+    sim_spec = spec if plant_spec is None else plant_spec
+    model = PlantContactModel.from_spec(sim_spec, terrain=terr)
+    h = spec.defaults.time_step
+    sim_h = simulator_step(h, substeps, spec.defaults.substeps)
+    if q0 is None:
+        q0 = np.array(spec.q_nominal, float)
+        if terr is not None:
+            q0[2] += max(0.0, float(np.ravel(terr.surface("ground").height(np.array([q0[0]])))[0]))
+        q0[2] += 0.05
+    b = DiagramBuilder()
+    ctrl = AddRaibert3dHopperController(b, cfg)
+    sim = AddSimulatedRobot(b, sim_spec, model, plant, step=sim_h, q0=q0, v0=v0, meshcat=meshcat,
+                            render_box=spec.defaults.render_box, drake_time_step=1e-3, terrain=terr)
+    if pushes is not None:
+        AddPushes(b, sim, model.nq, *pushes)
+    b.Connect(sim.state_port, ctrl.state_port)
+    b.Connect(ctrl.control_port, sim.command_port)
+    log_h = sim_h if plant == "lcp" else 0.005
+    slog = add_logger(b, sim.state_port, log_h)
+    dlog = add_logger(b, ctrl.diagnostics_port, cfg.period)
+    flog = add_logger(b, sim.force_port, log_h)
+    diagram = b.Build()
+    from cimpc_drake.tasks import load_reference
+
+    ref = load_reference("hopper3d_forward")  # CI-MPC's hop: progress is compared with it
+    fell = fall_check(spec)
+
+    def success(res):
+        why = fell(res.x[:, : spec.nq])
+        if why:
+            return False, why
+        hops = int(res.diagnostics[-1, HOPS3D]) if len(res.diagnostics) else 0
+        if hops < min_hops:
+            return False, f"{hops} hops < {min_hops}"
+        return True, ""
+
+    return Scenario(name, plant, diagram, ctrl, slog, dlog, flog, sim.visualizer, meshcat, ref, success,
+                    extra={"initial_plant_state": sim.initial_state}, spec=spec, forward_index=0)
+
+
+BASELINES[("hopper3d-forward", "raibert")] = build_hopper3d_raibert
