@@ -337,3 +337,67 @@ def build_hopper3d_raibert(*, plant: str = "lcp", meshcat=None, config=None, sub
 
 
 BASELINES[("hopper3d-forward", "raibert")] = build_hopper3d_raibert
+
+
+# ----------------------------------------------------------------------------- convex MPC, Go1 point feet
+GO1_POINT_FOOT_STEP = 0.005  # LcpSimulator step of the point-foot Go1 (the convex MPC's servo period)
+
+
+def build_go1_point_foot_convex_mpc(*, plant: str = "lcp", meshcat=None, config=None, substeps=None,
+                                    reference: str = "go1_trot", q0=None, v0=None, pushes=None,
+                                    name: str = "go1-point-foot-trot-convex-mpc", **_unused) -> Scenario:
+    """The Go1's point-foot model (LcpSimulator at 5 ms, or ``substeps`` per reference step) under
+    convex MPC (Di Carlo et al. 2018) on the contact schedule of ``reference`` (default go1_trot,
+    trot in place). ``plant`` must be "lcp": the point-foot model is no MultibodyPlant (the full Go1
+    needs the low-level force controller of issue 13). ``meshcat`` is not supported (no geometry).
+    ``q0``/``v0``: start (None: the reference's knot 1); ``pushes``: (times, impulses (k, 18)).
+
+    Success: no fall — the body CoM more than 0.1 m below the reference's, or |pitch|, |roll|
+    beyond 0.5 rad of it — and the body within 0.15 m of the reference horizontally.
+    """
+    from cimpc_drake.baselines.convex_mpc import AddConvexMpcController, ConvexMpcConfig
+    from cimpc_drake.robots import go1_point_foot
+    from cimpc_drake.systems import AddLcpSimulator
+    from cimpc_drake.tasks import load_reference
+
+    from .common import AddPushes, SimulatedRobot
+
+    if plant != "lcp":
+        raise ValueError(f"plant must be 'lcp' for the Go1 point-foot model (no MultibodyPlant of it), got {plant!r}")
+    if meshcat is not None:
+        raise ValueError("the Go1 point-foot model has no geometry: --record and --live do not apply")
+    if config is not None and not isinstance(config, ConvexMpcConfig):
+        raise TypeError(f"config must be ConvexMpcConfig for convex MPC, got {type(config).__name__}")
+    cfg = ConvexMpcConfig() if config is None else config
+    ref = load_reference(reference)
+    model = go1_point_foot.make_model("flat")
+    step = GO1_POINT_FOOT_STEP if substeps is None else ref.h / int(substeps)
+    if q0 is None:
+        q0, v0 = ref.q[1], (ref.q[1] - ref.q[0]) / ref.h
+    b = DiagramBuilder()
+    sim = AddLcpSimulator(b, model, step, q0=q0, v0=v0)
+    ctrl = AddConvexMpcController(b, ref, go1_point_foot.go1_params().params, cfg)
+    if pushes is not None:
+        AddPushes(b, SimulatedRobot("lcp", sim.state_port, sim.normal_forces_port, sim.u_port, step, None, None,
+                                    impulse_port=sim.impulse_port), model.nq, *pushes)
+    b.Connect(sim.state_port, ctrl.state_port)
+    b.Connect(ctrl.control_port, sim.u_port)
+    slog = add_logger(b, sim.state_port, step)
+    dlog = add_logger(b, ctrl.diagnostics_port, cfg.period)
+    flog = add_logger(b, sim.normal_forces_port, step)
+    diagram = b.Build()
+
+    def success(res):
+        q = res.x[:, :18]
+        qr = ref.q_at(np.round(res.t / ref.h).astype(np.int64) + 1)
+        bad = ((q[:, 2] < qr[:, 2] - 0.1) | (np.abs(q[:, 4] - qr[:, 4]) > 0.5) | (np.abs(q[:, 5] - qr[:, 5]) > 0.5)
+               | ~np.all(np.isfinite(q), axis=1))
+        if bad.any():
+            k = int(np.argmax(bad))
+            return False, f"fell at t = {res.t[k]:.2f} s (CoM z {q[k, 2]:.3f} m, pitch {q[k, 4]:.2f}, roll {q[k, 5]:.2f})"
+        drift = np.hypot(*(q[:, :2] - qr[:, :2]).T).max()
+        if drift > 0.15:
+            return False, f"drifted {drift:.3f} m from the reference"
+        return True, ""
+
+    return Scenario(name, "lcp", diagram, ctrl, slog, dlog, flog, None, None, ref, success, forward_index=0)
