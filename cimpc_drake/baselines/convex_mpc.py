@@ -12,10 +12,12 @@ discretised by forward Euler at ``dt`` over ``horizon`` steps. The contact sched
 i can push at step k only if the reference has it in contact at t + k dt (γ > 0). The QP in the
 forces U (12 per step; the states condensed out, S = Φ s₀ + Γ U + c):
 
-    min Σ ‖s_k − s̄_k‖²_Q + ‖f_k − f̄_k‖²_R   s.t.  |f_x|, |f_y| ≤ μ f_z,  f_min ≤ f_z ≤ f_max  (stance),
+    min ½ Σ ‖s_k − s̄_k‖²_Q + ‖f_k − f̄_k‖²_R   s.t.  |f_x|, |f_y| ≤ μ f_z,  f_min ≤ f_z ≤ f_max  (stance),
                                                   f = 0 (swing),
 
-is solved once per period by OSQP (or Clarabel) through Drake's MathematicalProgram; the first
+(solved in its sparse form: states and forces as variables, the dynamics as equalities;
+:func:`condensed_dynamics` is the condensed S = Φ s₀ + Γ U + c, for checks) is solved once per
+period by OSQP (or Clarabel) through Drake's MathematicalProgram; the first
 step's forces drive the stance legs. Swing feet track the reference's swing profile, shifted by
 the body's horizontal error and a Raibert term ½ T_stance (v − v̄), by a PD on the point feet.
 
@@ -29,6 +31,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse as sp
 from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver, SolverOptions
 from pydrake.systems.framework import LeafSystem
 
@@ -36,7 +39,7 @@ from cimpc_drake.constants import GRAVITY
 from cimpc_drake.contact.point_foot import euler_rotation
 
 __all__ = ["ConvexMpcConfig", "ConvexMpcController", "AddConvexMpcController", "contact_schedule",
-           "condensed_dynamics"]
+           "condensed_dynamics", "sparse_dynamics", "friction_rows", "free_response"]
 
 
 @dataclass
@@ -67,7 +70,7 @@ class ConvexMpcConfig:
     kp_swing: float = 900.0
     kd_swing: float = 60.0
     raibert_gain: float = 1.0
-    solver: str = "osqp"
+    solver: str = "clarabel"
     contact_threshold: float = 1e-4
 
     def __post_init__(self):
@@ -121,6 +124,27 @@ def condensed_dynamics(B, c, dt: float):
     return Gam, cc.reshape(-1)
 
 
+def sparse_dynamics(B, c, s0, dt: float):
+    """The horizon's dynamics as sparse equalities on z = (s_1..s_N, u_0..u_{N-1}):
+    s_{k+1} − A s_k − B_k u_k = c_k (s_0 given), A = I + dt N; returns (A_eq (12N x 24N), b_eq)."""
+    n = B.shape[0]
+    A = np.eye(12)
+    A[0:3, 6:9] = A[3:6, 9:12] = dt * np.eye(3)
+    states = sp.eye(12 * n, format="csc") - sp.kron(sp.eye(n, k=-1), A, format="csc")
+    inputs = sp.bsr_matrix((-B, np.arange(n), np.arange(n + 1)), shape=(12 * n, 12 * n)).tocsc()
+    b = c.copy()
+    b[0] += A @ s0
+    return sp.hstack([states, inputs], format="csc"), b.reshape(-1)
+
+
+def friction_rows(stance, mu: float):
+    """Rows ±f_x − μ f_z ≤ 0, ±f_y − μ f_z ≤ 0 of the stance feet (stance (N, 4)), sparse on u (12N)."""
+    blk = np.array([[1, 0, -mu], [-1, 0, -mu], [0, 1, -mu], [0, -1, -mu]], float)
+    rows = sp.kron(sp.eye(stance.size), blk, format="csr")
+    keep = np.repeat(np.asarray(stance, bool).reshape(-1), 4)
+    return rows[keep].tocsc()
+
+
 def free_response(s0, n: int, dt: float):
     """Φ s₀ stacked: A^k s₀ for k = 1..n (12n)."""
     k = np.arange(1, n + 1)[:, None]
@@ -135,9 +159,10 @@ class ConvexMpcController(LeafSystem):
 
     Ports (as :class:`~cimpc_drake.systems.cimpc_controller.CiMpcController`): input ``state`` (36)
     plant-style (q, v); output ``control`` (12, N); output ``diagnostics`` (12, CiMpcController's
-    layout): [solve ms (wall), solver iterations (0: not reported), plan status (0 solved, 1 not),
-    0, fallback (0/1: the last good forces held), reference knot, 0, state fault, cpu ms (the whole
-    update), QP ms, build ms, 0]. The command is held between updates.
+    layout): [update ms (wall), 0, plan status (0 solved, 1 not), 0, fallback (0/1: the last good
+    forces held), reference knot, 0, state fault, cpu ms (the whole update, thread CPU), QP solve
+    cpu ms, data build ms (wall), QP solve ms (wall)]; written at each QP. The command is held
+    between servo ticks.
     """
 
     def __init__(self, reference, params, config: ConvexMpcConfig | None = None):
@@ -159,8 +184,9 @@ class ConvexMpcController(LeafSystem):
         self._solver = OsqpSolver() if cfg.solver == "osqp" else ClarabelSolver()
         self._options = SolverOptions()
         if cfg.solver == "osqp":
-            for k, v in (("eps_abs", 1e-5), ("eps_rel", 1e-5), ("polishing", 1), ("max_iter", 4000)):
+            for k, v in (("eps_abs", 1e-4), ("eps_rel", 1e-4), ("max_iter", 4000)):
                 self._options.SetOption(OsqpSolver.id(), k, v)
+        self._qp = self._program()
         self.state_port = self.DeclareVectorInputPort("state", 36)
         self._u = self.DeclareDiscreteState(12)
         self._diag = self.DeclareDiscreteState(12)
@@ -169,6 +195,27 @@ class ConvexMpcController(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(cfg.servo_period, 0.0, self.Update)
         self.control_port = self.DeclareStateOutputPort("control", self._u)
         self.diagnostics_port = self.DeclareStateOutputPort("diagnostics", self._diag)
+
+    def _program(self) -> dict:
+        """The QP's structure, built once (a solver workspace, not state: every solve first writes
+        all its changing data — the linear cost, the dynamics and the force bounds). The friction
+        pyramid covers every foot at every step (a swing foot's force is bounded to 0, which it
+        satisfies), so it never changes."""
+        cfg, n = self.config, self.config.horizon
+        prog = MathematicalProgram()
+        S = prog.NewContinuousVariables(12 * n, "s")
+        U = prog.NewContinuousVariables(12 * n, "f")
+        z = np.concatenate([S, U])
+        w = np.concatenate([np.tile(np.asarray(cfg.q_weights, float), n), np.full(12 * n, cfg.r_weight)])
+        prog.AddQuadraticCost(np.diag(w), np.zeros(24 * n), z, is_convex=True)
+        linear = prog.AddLinearCost(np.zeros(24 * n), 0.0, z)
+        B0 = np.zeros((n, 12, 12))
+        Aeq, beq = sparse_dynamics(B0, np.zeros((n, 12)), np.zeros(12), cfg.dt)
+        dynamics = prog.AddLinearEqualityConstraint(Aeq, beq, z)
+        G = friction_rows(np.ones((n, 4), bool), cfg.friction)
+        prog.AddLinearConstraint(G, np.full(G.shape[0], -np.inf), np.zeros(G.shape[0]), U)
+        bounds = prog.AddBoundingBoxConstraint(np.zeros(12 * n), np.zeros(12 * n), U)
+        return {"prog": prog, "U": U, "linear": linear, "dynamics": dynamics, "bounds": bounds}
 
     # ------------------------------------------------------------------ reference
     def _ref_at(self, t):
@@ -241,34 +288,36 @@ class ConvexMpcController(LeafSystem):
         c[:, 11] = dt * (-GRAVITY - GRAVITY * self.m_f * np.sum(~stance, axis=1) / self.m_b)
         s0 = np.concatenate([q[3:6], q[:3], v[3:6], v[:3]])
         s_ref = np.concatenate([q_ref[1:, 3:6], q_ref[1:, :3] + offset, v_ref[1:, 3:6], v_ref[1:, :3]], axis=1)
-        Gam, cc = condensed_dynamics(B, c, dt)
-        free = free_response(s0, n, dt) + cc
+        Aeq, beq = sparse_dynamics(B, c, s0, dt)
         Qd = np.tile(np.asarray(cfg.q_weights, float), n)
-        H = Gam.T @ (Qd[:, None] * Gam) + cfg.r_weight * np.eye(12 * n)
-        g = Gam.T @ (Qd * (free - s_ref.reshape(-1))) - cfg.r_weight * f_ref[:n].reshape(-1)
+        lin = -np.concatenate([Qd * s_ref.reshape(-1), cfg.r_weight * f_ref[:n].reshape(-1)])
         on = np.repeat(stance.reshape(-1), 3)  # (12 n) per force component
         lo = np.where(on, -np.inf, 0.0)
         hi = np.where(on, np.inf, 0.0)
-        z = np.arange(12 * n).reshape(n, 4, 3)[..., 2].reshape(-1)
-        lo[z] = np.where(stance.reshape(-1), cfg.fz_min, 0.0)
-        hi[z] = np.where(stance.reshape(-1), cfg.fz_max, 0.0)
-        A = self._friction_rows(n, cfg.friction)
-        b1 = time.perf_counter()
-        prog = MathematicalProgram()
-        U = prog.NewContinuousVariables(12 * n, "f")
-        prog.AddQuadraticCost(H, g, U, is_convex=True)
-        prog.AddLinearConstraint(A, np.full(A.shape[0], -np.inf), np.zeros(A.shape[0]), U)
-        prog.AddBoundingBoxConstraint(lo, hi, U)
-        res = self._solver.Solve(prog, None, self._options)
+        zi = np.arange(12 * n).reshape(n, 4, 3)[..., 2].reshape(-1)
+        lo[zi] = np.where(stance.reshape(-1), cfg.fz_min, 0.0)
+        hi[zi] = np.where(stance.reshape(-1), cfg.fz_max, 0.0)
+        b1, c1 = time.perf_counter(), time.thread_time()
+        qp = self._qp
+        qp["linear"].evaluator().UpdateCoefficients(lin, 0.0)
+        qp["dynamics"].evaluator().UpdateCoefficients(Aeq, beq)
+        qp["bounds"].evaluator().set_bounds(lo, hi)
+        res = self._solver.Solve(qp["prog"], None, self._options)
+        qp_cpu = 1e3 * (time.thread_time() - c1)
         qp_ms = 1e3 * (time.perf_counter() - b1)
         ok = bool(res.is_success())
-        f = res.GetSolution(U)[:12] if ok else np.asarray(f_prev, float)
+        f = res.GetSolution(qp["U"][:12]) if ok else np.asarray(f_prev, float)
         if not np.all(np.isfinite(f)):
             ok, f = False, np.asarray(f_prev, float)
         diag[:] = [1e3 * (time.perf_counter() - w0), 0.0, 0.0 if ok else 1.0, 0.0, 0.0 if ok else 1.0,
-                   np.floor(t / self.reference.h + 1e-9) % self.reference.T, 0.0, 0.0, 0.0, qp_ms,
-                   1e3 * (b1 - w0), 0.0]
+                   np.floor(t / self.reference.h + 1e-9) % self.reference.T, 0.0, 0.0, 0.0, qp_cpu,
+                   1e3 * (b1 - w0), qp_ms]
         return diag, f, shift
+
+    def _shift(self, v, v_ref0, offset):
+        """Horizontal shift of the reference's foot targets: the body's drift plus Raibert's
+        ½ T_stance (v − v̄) (x, y)."""
+        return offset[:2] + self.config.raibert_gain * 0.5 * self.stance_time * (v[:2] - v_ref0[:2])
 
     def _shift(self, v, v_ref0, offset):
         """Horizontal shift of the reference's foot targets: the body's drift plus Raibert's
