@@ -9,6 +9,7 @@ per step in thread CPU time (mean ± std, max) and success:
     step, for the first ``--optimal-steps`` steps (the cap and the partial run are reported).
 Table II: Raibert hopping vs CI-MPC on the planar hopper (hops before failure).
 Table II, 3-D (``raibert3d``): Raibert hopping vs CI-MPC on the 3-D hopper, the terrains experiment's grounds.
+Convex MPC (``convex_mpc``): the Go1 point-foot trot, pushes survived, stepping onto the box.
 Table III (``pratt``): Pratt's walking state machine vs CI-MPC on the planar biped: steps before
 failure on flat ground and on inclines, and the largest incline walked (the incline experiment's jobs).
 
@@ -27,7 +28,7 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-PARTS = ("miqp", "miqp_optimal", "cimpc", "raibert", "pratt", "raibert3d")
+PARTS = ("miqp", "miqp_optimal", "cimpc", "raibert", "pratt", "raibert3d", "convex_mpc")
 
 
 def _stats_ms(seconds) -> dict:
@@ -217,6 +218,49 @@ def hops3d_table(duration: float, plants) -> dict:
     return out
 
 
+def convex_mpc_table(trot_s: float, push_steps: int, push_duration: float) -> dict:
+    """Convex MPC on the Go1 point-foot model (LcpSimulator): the go1_trot trot (update thread CPU
+    time per 25 ms QP, success), the largest body push survived at t = 1 s in x and in y (the pushes
+    experiment's bisection: doubling from 4 N s, then halving the bracket), and go1_step (front feet
+    onto the 0.1 m box) on the box terrain."""
+    from cimpc_drake.diagrams import run_scenario
+    from cimpc_drake.diagrams.baselines import build_go1_point_foot_convex_mpc
+    from cimpc_drake.experiments.definitions import push_chain
+
+    def run(duration, **kw):
+        sc = build_go1_point_foot_convex_mpc(**kw)
+        t0 = time.thread_time()
+        res = run_scenario(sc, duration)
+        return sc, res, time.thread_time() - t0
+
+    sc, res, cpu = run(trot_s)
+    d = res.diagnostics
+    out = {"trot": {"duration_s": trot_s, "success": bool(res.success), "reason": res.failure_reason,
+                    "period_ms": sc.controller.config.period * 1e3, "solver": sc.controller.config.solver,
+                    "update_cpu_ms": _stats_ms(d[:, 8] / 1e3), "qp_cpu_ms": _stats_ms(d[:, 9] / 1e3),
+                    "qp_failures": int(d[:, 2].sum()), "run_cpu_s": round(cpu, 1)}}
+    print("convex mpc trot", out["trot"], flush=True)
+    for axis, index in (("x", 0), ("y", 1)):
+        outcomes, tried = [], []
+        while True:
+            values, lo, hi = push_chain(4.0, push_steps, outcomes)
+            if len(outcomes) >= len(values):
+                break
+            imp = np.zeros((1, 18))
+            imp[0, index] = values[len(outcomes)]
+            _, r, _ = run(push_duration, pushes=((1.0,), imp))
+            outcomes.append(bool(r.success))
+            tried.append({"impulse_Ns": values[len(outcomes) - 1], "ok": bool(r.success), "reason": r.failure_reason})
+            print("convex mpc push", axis, tried[-1], flush=True)
+        _, lo, hi = push_chain(4.0, push_steps, outcomes)
+        out[f"push_{axis}"] = {"largest_survived_Ns": lo, "smallest_failed_Ns": hi, "runs": tried}
+    _, r, _ = run(3.2, reference="go1_step", terrain="step")
+    out["step_onto_box"] = {"success": bool(r.success), "reason": r.failure_reason,
+                            "front_feet_z_end_m": np.round(r.x[-1, [8, 11]], 3).tolist()}
+    print("convex mpc step", out["step_onto_box"], flush=True)
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--json", metavar="PATH", help="write the results here (merged into the file when it exists)")
@@ -229,6 +273,7 @@ def main(argv=None) -> int:
     ap.add_argument("--inclines-cimpc", default="2.5,5,7.5,10", help="incline sweep of CI-MPC (deg)")
     ap.add_argument("--inclines-pratt", default="2.5,5,10,15,20,25,30,35", help="incline sweep of Pratt (deg)")
     ap.add_argument("--flat-plants", default="drake,lcp", help="plants of the flat walking runs")
+    ap.add_argument("--push-steps", type=int, default=6, help="bisection steps of each convex MPC push")
     ap.add_argument("--hop3d-plants", default="drake", help="plants of the 3-D hopping runs")
     args = ap.parse_args(argv)
     parts = args.parts.split(",")
@@ -256,6 +301,9 @@ def main(argv=None) -> int:
     if "raibert3d" in parts:
         out["raibert3d"] = hops3d_table(args.hop_duration, [p for p in args.hop3d_plants.split(",") if p])
         print("raibert3d:", json.dumps(out["raibert3d"]), flush=True)
+    if "convex_mpc" in parts:
+        out["convex_mpc"] = convex_mpc_table(10.0, args.push_steps, 4.0)
+        print("convex_mpc:", json.dumps(out["convex_mpc"]), flush=True)
     if args.json:
         if os.path.isfile(args.json):  # runs of other parts kept
             with open(args.json) as fh:

@@ -344,13 +344,15 @@ GO1_POINT_FOOT_STEP = 0.005  # LcpSimulator step of the point-foot Go1 (the conv
 
 
 def build_go1_point_foot_convex_mpc(*, plant: str = "lcp", meshcat=None, config=None, substeps=None,
-                                    reference: str = "go1_trot", q0=None, v0=None, pushes=None,
-                                    name: str = "go1-point-foot-trot-convex-mpc", **_unused) -> Scenario:
+                                    reference: str = "go1_trot", terrain: str = "flat", q0=None, v0=None,
+                                    pushes=None, name: str = "go1-point-foot-trot-convex-mpc", **_unused) -> Scenario:
     """The Go1's point-foot model (LcpSimulator at 5 ms, or ``substeps`` per reference step) under
     convex MPC (Di Carlo et al. 2018) on the contact schedule of ``reference`` (default go1_trot,
     trot in place). ``plant`` must be "lcp": the point-foot model is no MultibodyPlant (the full Go1
     needs the low-level force controller of issue 13). ``meshcat`` is not supported (no geometry).
-    ``q0``/``v0``: start (None: the reference's knot 1); ``pushes``: (times, impulses (k, 18)).
+    ``terrain``: a name of :data:`cimpc_drake.robots.go1_point_foot.TERRAINS` (the simulated ground;
+    the MPC knows none). ``q0``/``v0``: start (None: the reference's knot 1); ``pushes``: (times,
+    impulses (k, 18)).
 
     Success: no fall — the body CoM more than 0.1 m below the reference's, or |pitch|, |roll|
     beyond 0.5 rad of it — and the body within 0.15 m of the reference horizontally.
@@ -370,7 +372,7 @@ def build_go1_point_foot_convex_mpc(*, plant: str = "lcp", meshcat=None, config=
         raise TypeError(f"config must be ConvexMpcConfig for convex MPC, got {type(config).__name__}")
     cfg = ConvexMpcConfig() if config is None else config
     ref = load_reference(reference)
-    model = go1_point_foot.make_model("flat")
+    model = go1_point_foot.make_model(terrain)
     step = GO1_POINT_FOOT_STEP if substeps is None else ref.h / int(substeps)
     if q0 is None:
         q0, v0 = ref.q[1], (ref.q[1] - ref.q[0]) / ref.h
