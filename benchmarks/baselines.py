@@ -75,7 +75,7 @@ def cimpc_pushbot(duration: float = 12.0) -> dict:
 
     sc = build_pushbot_push(plant="lcp")
     res = run_scenario(sc, duration)
-    cpu = [t["update_cpu"] for t in sc.controller.timings]
+    cpu = 1e-3 * res.diagnostic("cpu_ms")  # the controller's thread CPU time per update (s)
     return {"scenario": "pushbot-push", "plant": "lcp", "duration_s": duration,
             "period_ms": sc.reference.h * 1e3, "planning_ms": _stats_ms(cpu),
             "steps_over_budget": int(np.sum(np.asarray(cpu) > sc.reference.h)),
@@ -220,9 +220,9 @@ def hops3d_table(duration: float, plants) -> dict:
 
 def convex_mpc_table(trot_s: float, push_steps: int, push_duration: float) -> dict:
     """Convex MPC on the Go1 point-foot model (LcpSimulator): the go1_trot trot (update thread CPU
-    time per 25 ms QP, success), the largest body push survived at t = 1 s in x and in y (the pushes
-    experiment's bisection: doubling from 4 N s, then halving the bracket), and go1_step (front feet
-    onto the 0.1 m box) on the box terrain."""
+    time per 25 ms QP, success), the largest body push survived (no fall; the drift it causes is
+    recorded) at t = 1 s in x and in y (the pushes experiment's bisection: doubling from 4 N s, then
+    halving the bracket), and go1_step (front feet onto the 0.1 m box) on the box terrain."""
     from cimpc_drake.diagrams import run_scenario
     from cimpc_drake.diagrams.baselines import build_go1_point_foot_convex_mpc
     from cimpc_drake.experiments.definitions import push_chain
@@ -248,9 +248,11 @@ def convex_mpc_table(trot_s: float, push_steps: int, push_duration: float) -> di
                 break
             imp = np.zeros((1, 18))
             imp[0, index] = values[len(outcomes)]
-            _, r, _ = run(push_duration, pushes=((1.0,), imp))
+            _, r, _ = run(push_duration, pushes=((1.0,), imp), max_drift=None)  # survived: no fall
             outcomes.append(bool(r.success))
-            tried.append({"impulse_Ns": values[len(outcomes) - 1], "ok": bool(r.success), "reason": r.failure_reason})
+            drift = float(np.hypot(*(r.x[-1, :2] - r.x[0, :2])))
+            tried.append({"impulse_Ns": values[len(outcomes) - 1], "ok": bool(r.success), "reason": r.failure_reason,
+                          "end_drift_m": round(drift, 3)})
             print("convex mpc push", axis, tried[-1], flush=True)
         _, lo, hi = push_chain(4.0, push_steps, outcomes)
         out[f"push_{axis}"] = {"largest_survived_Ns": lo, "smallest_failed_Ns": hi, "runs": tried}

@@ -345,7 +345,8 @@ GO1_POINT_FOOT_STEP = 0.005  # LcpSimulator step of the point-foot Go1 (the conv
 
 def build_go1_point_foot_convex_mpc(*, plant: str = "lcp", meshcat=None, config=None, substeps=None,
                                     reference: str = "go1_trot", terrain: str = "flat", q0=None, v0=None,
-                                    pushes=None, name: str = "go1-point-foot-trot-convex-mpc", **_unused) -> Scenario:
+                                    pushes=None, name: str = "go1-point-foot-trot-convex-mpc",
+                                    max_drift: float | None = 0.15, **_unused) -> Scenario:
     """The Go1's point-foot model (LcpSimulator at 5 ms, or ``substeps`` per reference step) under
     convex MPC (Di Carlo et al. 2018) on the contact schedule of ``reference`` (default go1_trot,
     trot in place). ``plant`` must be "lcp": the point-foot model is no MultibodyPlant (the full Go1
@@ -355,7 +356,8 @@ def build_go1_point_foot_convex_mpc(*, plant: str = "lcp", meshcat=None, config=
     impulses (k, 18)).
 
     Success: no fall — the body CoM more than 0.1 m below the reference's, or |pitch|, |roll|
-    beyond 0.5 rad of it — and the body within 0.15 m of the reference horizontally.
+    beyond 0.5 rad of it — and the body within ``max_drift`` m of the reference horizontally
+    (None: no drift limit, e.g. after a push).
     """
     from cimpc_drake.baselines.convex_mpc import AddConvexMpcController, ConvexMpcConfig
     from cimpc_drake.robots import go1_point_foot
@@ -398,8 +400,8 @@ def build_go1_point_foot_convex_mpc(*, plant: str = "lcp", meshcat=None, config=
             k = int(np.argmax(bad))
             return False, f"fell at t = {res.t[k]:.2f} s (CoM z {q[k, 2]:.3f} m, pitch {q[k, 4]:.2f}, roll {q[k, 5]:.2f})"
         drift = np.hypot(*(q[:, :2] - qr[:, :2]).T).max()
-        if drift > 0.15:
-            return False, f"drifted {drift:.3f} m from the reference"
+        if max_drift is not None and drift > max_drift:
+            return False, f"drifted {drift:.3f} m from the reference (> {max_drift} m)"
         return True, ""
 
     return Scenario(name, "lcp", diagram, ctrl, slog, dlog, flog, None, None, ref, success, forward_index=0)

@@ -101,8 +101,6 @@ class RaibertHopperController(LeafSystem):
         if not isinstance(cfg, RaibertConfig):
             raise TypeError(f"config must be RaibertConfig, got {type(cfg).__name__}")
         self.config = cfg
-        self.solve_times: list[float] = []
-        self.timings: list[dict] = []
         self.state_port = self.DeclareVectorInputPort("state", 8)
         # memory: [phase, touchdown t, stance duration, touchdown pitch, lift-off z, apex z,
         #          thrust force, energy correction, hops, updates, last apex height]
@@ -159,9 +157,7 @@ class RaibertHopperController(LeafSystem):
         discrete_state.get_mutable_vector(self._mem).SetFromVector(m)
         discrete_state.get_mutable_vector(self._u).SetFromVector(u)
         cpu, wall = time.thread_time() - c0, time.perf_counter() - w0
-        self.solve_times.append(wall)
-        self.timings.append({"update": wall, "update_cpu": cpu})
-        diag[:] = [1e3 * cpu, phase, 0.0, 0.0, 0.0, m[9], m[10], 0.0, 1e3 * cpu, m[8], 0.0, 0.0]
+        diag[:] = [1e3 * wall, phase, 0.0, 0.0, 0.0, m[9], m[10], 0.0, 1e3 * cpu, m[8], 0.0, 0.0]
         discrete_state.get_mutable_vector(self._diag).SetFromVector(diag)
 
 
