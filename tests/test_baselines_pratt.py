@@ -78,6 +78,16 @@ def test_pratt_walks_10_steps_on_flat_ground():
     assert 0.1 < np.mean(xd[res.t > 2.0]) < 0.3  # ... near the commanded 0.2 m/s
     z = res.x[res.t > 1.0, 1]
     assert np.all(np.abs(z - PrattConfig().height - 0.001) < 0.03)  # the virtual spring holds the hip height
+    # double support moved the weight first: at each lift-off the trailing foot carries < 10 % of it
+    d = res.diagnostics
+    lift = np.flatnonzero((d[:-1, 1] == 0) & (d[1:, 1] == 1)) + 1
+    assert len(lift) >= 10
+    weight = PrattConfig().mass * 9.81
+    for k in lift:
+        t_k = k * sc.controller.h
+        j = int(np.searchsorted(res.t, t_k)) - 1
+        trailing = 1 - int(d[k, 2])
+        assert res.forces[j, 2 * trailing: 2 * trailing + 2].sum() < 0.1 * weight
 
 
 def test_pratt_steps_on_the_lcp_simulator_and_up_an_incline():
