@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 
+from cimpc_drake.baselines.registry import CONTROLLERS as CONTROLLER_NAMES
 from cimpc_drake.planning import Reference
 
 from .common import ImpulseSchedule, Scenario, add_logger
@@ -87,7 +88,8 @@ BASELINES = {
     ("pushbot-push", "miqp"): build_pendulum_miqp,
 }
 
-from cimpc_drake.baselines.registry import CONTROLLERS  # noqa: E402  (names; BASELINES says where)
+#: the controller names (cimpc_drake.baselines.registry); BASELINES says which scenario offers which
+CONTROLLERS = tuple(CONTROLLER_NAMES)
 
 
 def baseline_builder(scenario: str, controller: str):

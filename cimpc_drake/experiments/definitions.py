@@ -253,13 +253,11 @@ def for_controller(plan: Callable[[Options, dict], list[Job]]) -> Callable[[Opti
         jobs = plan(opts, records)
         if opts.controller == "cimpc":
             return jobs
-        import dataclasses
-
         from cimpc_drake.diagrams.baselines import BASELINES, CONTROLLERS
 
         if opts.controller not in CONTROLLERS:
             raise ValueError(f"--controller {opts.controller!r} is not known; known: {', '.join(CONTROLLERS)}")
-        kept = [dataclasses.replace(j, controller=opts.controller) for j in jobs
+        kept = [replace(j, controller=opts.controller) for j in jobs
                 if (j.scenario, opts.controller) in BASELINES]
         if jobs and not kept:
             scenarios = sorted({j.scenario for j in jobs})

@@ -364,7 +364,8 @@ def _execute(job: Job) -> dict:
         builder = baseline_builder(job.scenario, job.controller)
         hooks.pop("config", None)
         if job.perturbation.get("kind") in ("terrain", "incline"):
-            hooks.pop("q0", None), hooks.pop("v0", None)
+            hooks.pop("q0", None)
+            hooks.pop("v0", None)
     sc = builder(plant=job.plant, **hooks)
     res = run_scenario(sc, job.duration)
     if "plant_terrain" in hooks:

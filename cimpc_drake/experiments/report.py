@@ -346,6 +346,8 @@ def write_report(exp: Experiment, opts: Options, records: list[dict], out, *, wa
           + (f"{exp.samples_meaning}: {exp.samples(opts)}; " if exp.samples_meaning != "unused" else "") +
           f"simulated duration per job: {_duration_text(exp, opts, records)}; scale: {opts.scale:g}; seed: {opts.seed}; "
           f"plants: {', '.join(opts.plants)}"]
+    if getattr(opts, "controller", "cimpc") != "cimpc":  # a baseline ran the jobs (issue 17)
+        md.append(f"- controller: {opts.controller} (in place of CI-MPC; the criteria below are the same)")
     if wall_time_s:
         md.append(f"- last run: {wall_time_s['jobs']} jobs in {wall_time_s['jobs_s']:.1f} s wall on "
                   f"{wall_time_s['threads']} worker thread(s)")
