@@ -1,6 +1,8 @@
 """Scenarios of the baseline controllers (issue 17): the same robots, plants and pushes with a
 baseline in place of CI-MPC. :data:`BASELINES` maps (scenario, controller) to a builder with the
-scenario builders' keywords (plant, meshcat, config, substeps)."""
+scenario builders' keywords (plant, meshcat, config, substeps) and the experiments' hooks
+(plant_terrain, q0, v0, pushes, plant_spec). The Go1 point-foot convex MPC
+(:func:`build_go1_point_foot_convex_mpc`) has no CI-MPC scenario to stand in for yet."""
 
 from __future__ import annotations
 
@@ -13,7 +15,8 @@ from cimpc_drake.planning import Reference
 from .common import ImpulseSchedule, Scenario, add_logger
 
 __all__ = ["BASELINES", "CONTROLLERS", "baseline_builder", "build_pendulum_miqp", "build_hopper_raibert",
-           "build_hopper_forward_raibert", "hopper_fall", "PENDULUM_PUSH_STEPS", "PENDULUM_PUSH_TORQUES",
+           "build_hopper_forward_raibert", "build_hopper3d_raibert", "build_biped_pratt",
+           "build_go1_point_foot_convex_mpc", "hopper_fall", "PENDULUM_PUSH_STEPS", "PENDULUM_PUSH_TORQUES",
            "PENDULUM_STEPS", "HOPPER_FALL", "HOPS"]
 
 # the reference code's push schedule: torques added to u at these steps of a 380-step run

@@ -128,3 +128,34 @@ def test_cli_controller_errors_name_the_option(capsys):
     with pytest.raises(SystemExit):
         main(["run", "biped-walk", "--controller", "nosuch"])
     assert "--controller" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("module, name, text, field, value", [
+    ("pratt", "PrattConfig", "speed: 0.3\n", "speed", 0.3),
+    ("raibert", "RaibertConfig", "k_leg: 1200.0\n", "k_leg", 1200.0),
+    ("raibert3d", "Raibert3dConfig", "lateral_speed: -0.1\n", "lateral_speed", -0.1),
+    ("convex_mpc", "ConvexMpcConfig", "solver: osqp\nhorizon: 10\n", "horizon", 10),
+    ("miqp_controller", "MiqpConfig", "time_limit: null\n", "time_limit", None),
+])
+def test_baseline_configs_load_from_yaml(module, name, text, field, value):
+    import importlib
+
+    from pydrake.common.yaml import yaml_load_typed
+
+    schema = getattr(importlib.import_module(f"cimpc_drake.baselines.{module}"), name)
+    cfg = yaml_load_typed(schema=schema, data=text)
+    assert getattr(cfg, field) == value
+    assert yaml_load_typed(data=text, defaults=schema()) == cfg
+
+
+def test_cli_runs_pratt_with_a_yaml_config(tmp_path):
+    import json
+
+    from cimpc_drake.cli import main
+
+    cfg, out = tmp_path / "pratt.yaml", tmp_path / "s.json"
+    cfg.write_text("speed: 0.25\n")
+    assert main(["run", "biped-walk", "--controller", "pratt", "--plant", "drake", "--duration", "1.0",
+                 "--config", str(cfg), "--quiet", "--json", str(out)]) == 0
+    s = json.loads(out.read_text())
+    assert s["success"] and s["controller"]["speed"] == 0.25 and s["controller"]["k_height"] == PrattConfig().k_height

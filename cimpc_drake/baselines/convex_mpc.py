@@ -25,7 +25,6 @@ Plant: the Go1 point-foot model (:mod:`cimpc_drake.robots.go1_point_foot`) whose
 legs' forces on the body at the feet (the foot receives −f_i), so the QP's forces drive it directly.
 """
 
-from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field

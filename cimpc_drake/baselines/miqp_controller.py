@@ -11,7 +11,6 @@ plan computed from x(t_k) — the discrete-time loop u_k = π(x_k) of the refere
 with no added delay; the planning time is reported, not simulated.
 """
 
-from __future__ import annotations
 
 import copy
 from dataclasses import dataclass

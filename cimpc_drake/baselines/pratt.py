@@ -25,7 +25,6 @@ touches down (foot switches: the measured normal forces), which starts double su
 the swung leg as ``lead``.
 """
 
-from __future__ import annotations
 
 import time
 from dataclasses import dataclass

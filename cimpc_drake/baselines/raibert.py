@@ -20,7 +20,6 @@ compression r₀ − r alone (Raibert's leg-length sensing), so the controller n
 only the ``state`` input.
 """
 
-from __future__ import annotations
 
 import time
 from dataclasses import dataclass

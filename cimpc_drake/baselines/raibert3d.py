@@ -11,7 +11,6 @@ roll_d = asin(y_f / r), pitch_d = −asin(x_f / (r cos roll_d)). Yaw has no actu
 alone; the body torques (about the body x and y axes) servo roll and pitch.
 """
 
-from __future__ import annotations
 
 import time
 from dataclasses import dataclass
