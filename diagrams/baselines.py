@@ -107,9 +107,12 @@ def baseline_builder(scenario: str, controller: str):
 
 def build_hopper_raibert(*, plant: str = "lcp", meshcat=None, config=None, substeps=None, terrain=None,
                          name: str = "hopper-raibert", min_hops: int = 0, x0: float = 0.0, plant_terrain=None,
-                         q0=None, v0=None, pushes=None, plant_spec=None, **_unused) -> Scenario:
+                         q0=None, v0=None, pushes=None, plant_spec=None, reference: str | None = None,
+                         **_unused) -> Scenario:
     """The planar hopper under Raibert's controller (Table II) on ``terrain`` (a zero-argument
     callable returning a Terrain; None: flat), the LcpSimulator or Drake's MultibodyPlant.
+    ``reference``: the shipped CI-MPC reference the scenario stands in for (the experiments compare
+    the forward progress with it; None: standing in place).
     The experiments' hooks: ``plant_terrain`` (a synonym of ``terrain``: the controller knows no
     terrain), ``q0``/``v0`` (start; None: nominal, dropped from 5 cm), ``pushes`` (times,
     impulses (k, 4)), ``plant_spec`` (the simulated description).
@@ -154,7 +157,12 @@ def build_hopper_raibert(*, plant: str = "lcp", meshcat=None, config=None, subst
     dlog = add_logger(b, ctrl.diagnostics_port, cfg.period)
     flog = add_logger(b, sim.force_port, log_h)
     diagram = b.Build()
-    ref = Reference.constant("hopper", spec.q_nominal, 100, h, model.nu, model.nc, model.friction_directions)
+    if reference is None:
+        ref = Reference.constant("hopper", spec.q_nominal, 100, h, model.nu, model.nc, model.friction_directions)
+    else:
+        from cimpc_drake.tasks import load_reference
+
+        ref = load_reference(reference)
     z_min, pitch_max = HOPPER_FALL
 
     def success(res):
@@ -183,6 +191,7 @@ def hopper_fall(x, z_min: float, pitch_max: float):
 BASELINES[("hopper-in-place", "raibert")] = build_hopper_raibert
 def build_hopper_forward_raibert(*, config=None, **kw) -> Scenario:
     """hopper-forward's speed (0.1 m per 0.92 s hop) under Raibert's controller."""
+    kw.setdefault("reference", "hopper_forward")
     return build_hopper_raibert(config=config or _forward_raibert(), name="hopper-forward-raibert", **kw)
 
 
