@@ -8,6 +8,10 @@ per step in thread CPU time (mean ± std, max) and success:
   * ``miqp_optimal``: to optimality (relative gap 1e-6) but capped at ``--optimal-cap`` s per
     step, for the first ``--optimal-steps`` steps (the cap and the partial run are reported).
 Table II: Raibert hopping vs CI-MPC on the planar hopper (hops before failure).
+Table II, 3-D (``raibert3d``): Raibert hopping vs CI-MPC on the 3-D hopper, the terrains experiment's grounds.
+Convex MPC (``convex_mpc``): the Go1 point-foot trot, pushes survived, stepping onto the box.
+Table III (``pratt``): Pratt's walking state machine vs CI-MPC on the planar biped: steps before
+failure on flat ground and on inclines, and the largest incline walked (the incline experiment's jobs).
 
     python benchmarks/baselines.py --json baselines.json [--parts miqp,cimpc,raibert]
 """
@@ -24,7 +28,7 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-PARTS = ("miqp", "miqp_optimal", "cimpc", "raibert")
+PARTS = ("miqp", "miqp_optimal", "cimpc", "raibert", "pratt", "raibert3d", "convex_mpc")
 
 
 def _stats_ms(seconds) -> dict:
@@ -71,7 +75,7 @@ def cimpc_pushbot(duration: float = 12.0) -> dict:
 
     sc = build_pushbot_push(plant="lcp")
     res = run_scenario(sc, duration)
-    cpu = [t["update_cpu"] for t in sc.controller.timings]
+    cpu = 1e-3 * res.diagnostic("cpu_ms")  # the controller's thread CPU time per update (s)
     return {"scenario": "pushbot-push", "plant": "lcp", "duration_s": duration,
             "period_ms": sc.reference.h * 1e3, "planning_ms": _stats_ms(cpu),
             "steps_over_budget": int(np.sum(np.asarray(cpu) > sc.reference.h)),
@@ -121,6 +125,144 @@ def hops_table(duration: float) -> dict:
     return out
 
 
+def experiment_job(controller: str, plant: str, degrees: float, duration: float) -> dict:
+    """One job of the ``incline`` experiment (0 deg: flat) run by ``controller``, as ``cimpc experiment
+    incline --controller NAME`` runs it: touchdowns before failure, fall time, progress."""
+    from cimpc_drake.experiments.jobs import Job, run_job
+
+    job = Job(f"biped-{degrees:g}deg-{plant}", "incline", "biped-walk", plant, 0, duration,
+              {"kind": "incline", "degrees": float(degrees), "x0": 0.3}, group=f"{degrees:g} deg", controller=controller)
+    t0 = time.thread_time()
+    rec = run_job(job.to_dict())
+    out = {"status": rec["status"], "cpu_s": round(time.thread_time() - t0, 1)}
+    if rec["status"] == "done":
+        o = rec["outcome"]
+        out.update(ok=o["ok"], touchdowns=o["touchdowns"], fell_at_s=o["fell_at_s"], progress_m=round(o["progress_m"], 3),
+                   reason=o["reason"])
+    else:
+        out["error"] = rec.get("error")
+    return out
+
+
+def walking_table(duration: float, inclines_cimpc, inclines_pratt, flat_plants) -> dict:
+    """Table III: steps before failure on flat ground (each plant) and on inclines (Drake's plant),
+    Pratt's state machine vs CI-MPC, through the incline experiment's jobs; each incline sweep
+    stops at its first failure; the largest incline walked (all smaller ones too)."""
+    out = {"duration_s": duration, "flat": {}, "incline": {}, "largest_incline_deg": {}}
+    for controller in ("pratt", "cimpc"):
+        for plant in flat_plants:
+            r = experiment_job(controller, plant, 0.0, duration)
+            out["flat"][f"{controller}/{plant}"] = r
+            print("flat", controller, plant, r, flush=True)
+        largest = 0.0
+        for deg in (inclines_pratt if controller == "pratt" else inclines_cimpc):
+            r = experiment_job(controller, "drake", deg, duration)
+            out["incline"][f"{controller}/{deg:g}"] = r
+            print("incline", controller, deg, r, flush=True)
+            if not r.get("ok"):
+                break
+            largest = deg
+        out["largest_incline_deg"][controller] = largest
+    return out
+
+
+#: the terrains experiment's ground (cimpc_drake.experiments.jobs.make_terrain), its two amplitude levels
+TERRAINS_3D = ({"terrain": "flat"}, {"terrain": "sinusoid", "amplitude": 0.02}, {"terrain": "sinusoid", "amplitude": 0.04},
+               {"terrain": "steps", "amplitude": 0.02}, {"terrain": "steps", "amplitude": 0.04})
+
+
+def hopper3d_run(controller: str, plant: str, terrain: dict, duration: float) -> dict:
+    """The 3-D hopper on one of the terrains experiment's grounds (features from x0 = 0.2 m, ahead of
+    the foot), hopping forward: Raibert's controller, or CI-MPC on hopper3d_forward with the terrain
+    jobs' settings (planner on flat ground, contact-height heuristic eq. 38, start lifted onto the
+    ground). Hops (touchdowns) before the first fall, as the experiments count them."""
+    from cimpc_drake.diagrams import run_scenario
+    from cimpc_drake.diagrams.baselines import build_hopper3d_raibert
+    from cimpc_drake.diagrams.gait import build_gait
+    from cimpc_drake.experiments.compat import controller_config
+    from cimpc_drake.experiments.jobs import IMPACT_THRESHOLD, fall_time, make_terrain, touchdowns
+    from cimpc_drake.robots import get_robot
+    from cimpc_drake.tasks import load_reference
+
+    spec = get_robot("hopper3d")
+    terr = make_terrain({**terrain, "x0": 0.2})
+    lift = max(0.0, float(np.ravel(terr.surface("ground").height(np.array([0.0])))[0]))
+    if controller == "raibert":
+        sc = build_hopper3d_raibert(plant=plant, terrain=lambda: terr)
+    else:
+        ref = load_reference("hopper3d_forward")
+        q0 = np.array(ref.q[1], float)
+        q0[2] += lift
+        sc = build_gait(robot="hopper3d", reference=ref, name="hopper3d-forward", plant=plant,
+                        plant_terrain=lambda: terr, q0=q0, v0=(ref.q[1] - ref.q[0]) / ref.h,
+                        config=controller_config("hopper3d", impact_threshold=IMPACT_THRESHOLD))
+    t0 = time.thread_time()
+    res = run_scenario(sc, duration)
+    res.plant_terrain = terr
+    t_fall, why = fall_time(res, "hopper3d")
+    return {"hops": touchdowns(res, spec, t_fall), "fell_at_s": t_fall, "fall": why,
+            "x_progress_m": round(float(res.x[-1, 0] - res.x[0, 0]), 3),
+            "max_abs_roll": round(float(np.abs(res.x[:, 5]).max()), 4), "cpu_s": round(time.thread_time() - t0, 1)}
+
+
+def hops3d_table(duration: float, plants) -> dict:
+    """Table II, 3-D: hops before failure of Raibert's controller and CI-MPC on each terrain."""
+    out = {"duration_s": duration}
+    for plant in plants:
+        for terrain in TERRAINS_3D:
+            label = terrain["terrain"] + (f"-{terrain['amplitude']:g}" if "amplitude" in terrain else "")
+            for controller in ("raibert", "cimpc"):
+                r = hopper3d_run(controller, plant, terrain, duration)
+                out[f"{controller}/{label}/{plant}"] = r
+                print("hopper3d", controller, label, plant, r, flush=True)
+    return out
+
+
+def convex_mpc_table(trot_s: float, push_steps: int, push_duration: float) -> dict:
+    """Convex MPC on the Go1 point-foot model (LcpSimulator): the go1_trot trot (update thread CPU
+    time per 25 ms QP, success), the largest body push survived (no fall; the drift it causes is
+    recorded) at t = 1 s in x and in y (the pushes experiment's bisection: doubling from 4 N s, then
+    halving the bracket), and go1_step (front feet onto the 0.1 m box) on the box terrain."""
+    from cimpc_drake.diagrams import run_scenario
+    from cimpc_drake.diagrams.baselines import build_go1_point_foot_convex_mpc
+    from cimpc_drake.experiments.definitions import push_chain
+
+    def run(duration, **kw):
+        sc = build_go1_point_foot_convex_mpc(**kw)
+        t0 = time.thread_time()
+        res = run_scenario(sc, duration)
+        return sc, res, time.thread_time() - t0
+
+    sc, res, cpu = run(trot_s)
+    d = res.diagnostics
+    out = {"trot": {"duration_s": trot_s, "success": bool(res.success), "reason": res.failure_reason,
+                    "period_ms": sc.controller.config.period * 1e3, "solver": sc.controller.config.solver,
+                    "update_cpu_ms": _stats_ms(d[:, 8] / 1e3), "qp_cpu_ms": _stats_ms(d[:, 9] / 1e3),
+                    "qp_failures": int(d[:, 2].sum()), "run_cpu_s": round(cpu, 1)}}
+    print("convex mpc trot", out["trot"], flush=True)
+    for axis, index in (("x", 0), ("y", 1)):
+        outcomes, tried = [], []
+        while True:
+            values, lo, hi = push_chain(4.0, push_steps, outcomes)
+            if len(outcomes) >= len(values):
+                break
+            imp = np.zeros((1, 18))
+            imp[0, index] = values[len(outcomes)]
+            _, r, _ = run(push_duration, pushes=((1.0,), imp), max_drift=None)  # survived: no fall
+            outcomes.append(bool(r.success))
+            drift = float(np.hypot(*(r.x[-1, :2] - r.x[0, :2])))
+            tried.append({"impulse_Ns": values[len(outcomes) - 1], "ok": bool(r.success), "reason": r.failure_reason,
+                          "end_drift_m": round(drift, 3)})
+            print("convex mpc push", axis, tried[-1], flush=True)
+        _, lo, hi = push_chain(4.0, push_steps, outcomes)
+        out[f"push_{axis}"] = {"largest_survived_Ns": lo, "smallest_failed_Ns": hi, "runs": tried}
+    _, r, _ = run(3.2, reference="go1_step", terrain="step")
+    out["step_onto_box"] = {"success": bool(r.success), "reason": r.failure_reason,
+                            "front_feet_z_end_m": np.round(r.x[-1, [8, 11]], 3).tolist()}
+    print("convex mpc step", out["step_onto_box"], flush=True)
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--json", metavar="PATH", help="write the results here (merged into the file when it exists)")
@@ -129,6 +271,12 @@ def main(argv=None) -> int:
     ap.add_argument("--optimal-cap", type=float, default=60.0, help="CPU s cap per step of that run")
     ap.add_argument("--hop-duration", type=float, default=10.0, help="simulated s of each hopping run")
     ap.add_argument("--miqp-steps", type=int, default=380, help="steps of the time-limited run")
+    ap.add_argument("--walk-duration", type=float, default=20.0, help="simulated s of each walking run")
+    ap.add_argument("--inclines-cimpc", default="2.5,5,7.5,10", help="incline sweep of CI-MPC (deg)")
+    ap.add_argument("--inclines-pratt", default="2.5,5,10,15,20,25,30,35", help="incline sweep of Pratt (deg)")
+    ap.add_argument("--flat-plants", default="drake,lcp", help="plants of the flat walking runs")
+    ap.add_argument("--push-steps", type=int, default=6, help="bisection steps of each convex MPC push")
+    ap.add_argument("--hop3d-plants", default="drake", help="plants of the 3-D hopping runs")
     args = ap.parse_args(argv)
     parts = args.parts.split(",")
     unknown = [p for p in parts if p not in PARTS]
@@ -147,6 +295,17 @@ def main(argv=None) -> int:
     if "raibert" in parts:
         out["raibert"] = hops_table(args.hop_duration)
         print("raibert:", json.dumps(out["raibert"]), flush=True)
+    if "pratt" in parts:
+        floats = lambda text: [float(v) for v in text.split(",") if v]  # noqa: E731
+        out["walking"] = walking_table(args.walk_duration, floats(args.inclines_cimpc), floats(args.inclines_pratt),
+                                       [p for p in args.flat_plants.split(",") if p])
+        print("walking:", json.dumps(out["walking"]), flush=True)
+    if "raibert3d" in parts:
+        out["raibert3d"] = hops3d_table(args.hop_duration, [p for p in args.hop3d_plants.split(",") if p])
+        print("raibert3d:", json.dumps(out["raibert3d"]), flush=True)
+    if "convex_mpc" in parts:
+        out["convex_mpc"] = convex_mpc_table(10.0, args.push_steps, 4.0)
+        print("convex_mpc:", json.dumps(out["convex_mpc"]), flush=True)
     if args.json:
         if os.path.isfile(args.json):  # runs of other parts kept
             with open(args.json) as fh:

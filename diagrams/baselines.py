@@ -1,18 +1,22 @@
 """Scenarios of the baseline controllers (issue 17): the same robots, plants and pushes with a
 baseline in place of CI-MPC. :data:`BASELINES` maps (scenario, controller) to a builder with the
-scenario builders' keywords (plant, meshcat, config, substeps)."""
+scenario builders' keywords (plant, meshcat, config, substeps) and the experiments' hooks
+(plant_terrain, q0, v0, pushes, plant_spec). The Go1 point-foot convex MPC
+(:func:`build_go1_point_foot_convex_mpc`) has no CI-MPC scenario to stand in for yet."""
 
 from __future__ import annotations
 
 import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 
+from cimpc_drake.baselines.registry import CONTROLLERS as CONTROLLER_NAMES
 from cimpc_drake.planning import Reference
 
 from .common import ImpulseSchedule, Scenario, add_logger
 
 __all__ = ["BASELINES", "CONTROLLERS", "baseline_builder", "build_pendulum_miqp", "build_hopper_raibert",
-           "build_hopper_forward_raibert", "hopper_fall", "PENDULUM_PUSH_STEPS", "PENDULUM_PUSH_TORQUES",
+           "build_hopper_forward_raibert", "build_hopper3d_raibert", "build_biped_pratt",
+           "build_go1_point_foot_convex_mpc", "hopper_fall", "PENDULUM_PUSH_STEPS", "PENDULUM_PUSH_TORQUES",
            "PENDULUM_STEPS", "HOPPER_FALL", "HOPS"]
 
 # the reference code's push schedule: torques added to u at these steps of a 380-step run
@@ -87,7 +91,8 @@ BASELINES = {
     ("pushbot-push", "miqp"): build_pendulum_miqp,
 }
 
-CONTROLLERS = ("cimpc", "miqp", "raibert")
+#: the controller names (cimpc_drake.baselines.registry); BASELINES says which scenario offers which
+CONTROLLERS = tuple(CONTROLLER_NAMES)
 
 
 def baseline_builder(scenario: str, controller: str):
@@ -101,9 +106,16 @@ def baseline_builder(scenario: str, controller: str):
 
 
 def build_hopper_raibert(*, plant: str = "lcp", meshcat=None, config=None, substeps=None, terrain=None,
-                         name: str = "hopper-raibert", min_hops: int = 0, x0: float = 0.0) -> Scenario:
+                         name: str = "hopper-raibert", min_hops: int = 0, x0: float = 0.0, plant_terrain=None,
+                         q0=None, v0=None, pushes=None, plant_spec=None, reference: str | None = None,
+                         **_unused) -> Scenario:
     """The planar hopper under Raibert's controller (Table II) on ``terrain`` (a zero-argument
     callable returning a Terrain; None: flat), the LcpSimulator or Drake's MultibodyPlant.
+    ``reference``: the shipped CI-MPC reference the scenario stands in for (the experiments compare
+    the forward progress with it; None: standing in place).
+    The experiments' hooks: ``plant_terrain`` (a synonym of ``terrain``: the controller knows no
+    terrain), ``q0``/``v0`` (start; None: nominal, dropped from 5 cm), ``pushes`` (times,
+    impulses (k, 4)), ``plant_spec`` (the simulated description).
 
     Success: no fall (the hopper's FALL limits) and at least ``min_hops`` lift-offs.
     """
@@ -114,20 +126,30 @@ def build_hopper_raibert(*, plant: str = "lcp", meshcat=None, config=None, subst
     from .common import AddSimulatedRobot, simulator_step
 
     spec = get_robot("hopper")
+    if config is not None and not isinstance(config, RaibertConfig):
+        raise TypeError(f"config must be RaibertConfig for the Raibert controller, got {type(config).__name__}")
     cfg = RaibertConfig() if config is None else config
+    terrain = plant_terrain if plant_terrain is not None else terrain
     terr = None if terrain is None else terrain()
-    model = PlantContactModel.from_spec(spec, terrain=terr)
+    model = PlantContactModel.from_spec(spec if plant_spec is None else plant_spec, terrain=terr)
     h = HOPPER_TIME_STEP
     sim_h = simulator_step(h, substeps, HOPPER_SUBSTEPS)
+    q_given = q0
     q0 = np.array(spec.q_nominal, float)
     q0[0] = x0
     if terr is not None:
         q0[1] += float(np.ravel(terr.surface("ground").height(np.array([x0])))[0])  # start on the ground
     q0[1] += 0.05  # dropped from 5 cm
+    q_start = q0 if q_given is None else np.asarray(q_given, float)
     b = DiagramBuilder()
     ctrl = AddRaibertHopperController(b, cfg)
-    sim = AddSimulatedRobot(b, spec, model, plant, step=sim_h, q0=q0, meshcat=meshcat,
-                            render_box=(-1.0, 3.0, -0.2, 1.4), drake_time_step=1e-3, terrain=terr)
+    sim = AddSimulatedRobot(b, spec if plant_spec is None else plant_spec, model, plant, step=sim_h, q0=q_start,
+                            v0=v0, meshcat=meshcat, render_box=(-1.0, 3.0, -0.2, 1.4), drake_time_step=1e-3,
+                            terrain=terr)
+    if pushes is not None:
+        from .common import AddPushes
+
+        AddPushes(b, sim, model.nq, *pushes)
     b.Connect(sim.state_port, ctrl.state_port)
     b.Connect(ctrl.control_port, sim.command_port)
     log_h = sim_h if plant == "lcp" else 0.005
@@ -135,7 +157,12 @@ def build_hopper_raibert(*, plant: str = "lcp", meshcat=None, config=None, subst
     dlog = add_logger(b, ctrl.diagnostics_port, cfg.period)
     flog = add_logger(b, sim.force_port, log_h)
     diagram = b.Build()
-    ref = Reference.constant("hopper", spec.q_nominal, 100, h, model.nu, model.nc, model.friction_directions)
+    if reference is None:
+        ref = Reference.constant("hopper", spec.q_nominal, 100, h, model.nu, model.nc, model.friction_directions)
+    else:
+        from cimpc_drake.tasks import load_reference
+
+        ref = load_reference(reference)
     z_min, pitch_max = HOPPER_FALL
 
     def success(res):
@@ -164,6 +191,7 @@ def hopper_fall(x, z_min: float, pitch_max: float):
 BASELINES[("hopper-in-place", "raibert")] = build_hopper_raibert
 def build_hopper_forward_raibert(*, config=None, **kw) -> Scenario:
     """hopper-forward's speed (0.1 m per 0.92 s hop) under Raibert's controller."""
+    kw.setdefault("reference", "hopper_forward")
     return build_hopper_raibert(config=config or _forward_raibert(), name="hopper-forward-raibert", **kw)
 
 
@@ -175,3 +203,219 @@ def _forward_raibert():
 
     return RaibertConfig(forward_speed=0.1 / 0.92)  # the hopper-forward reference's average speed
 
+
+
+# ----------------------------------------------------------------------------- Pratt walking (Table III)
+BIPED_SUBSTEPS = 5  # LcpSimulator steps per 0.016 s (the biped scenario's setting): 3.2 ms
+
+
+def _biped_start(spec, terr, q0, v0):
+    """The biped at rest on both feet (q_nominal) on ``terr``'s ground under the feet, or ``q0``."""
+    if q0 is not None:
+        return np.asarray(q0, float), (None if v0 is None else np.asarray(v0, float))
+    q = np.array(spec.q_nominal, float)
+    if terr is not None:
+        q[1] += max(0.0, float(np.max(terr.surface("ground").height(np.array([q[0] - 0.06, q[0] + 0.18])))))
+    return q, None
+
+
+def build_biped_pratt(*, plant: str = "lcp", meshcat=None, config=None, substeps=None, terrain=None,
+                      plant_terrain=None, q0=None, v0=None, pushes=None, plant_spec=None,
+                      name: str = "biped-walk-pratt", min_steps: int = 0, **_unused) -> Scenario:
+    """The planar biped under Pratt's walking state machine (Table III) on ``terrain`` (a
+    zero-argument callable returning a Terrain; None: flat; ``plant_terrain`` is a synonym, the
+    experiments' hook: the controller knows no terrain), the LcpSimulator (3.2 ms) or Drake's
+    MultibodyPlant. ``q0``/``v0``: start (None: q_nominal at rest); ``pushes``: (times,
+    impulses (k, 9)); ``plant_spec``: the simulated description.
+
+    Success: no fall (the biped's fall criterion: hip below 0.386 m, |pitch| ≥ 0.5 rad) and at
+    least ``min_steps`` touchdowns.
+    """
+    from cimpc_drake.baselines.pratt import STEPS, AddPrattWalkingController, PrattConfig
+    from cimpc_drake.contact.model import PlantContactModel
+    from cimpc_drake.robots import get_robot
+
+    from .common import AddPushes, AddSimulatedRobot, simulator_step
+    from .gait import fall_check
+
+    spec = get_robot("biped")
+    if config is not None and not isinstance(config, PrattConfig):
+        raise TypeError(f"config must be PrattConfig for the Pratt controller, got {type(config).__name__}")
+    cfg = PrattConfig() if config is None else config
+    make_terrain = plant_terrain if plant_terrain is not None else terrain
+    terr = None if make_terrain is None else make_terrain()
+    sim_spec = spec if plant_spec is None else plant_spec
+    model = PlantContactModel.from_spec(sim_spec, terrain=terr)
+    h = spec.defaults.time_step
+    sim_h = simulator_step(h, substeps, BIPED_SUBSTEPS)
+    q_start, v_start = _biped_start(spec, terr, q0, v0)
+    b = DiagramBuilder()
+    ctrl = AddPrattWalkingController(b, cfg)
+    sim = AddSimulatedRobot(b, sim_spec, model, plant, step=sim_h, q0=q_start, v0=v_start, meshcat=meshcat,
+                            render_box=spec.defaults.render_box, drake_time_step=1e-3, terrain=terr)
+    if pushes is not None:
+        AddPushes(b, sim, model.nq, *pushes)
+    b.Connect(sim.state_port, ctrl.state_port)
+    b.Connect(sim.force_port, ctrl.contact_forces_port)
+    b.Connect(ctrl.control_port, sim.command_port)
+    log_h = sim_h if plant == "lcp" else 0.005
+    slog = add_logger(b, sim.state_port, log_h)
+    dlog = add_logger(b, ctrl.diagnostics_port, cfg.period)
+    flog = add_logger(b, sim.force_port, log_h)
+    diagram = b.Build()
+    from cimpc_drake.tasks import load_reference
+
+    ref = load_reference("biped_walk")  # CI-MPC's walk: the experiments compare the progress with it
+    fell = fall_check(spec)
+
+    def success(res):
+        why = fell(res.x[:, : spec.nq])
+        if why:
+            return False, why
+        steps = int(res.diagnostics[-1, STEPS]) if len(res.diagnostics) else 0
+        if steps < min_steps:
+            return False, f"{steps} steps < {min_steps}"
+        return True, ""
+
+    return Scenario(name, plant, diagram, ctrl, slog, dlog, flog, sim.visualizer, meshcat, ref, success,
+                    extra={"initial_plant_state": sim.initial_state}, spec=spec, forward_index=0)
+
+
+BASELINES[("biped-walk", "pratt")] = build_biped_pratt
+
+
+# ----------------------------------------------------------------------------- 3-D Raibert hopping (Table II)
+def build_hopper3d_raibert(*, plant: str = "lcp", meshcat=None, config=None, substeps=None, terrain=None,
+                           plant_terrain=None, q0=None, v0=None, pushes=None, plant_spec=None,
+                           name: str = "hopper3d-raibert", min_hops: int = 0, **_unused) -> Scenario:
+    """The 3-D hopper under Raibert's controller (Table II) on ``terrain`` (zero-argument callable
+    returning a Terrain; None: flat; ``plant_terrain`` a synonym: the controller knows no terrain),
+    the LcpSimulator (2 ms) or Drake's MultibodyPlant; default config: hopper3d-forward's speed
+    (0.1 m per 0.92 s hop) along x. Start: nominal dropped from 5 cm (or ``q0``/``v0``).
+
+    Success: no fall (base height 0.2 m above the ground under it at the start, |pitch| or
+    |roll| ≥ 0.5 rad) and at least ``min_hops`` lift-offs.
+    """
+    from cimpc_drake.baselines.raibert3d import HOPS as HOPS3D
+    from cimpc_drake.baselines.raibert3d import AddRaibert3dHopperController, Raibert3dConfig
+    from cimpc_drake.contact.model import PlantContactModel
+    from cimpc_drake.robots import get_robot
+
+    from .common import AddPushes, AddSimulatedRobot, simulator_step
+    from .gait import fall_check
+
+    spec = get_robot("hopper3d")
+    if config is not None and not isinstance(config, Raibert3dConfig):
+        raise TypeError(f"config must be Raibert3dConfig for the 3-D Raibert controller, got {type(config).__name__}")
+    cfg = Raibert3dConfig(forward_speed=0.1 / 0.92) if config is None else config
+    make_terrain = plant_terrain if plant_terrain is not None else terrain
+    terr = None if make_terrain is None else make_terrain()
+    sim_spec = spec if plant_spec is None else plant_spec
+    model = PlantContactModel.from_spec(sim_spec, terrain=terr)
+    h = spec.defaults.time_step
+    sim_h = simulator_step(h, substeps, spec.defaults.substeps)
+    if q0 is None:
+        q0 = np.array(spec.q_nominal, float)
+        if terr is not None:
+            q0[2] += max(0.0, float(np.ravel(terr.surface("ground").height(np.array([q0[0]])))[0]))
+        q0[2] += 0.05
+    b = DiagramBuilder()
+    ctrl = AddRaibert3dHopperController(b, cfg)
+    sim = AddSimulatedRobot(b, sim_spec, model, plant, step=sim_h, q0=q0, v0=v0, meshcat=meshcat,
+                            render_box=spec.defaults.render_box, drake_time_step=1e-3, terrain=terr)
+    if pushes is not None:
+        AddPushes(b, sim, model.nq, *pushes)
+    b.Connect(sim.state_port, ctrl.state_port)
+    b.Connect(ctrl.control_port, sim.command_port)
+    log_h = sim_h if plant == "lcp" else 0.005
+    slog = add_logger(b, sim.state_port, log_h)
+    dlog = add_logger(b, ctrl.diagnostics_port, cfg.period)
+    flog = add_logger(b, sim.force_port, log_h)
+    diagram = b.Build()
+    from cimpc_drake.tasks import load_reference
+
+    ref = load_reference("hopper3d_forward")  # CI-MPC's hop: progress is compared with it
+    fell = fall_check(spec)
+
+    def success(res):
+        why = fell(res.x[:, : spec.nq])
+        if why:
+            return False, why
+        hops = int(res.diagnostics[-1, HOPS3D]) if len(res.diagnostics) else 0
+        if hops < min_hops:
+            return False, f"{hops} hops < {min_hops}"
+        return True, ""
+
+    return Scenario(name, plant, diagram, ctrl, slog, dlog, flog, sim.visualizer, meshcat, ref, success,
+                    extra={"initial_plant_state": sim.initial_state}, spec=spec, forward_index=0)
+
+
+BASELINES[("hopper3d-forward", "raibert")] = build_hopper3d_raibert
+
+
+# ----------------------------------------------------------------------------- convex MPC, Go1 point feet
+GO1_POINT_FOOT_STEP = 0.005  # LcpSimulator step of the point-foot Go1 (the convex MPC's servo period)
+
+
+def build_go1_point_foot_convex_mpc(*, plant: str = "lcp", meshcat=None, config=None, substeps=None,
+                                    reference: str = "go1_trot", terrain: str = "flat", q0=None, v0=None,
+                                    pushes=None, name: str = "go1-point-foot-trot-convex-mpc",
+                                    max_drift: float | None = 0.15, **_unused) -> Scenario:
+    """The Go1's point-foot model (LcpSimulator at 5 ms, or ``substeps`` per reference step) under
+    convex MPC (Di Carlo et al. 2018) on the contact schedule of ``reference`` (default go1_trot,
+    trot in place). ``plant`` must be "lcp": the point-foot model is no MultibodyPlant (the full Go1
+    needs the low-level force controller of issue 13). ``meshcat`` is not supported (no geometry).
+    ``terrain``: a name of :data:`cimpc_drake.robots.go1_point_foot.TERRAINS` (the simulated ground;
+    the MPC knows none). ``q0``/``v0``: start (None: the reference's knot 1); ``pushes``: (times,
+    impulses (k, 18)).
+
+    Success: no fall — the body CoM more than 0.1 m below the reference's, or |pitch|, |roll|
+    beyond 0.5 rad of it — and the body within ``max_drift`` m of the reference horizontally
+    (None: no drift limit, e.g. after a push).
+    """
+    from cimpc_drake.baselines.convex_mpc import AddConvexMpcController, ConvexMpcConfig
+    from cimpc_drake.robots import go1_point_foot
+    from cimpc_drake.systems import AddLcpSimulator
+    from cimpc_drake.tasks import load_reference
+
+    from .common import AddPushes, SimulatedRobot
+
+    if plant != "lcp":
+        raise ValueError(f"plant must be 'lcp' for the Go1 point-foot model (no MultibodyPlant of it), got {plant!r}")
+    if meshcat is not None:
+        raise ValueError("the Go1 point-foot model has no geometry: --record and --live do not apply")
+    if config is not None and not isinstance(config, ConvexMpcConfig):
+        raise TypeError(f"config must be ConvexMpcConfig for convex MPC, got {type(config).__name__}")
+    cfg = ConvexMpcConfig() if config is None else config
+    ref = load_reference(reference)
+    model = go1_point_foot.make_model(terrain)
+    step = GO1_POINT_FOOT_STEP if substeps is None else ref.h / int(substeps)
+    if q0 is None:
+        q0, v0 = ref.q[1], (ref.q[1] - ref.q[0]) / ref.h
+    b = DiagramBuilder()
+    sim = AddLcpSimulator(b, model, step, q0=q0, v0=v0)
+    ctrl = AddConvexMpcController(b, ref, go1_point_foot.go1_params().params, cfg)
+    if pushes is not None:
+        AddPushes(b, SimulatedRobot("lcp", sim.state_port, sim.normal_forces_port, sim.u_port, step, None, None,
+                                    impulse_port=sim.impulse_port), model.nq, *pushes)
+    b.Connect(sim.state_port, ctrl.state_port)
+    b.Connect(ctrl.control_port, sim.u_port)
+    slog = add_logger(b, sim.state_port, step)
+    dlog = add_logger(b, ctrl.diagnostics_port, cfg.period)
+    flog = add_logger(b, sim.normal_forces_port, step)
+    diagram = b.Build()
+
+    def success(res):
+        q = res.x[:, :18]
+        qr = ref.q_at(np.round(res.t / ref.h).astype(np.int64) + 1)
+        bad = ((q[:, 2] < qr[:, 2] - 0.1) | (np.abs(q[:, 4] - qr[:, 4]) > 0.5) | (np.abs(q[:, 5] - qr[:, 5]) > 0.5)
+               | ~np.all(np.isfinite(q), axis=1))
+        if bad.any():
+            k = int(np.argmax(bad))
+            return False, f"fell at t = {res.t[k]:.2f} s (CoM z {q[k, 2]:.3f} m, pitch {q[k, 4]:.2f}, roll {q[k, 5]:.2f})"
+        drift = np.hypot(*(q[:, :2] - qr[:, :2]).T).max()
+        if max_drift is not None and drift > max_drift:
+            return False, f"drifted {drift:.3f} m from the reference (> {max_drift} m)"
+        return True, ""
+
+    return Scenario(name, "lcp", diagram, ctrl, slog, dlog, flog, None, None, ref, success, forward_index=0)
