@@ -125,7 +125,7 @@ def run(args, *, plot=None) -> int:
     with StopOnSigint(progress), progress:
         res = run_scenario(sc, args.duration, monitor=progress, realtime_rate=1.0 if args.live else 0.0)
 
-    summary = res.summary(sc.reference, sc.reference.h * 1e3)
+    summary = res.summary(sc.reference, getattr(sc.controller, "period", sc.reference.h) * 1e3)
     cfg = sc.controller.config
     summary.update({"duration_s": args.duration, "seed": args.seed, "config": args.config,
                     "controller": dataclasses.asdict(cfg) if dataclasses.is_dataclass(cfg) else None})

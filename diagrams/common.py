@@ -100,7 +100,7 @@ class LiveSolveTimes:
         ctx = self._sc.extra.get("running_context")
         if ctx is None:
             return np.zeros(0)
-        rows = updates_of(self._sc.diag_log.FindLog(ctx), self._sc.controller.h)
+        rows = updates_of(self._sc.diag_log.FindLog(ctx), getattr(self._sc.controller, "period", self._sc.controller.h))
         return 1e-3 * diagnostic(rows, "solve_ms") if len(rows) else np.zeros(0)
 
     def __len__(self) -> int:
@@ -204,7 +204,7 @@ def run_scenario(sc: Scenario, duration: float, *, record: str | None = None, mo
         sc.visualizer.PublishRecording()
         with open(record, "w") as fh:
             fh.write(sc.meshcat.StaticHtml())
-    diag = updates_of(dlog, sc.controller.h)
+    diag = updates_of(dlog, getattr(sc.controller, "period", sc.controller.h))
     res = ScenarioResult(sc.name, sc.plant_kind, ctx.get_time() if stopped else duration, wall,
                          slog.sample_times(), slog.data().T,
                          diag, None if flog is None else flog.data().T, diagnostic(diag, "solve_ms"),

@@ -106,18 +106,24 @@ def test_state_map_system():
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource
 
-    from cimpc_drake.systems.go1_state_map import AddGo1StateMap
+    from cimpc_drake.diagrams.go1 import AddGo1StateMap
 
     x = np.concatenate([go1.stand_configuration(), np.linspace(-1, 1, 18)])
     b = DiagramBuilder()
     src = b.AddSystem(ConstantVectorSource(x))
     m = AddGo1StateMap(b)
-    b.Connect(src.get_output_port(), m.plant_state_port)
-    b.ExportOutput(m.point_foot_state_port, "x_pf")
+    b.Connect(src.get_output_port(), m.GetInputPort("plant_state"))
+    b.ExportOutput(m.GetOutputPort("point_foot_state"), "x_pf")
     d = b.Build()
     ctx = d.CreateDefaultContext()
     np.testing.assert_allclose(d.GetOutputPort("x_pf").Eval(ctx), point_foot_state(x), atol=0)
     with pytest.raises(ValueError, match="name"):
         AddGo1StateMap(DiagramBuilder(), name="")
+    from cimpc_drake.systems.state_map import StateMap
+
+    with pytest.raises(ValueError, match="output_size"):
+        StateMap(lambda x: x, 3, 0)
+    with pytest.raises(TypeError, match="fn"):
+        StateMap(None, 3, 3)
     with pytest.raises(ValueError, match="com_offset"):
         AddGo1StateMap(DiagramBuilder(), com_offset=[np.nan, 0, 0])

@@ -44,6 +44,10 @@ class CiMpcConfig:
         friction_scale: the planner's friction margin μ_plan / μ in (0, 1]: the
             time-varying LCP's friction cone (eq. 10) uses μ_plan = friction_scale · μ,
             so planned contact forces keep away from the plant's cone (1: none).
+        update_period: the policy's update period (s); None: the reference's h (one update
+            per knot). A divisor h/n of h runs the policy n times per knot (Table V: 100 Hz on
+            h = 0.05 s) on the reference resampled at the fractional time of each update
+            (:mod:`cimpc_drake.planning.phases`).
     """
 
     horizon: int = 10
@@ -59,6 +63,7 @@ class CiMpcConfig:
     input_limits: Optional[list[float]] = None
     expansion: str = "reference"
     friction_scale: float = 1.0
+    update_period: Optional[float] = None
 
     @classmethod
     def from_yaml(cls, source: str) -> "CiMpcConfig":

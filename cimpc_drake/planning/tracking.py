@@ -136,6 +136,7 @@ class Plan:
         q: (H + 2, nq): q_{−1}, q_0 (the state it was planned from), q_1 … q_H.
         u: (H, nu) input impulses; gamma (H, nc), beta (H, nc·d) contact impulses.
         status, iterations, violation (‖k‖∞), cost, merit, lcp_failures (knots).
+        start_time: the simulation time (s) of q[1] (the controller sets it; NaN otherwise).
         timing: seconds spent in :meth:`TrackingOptimizer.solve` by part: ``lcp_solve``
             (batched LCP solves, eq. 21), ``derivatives`` (implicit differentiation,
             eqs. 15-17), ``kkt`` (assembling and factorising the Gauss-Newton KKT system,
@@ -155,6 +156,7 @@ class Plan:
     lcp_failures: int = 0
     timing: dict = field(default_factory=dict)
     _lcp_warm: tuple | None = field(default=None, repr=False)
+    start_time: float = float("nan")  # simulation time (s) of q[1], the state planned from (set by the controller)
 
     def __deepcopy__(self, memo):  # Drake copies abstract state: keep it cheap
         return copy.copy(self)

@@ -34,11 +34,13 @@ import numpy as np
 
 from cimpc_drake.contact import terrain as _terrain
 from cimpc_drake.contact.point_foot import FEET, FootContact, PointFootModel, PointFootParams
+from cimpc_drake.planning.config import CiMpcConfig
 from cimpc_drake.resources import model_path
 from cimpc_drake.robots import go1
+from cimpc_drake.robots.spec import FallCriterion, RobotDefaults
 
-__all__ = ["derive_params", "go1_params", "PointFootSpec", "SPEC", "make_model", "make_terrain",
-           "TERRAINS", "stand_configuration"]
+__all__ = ["derive_params", "go1_params", "PointFootSpec", "SPEC", "DEFAULTS", "make_model", "make_terrain",
+           "TERRAINS", "stand_configuration", "POLICY_PERIOD"]
 
 TERRAINS = ("flat", "wall", "step")
 FRICTION = 0.6
@@ -151,6 +153,21 @@ class PointFootSpec:
     position_names: tuple[str, ...] = field(default_factory=tuple)
     input_names: tuple[str, ...] = field(default_factory=tuple)
     contact_names: tuple[str, ...] = ("FL_ground", "FR_ground", "RL_ground", "RR_ground")
+    defaults: RobotDefaults | None = field(default=None, compare=False)
+
+    def index(self, name: str) -> int:
+        """q index of the coordinate ``name`` (ValueError naming the known ones otherwise)."""
+        try:
+            return self.position_names.index(name)
+        except ValueError:
+            raise ValueError(f"name: unknown coordinate {name!r}; known: {', '.join(self.position_names)}") from None
+
+    def check_defaults(self) -> None:
+        """Check that ``defaults`` fits the model (coordinate names, weight counts), as
+        :meth:`RobotSpec.check_defaults <cimpc_drake.robots.spec.RobotSpec.check_defaults>`."""
+        from cimpc_drake.robots.spec import RobotSpec
+
+        RobotSpec.check_defaults(self)
 
     @property
     def q_nominal(self) -> tuple[float, ...]:
@@ -191,6 +208,31 @@ class PointFootSpec:
                           friction=self.friction if friction is None else friction)
 
 
+#: the policy's update period on the Go1 (Table V: 100 Hz on the model step h = 0.05 s)
+POLICY_PERIOD = 0.01
+_STAND_Z = float(stand_configuration()[2])
+
+#: Go1 scenario defaults (``go1-stand``, ``go1-trot``): the policy at 100 Hz on h = 0.05 s with a
+#: horizon of 2 knots (0.10 s, Table V); weights per coordinate (body position, Euler angles
+#: yaw/pitch/roll, then the four feet x y z); the fall criterion of issue 13 (trunk below half
+#: its nominal height, |pitch| or |roll| off by 0.5 rad)
+DEFAULTS = RobotDefaults(
+    time_step=0.05,
+    substeps=10,  # LcpSimulator: 5 ms steps, two per policy update
+    controller=CiMpcConfig(
+        horizon=2, iterations=3, kappa=2e-4,
+        q_weights=[10.0, 10.0, 30.0] + [3.0, 10.0, 10.0] + [3.0, 3.0, 10.0] * 4,
+        v_weights=[0.1, 0.1, 0.1] + [0.03, 0.03, 0.03] + [0.01, 0.01, 0.01] * 4,
+        u_weights=[1.0, 1.0, 0.3] * 4,
+        terminal=1.0,
+        update_period=POLICY_PERIOD,
+    ),
+    fall=FallCriterion(height_min=0.5 * _STAND_Z, attitude_max=0.5, height="body_z",
+                       attitude=("body_pitch", "body_roll")),
+    forward="body_x",
+    camera=((1.2, -1.4, 0.8), (0.1, 0.0, 0.2)),
+)
+
 SPEC = PointFootSpec(
     name="go1_point_foot",
     model_file=go1.MODEL_FILE,
@@ -198,4 +240,5 @@ SPEC = PointFootSpec(
     position_names=("body_x", "body_y", "body_z", "body_yaw", "body_pitch", "body_roll")
     + tuple(f"{f}_{a}" for f in FEET for a in "xyz"),
     input_names=tuple(f"{f}_f{a}" for f in FEET for a in "xyz"),
+    defaults=DEFAULTS,
 )

@@ -1,12 +1,15 @@
 """CiMpcController: contact-implicit MPC as a Drake LeafSystem (paper §IV, Algorithm 2).
 
-Every ``time_step`` (the reference's h) a periodic unrestricted update reads
+Every update period (``config.update_period``; default the reference's h, one
+update per knot; a divisor h/n runs n updates per knot on the reference at the
+update's fractional time, :mod:`cimpc_drake.planning.phases`, as the Go1's 100 Hz
+policy on h = 0.05 s, Table V) a periodic unrestricted update reads
 the state estimate, converts the plant-style (q, v) to the planner's state
 (q − h v, q), warm-starts from the previous plan shifted by one knot
-(§IV-E), runs a fixed number of Gauss-Newton iterations of the tracking
-problem through the time-varying LCP (eqs. 31-37), and stores the first
-input of the plan as the command (held until the next update: no direct
-feedthrough).
+(§IV-E; by the elapsed fraction of a knot between knots), runs a fixed
+number of Gauss-Newton iterations of the tracking problem through the
+time-varying LCP (eqs. 31-37), and stores the first input of the plan as
+the command (held until the next update: no direct feedthrough).
 
 Ports:
     input  ``state``        (2 nq) plant-style (q, v) estimate.
@@ -22,7 +25,9 @@ Ports:
                             its offset a_c becomes −φ_c(q), the planner's ground
                             is moved to where the contact is.
     output ``control``      (nu) inputs as forces/torques (plan impulse / h).
-    output ``plan``         abstract: the last :class:`~cimpc_drake.planning.Plan`.
+    output ``plan``         abstract: the last :class:`~cimpc_drake.planning.Plan` (its
+                            ``start_time`` is the simulation time it was planned from;
+                            its knots are ``start_time + i·h``).
     output ``contact_offsets`` (nc) the current offsets a of eq. 38.
     output ``diagnostics``  (12) named by :data:`DIAGNOSTICS` (read them with
                             :func:`diagnostic` or the :data:`Diagnostics` namedview):
@@ -53,6 +58,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from cimpc_drake.planning.config import CiMpcConfig
 from cimpc_drake.planning.linearization import EXPANSIONS, time_varying_lcp
+from cimpc_drake.planning.phases import phase_count, phase_references, shift_fraction
 from cimpc_drake.planning.tracking import Plan, PlanStatus, TrackingOptimizer
 
 __all__ = ["CiMpcConfig", "CiMpcController", "AddCiMpcController", "DIAGNOSTICS", "Diagnostics", "diagnostic"]
@@ -79,7 +85,8 @@ class CiMpcController(LeafSystem):
 
     Args:
         model: the planner's ContactModel.
-        reference: :class:`~cimpc_drake.planning.Reference` (its h is the update period).
+        reference: :class:`~cimpc_drake.planning.Reference` (its h is the model step and, unless
+            ``config.update_period`` says otherwise, the update period).
         config: :class:`CiMpcConfig`.
         start_knot: knot of the reference at simulation time 0.
     """
@@ -104,10 +111,21 @@ class CiMpcController(LeafSystem):
         self.model, self.reference, self.config = model, reference, config
         self.h = reference.h
         self.start_knot = int(start_knot)
+        try:
+            self.n_phases = phase_count(self.h, getattr(config, "update_period", None))
+        except ValueError as exc:
+            raise ValueError(f"config.{exc}") from None
+        self.period = self.h / self.n_phases  # the update period (s)
         # eqs. 19-21 about the reference's (q̄, ū, γ̄, β̄) (config.expansion)
         self.tvlcp = time_varying_lcp(model, reference, expansion=config.expansion,
                                       **({} if fs == 1.0 else {"friction": fs * model.friction}))
         self.optimizer = TrackingOptimizer(self.tvlcp, reference, config.cost(reference.h), config.options())
+        # one pre-factorised time-varying LCP per phase j/n of a knot (phase 0: the reference's own)
+        self.optimizers = [self.optimizer] + [
+            TrackingOptimizer(time_varying_lcp(model, r, expansion=config.expansion,
+                                               **({} if fs == 1.0 else {"friction": fs * model.friction})),
+                              r, config.cost(reference.h), config.options())
+            for r in phase_references(reference, self.n_phases)[1:]]
         self._u_limit = None if config.input_limits is None else np.asarray(config.input_limits, float)
         self.nq, self.nu = nq, nu
         self.state_port = self.DeclareVectorInputPort("state", 2 * nq)
@@ -123,22 +141,35 @@ class CiMpcController(LeafSystem):
         self.plan_port = self.DeclareAbstractOutputPort(
             "plan", lambda: AbstractValue.Make(None), self.CalcPlan,
             prerequisites_of_calc={self.abstract_state_ticket(self._plan)})
-        self.DeclarePeriodicUnrestrictedUpdateEvent(self.h, 0.0, self.Update)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(self.period, 0.0, self.Update)
 
     def knot_at(self, t: float) -> int:
-        return self.start_knot + int(round(t / self.h))
+        """The reference knot of the update at time t (the one at or before t)."""
+        return self.update_at(t) // self.n_phases
+
+    def update_at(self, t: float) -> int:
+        """The absolute update index at time t, counted in update periods from the reference's
+        knot 0 (knot = index // n, phase = index % n)."""
+        return self.start_knot * self.n_phases + int(round(t / self.period))
 
     def Update(self, context, state) -> None:
         t0, c0 = time.perf_counter(), time.thread_time()
         x = self.state_port.Eval(context)
-        knot = self.knot_at(context.get_time())
+        n = self.n_phases
+        s = self.update_at(context.get_time())
+        knot, phase = divmod(s, n)  # n = 1: the knot, phase 0
+        opt = self.optimizers[phase]
         prev: Plan | None = context.get_abstract_state(self._plan).get_value()
+        if n == 1:
+            follows = prev is not None and prev.t0 == knot - 1
+        else:  # the previous plan was made one period ago
+            follows = prev is not None and np.isfinite(prev.start_time) and self.update_at(prev.start_time) == s - 1
         nq = self.nq
         q, v = x[:nq], x[nq:]
         fault = not np.all(np.isfinite(x))
         offsets = context.get_discrete_state(self._offsets).get_value().copy()
         if not fault and self.config.impact_threshold is not None and self.contact_forces_port.HasValue(context):
-            impulse = self.contact_forces_port.Eval(context) * self.h
+            impulse = self.contact_forces_port.Eval(context) * self.period
             hit = np.isfinite(impulse) & (impulse > self.config.impact_threshold)
             if hit.any():  # eq. 38: the planner's surface moves to where the contact is now
                 phi = self.model.evaluate(q).phi
@@ -146,21 +177,21 @@ class CiMpcController(LeafSystem):
         plan = None
         if not fault:
             warm = None
-            if prev is not None and prev.t0 == knot - 1:
-                warm = self.optimizer.shift(prev)
+            if follows:
+                warm = opt.shift(prev) if n == 1 else self._shift_phased(prev, (s - 1) % n, knot)
             try:
-                plan = self.optimizer.solve(knot, q - self.h * v, q, warm, contact_offsets=offsets)
+                plan = opt.solve(knot, q - self.h * v, q, warm, contact_offsets=offsets)
             except (ValueError, FloatingPointError, np.linalg.LinAlgError):
                 plan = None
         ok = plan is not None and np.all(np.isfinite(plan.u)) and plan.status != PlanStatus.NEWTON_FAILURE
         if ok:
             u = plan.u[0] / self.h
             fallback = 0.0
-        else:  # safe command: previous plan's next input, else the reference's feed-forward
-            if prev is not None and prev.t0 == knot - 1 and prev.horizon > 1:
-                u = prev.u[1] / self.h
+        else:  # safe command: previous plan's input at this time, else the reference's feed-forward
+            if follows and prev.horizon > 1:
+                u = (prev.u[1] if n == 1 else (1.0 - 1.0 / n) * prev.u[0] + prev.u[1] / n) / self.h
             else:
-                u = self.reference.u_at(knot) / self.h
+                u = opt.ref.u_at(knot) / self.h
             fallback = 1.0
         if self._u_limit is not None:
             u = np.clip(u, -self._u_limit, self._u_limit)
@@ -171,7 +202,7 @@ class CiMpcController(LeafSystem):
         vec[i["iterations"]] = plan.iterations if plan else 0
         vec[i["plan_status"]] = int(plan.status) if plan else int(PlanStatus.NEWTON_FAILURE)
         vec[i["lcp_failures"]] = plan.lcp_failures if plan else 0
-        vec[i["fallback"]], vec[i["knot"]], vec[i["state_fault"]] = fallback, knot, float(fault)
+        vec[i["fallback"]], vec[i["knot"]], vec[i["state_fault"]] = fallback, knot + phase / n, float(fault)
         vec[i["violation"]] = plan.violation if plan else np.inf
         vec[i["lcp_solve_ms"]] = 1e3 * timing.get("lcp_solve", 0.0)
         vec[i["derivatives_ms"]] = 1e3 * timing.get("derivatives", 0.0)
@@ -182,7 +213,25 @@ class CiMpcController(LeafSystem):
             vec = np.nan_to_num(vec, posinf=1e300)
         state.get_mutable_discrete_state(self._diag).SetFromVector(vec)
         state.get_mutable_discrete_state(self._offsets).SetFromVector(offsets)
+        if ok:
+            plan.start_time = context.get_time()
         state.get_mutable_abstract_state(self._plan).set_value(plan if ok else prev)
+
+    def _shift_phased(self, prev: Plan, phase_prev: int, knot: int) -> Plan:
+        """Warm start of an update one period after ``prev`` (planned at phase ``phase_prev``):
+        its knots moved 1/n of a step later (§IV-E's shift, fractional), the tail from the
+        reference of ``prev``'s phase."""
+        a = 1.0 / self.n_phases
+        ref = self.optimizers[phase_prev].ref
+        H = prev.horizon
+        q = shift_fraction(prev.q, a, ref.q_at(prev.t0 + H + 2))
+        u = shift_fraction(prev.u, a, ref.u_at(prev.t0 + H))
+        g = shift_fraction(prev.gamma, a, prev.gamma[-1])
+        b = shift_fraction(prev.beta, a, prev.beta[-1])
+        warm = None
+        if prev._lcp_warm is not None:
+            warm = tuple(shift_fraction(w, a, w[-1]) for w in prev._lcp_warm)
+        return Plan(knot, q, u, g, b, _lcp_warm=warm)
 
     def CalcPlan(self, context, output) -> None:
         output.set_value(context.get_abstract_state(self._plan).get_value())
