@@ -213,15 +213,16 @@ POLICY_PERIOD = 0.01
 _STAND_Z = float(stand_configuration()[2])
 
 #: Go1 scenario defaults (``go1-stand``, ``go1-trot``): the policy at 100 Hz on h = 0.05 s with a
-#: horizon of 2 knots (0.10 s, Table V); weights per coordinate (body position, Euler angles
+#: horizon of 4 knots (0.20 s; Table V's 0.10 s = 2 knots diverged within 3 s of trotting on the
+#: point-foot LcpSimulator at 5 ms, as did 3 knots and 2 s at the body's x-y weight of 10); weights per coordinate (body position, Euler angles
 #: yaw/pitch/roll, then the four feet x y z); the fall criterion of issue 13 (trunk below half
 #: its nominal height, |pitch| or |roll| off by 0.5 rad)
 DEFAULTS = RobotDefaults(
     time_step=0.05,
     substeps=10,  # LcpSimulator: 5 ms steps, two per policy update
     controller=CiMpcConfig(
-        horizon=2, iterations=3, kappa=2e-4,
-        q_weights=[10.0, 10.0, 30.0] + [3.0, 10.0, 10.0] + [3.0, 3.0, 10.0] * 4,
+        horizon=4, iterations=3, kappa=2e-4,
+        q_weights=[100.0, 100.0, 30.0] + [3.0, 10.0, 10.0] + [3.0, 3.0, 10.0] * 4,
         v_weights=[0.1, 0.1, 0.1] + [0.03, 0.03, 0.03] + [0.01, 0.01, 0.01] * 4,
         u_weights=[1.0, 1.0, 0.3] * 4,
         terminal=1.0,
