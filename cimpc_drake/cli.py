@@ -190,7 +190,8 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("scenario")
     run.add_argument("--plant", choices=("drake", "lcp"), default="drake",
                      help="drake: Drake's MultibodyPlant (default); lcp: the LcpSimulator on the planner's model")
-    run.add_argument("--duration", type=positive_float, default=12.0, help="simulated seconds")
+    run.add_argument("--duration", type=positive_float, default=None,
+                     help="simulated seconds (default: the scenario's, 12 s for most)")
     run.add_argument("--substeps", type=positive_int, default=None,
                      help="LcpSimulator steps per controller period (default: the robot's)")
     run.add_argument("--record", metavar="FILE.html", help="save a static Meshcat recording")
@@ -205,6 +206,10 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--controller", default="cimpc", choices=("cimpc", "miqp", "raibert"),
                      help="cimpc (default) or a baseline: miqp (pushbot-push: Table I's MIQP on the PWA "
                           "pendulum), raibert (hopper-in-place, hopper-forward)")
+    run.add_argument("--estimator", default=None, metavar="on|off",
+                     help="Go1 scenarios: sensors and Kalman filter (on, the default) or the true state (off)")
+    run.add_argument("--latency", default=None, metavar="off|measured|SECONDS",
+                     help="Go1 scenarios: delay the plan by the measured solve time or a fixed delay")
     run.set_defaults(fn=_run)
     ref = sub.add_parser("reference", help="reference motions: list, generate, check, show", parents=[common])
     ref.add_argument("action", choices=("list", "generate", "check", "show"))

@@ -70,9 +70,27 @@ def check_plot_path(path: str) -> None:
         raise UsageError("--plot", f"unknown image type {ext!r} of {path}; known: {', '.join(sorted(kinds))}")
 
 
+#: scenario options of ``cimpc run`` passed only to builders that take them (the Go1 scenarios)
+SCENARIO_OPTIONS = ("estimator", "latency")
+
+
+def _scenario_options(builder, args) -> dict:
+    """The scenario options given on the command line; a UsageError naming the option when the
+    scenario has no such option."""
+    import inspect
+
+    given = {k: getattr(args, k) for k in SCENARIO_OPTIONS if getattr(args, k, None) is not None}
+    params = inspect.signature(builder).parameters
+    for k in given:
+        if k not in params:
+            raise UsageError(f"--{k}", f"scenario {args.scenario!r} has no {k} option")
+    return given
+
+
 def _build(builder, args, config, meshcat):
     try:
-        return builder(plant=args.plant, meshcat=meshcat, substeps=args.substeps, config=config)
+        return builder(plant=args.plant, meshcat=meshcat, substeps=args.substeps, config=config,
+                       **_scenario_options(builder, args))
     except ValueError as exc:
         if args.config:
             raise UsageError("--config", f"{args.config}: {exc}") from None
@@ -120,6 +138,8 @@ def run(args, *, plot=None) -> int:
     if meshcat is not None:  # live: the transforms go to the browser as they happen, and the replay after
         sc.visualizer.StartRecording(set_transforms_while_recording=bool(args.live))
 
+    if args.duration is None:  # the scenario's own duration (Go1: 10 s stand, 20 s trot), else 12 s
+        args.duration = float(sc.extra.get("duration", 12.0))
     progress = SimulationProgress(args.duration, solve_times=sc.live_solve_times,
                                   desc=f"{args.scenario} ({args.plant})", quiet=args.quiet)
     with StopOnSigint(progress), progress:
@@ -127,12 +147,15 @@ def run(args, *, plot=None) -> int:
 
     summary = res.summary(sc.reference, getattr(sc.controller, "period", sc.reference.h) * 1e3)
     cfg = sc.controller.config
+    if "checks" in sc.extra:  # a scenario's own figures (the Go1's success checks)
+        summary["checks"] = sc.extra["checks"]
     summary.update({"duration_s": args.duration, "seed": args.seed, "config": args.config,
                     "controller": dataclasses.asdict(cfg) if dataclasses.is_dataclass(cfg) else None})
     text = json.dumps(summary, indent=2)
     outputs.print_stdout(text)
     outputs.write_text("--json", text + "\n")
     if args.plot and plot is not None:
+        plot = sc.extra.get("plot", plot)  # a scenario's own plot (the Go1's)
         outputs.write("--plot", lambda path: plot(res, sc, str(path)))
     if meshcat is not None:
         sc.visualizer.StopRecording()

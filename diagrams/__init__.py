@@ -12,6 +12,7 @@ from .parkour import build_hopper_parkour
 from .hopper3d import build_hopper3d_forward
 from .quadruped import build_quadruped_forward
 from .pushbot import build_pushbot_push
+from .go1 import build_go1_stand, build_go1_trot
 
 SCENARIOS = {
     "pushbot-push": build_pushbot_push,
@@ -21,6 +22,8 @@ SCENARIOS = {
     "hopper3d-forward": build_hopper3d_forward,
     "quadruped-forward": build_quadruped_forward,
     "biped-walk": build_biped_walk,
+    "go1-stand": build_go1_stand,
+    "go1-trot": build_go1_trot,
 }
 
 __all__ = ["SCENARIOS", "Scenario", "ScenarioResult", "build_biped_walk", "build_gait", "build_hopper_forward", "build_hopper_in_place",
@@ -28,3 +31,4 @@ __all__ = ["SCENARIOS", "Scenario", "ScenarioResult", "build_biped_walk", "build
            "build_hopper3d_forward",
            "build_pushbot_push", "build_quadruped_forward", "run_scenario"]
 __all__ += ["AddSimulatedRobot", "SimulatedRobot"]
+__all__ += ["build_go1_stand", "build_go1_trot"]

@@ -307,7 +307,7 @@ class _Handles:
 
 
 def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, config=None, substeps=None,
-              estimator: str = "on", latency=None, pushes=None, push_duration: float = 0.1,
+              estimator: str | None = None, latency=None, pushes=None, push_duration: float = 0.1,
               sensor_config=None, estimator_config=None, duration: float = 10.0) -> Scenario:
     """Build the Go1 closed loop tracking the shipped ``motion`` (``go1_stand`` / ``go1_trot``).
 
@@ -319,7 +319,7 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
         config: :class:`~cimpc_drake.planning.config.CiMpcConfig` (None: the go1_point_foot defaults).
         substeps: LcpSimulator steps per model step h (None: the defaults').
         estimator: ``"on"`` (sensors and Kalman filter) or ``"off"`` (the plant's true state);
-            drake plant only.
+            None: on for the drake plant, off (the only choice) for the lcp plant.
         latency: :func:`parse_latency` value (drake plant only).
         pushes: (times, impulses (k, 3) N·s) at the body CoM (None: none).
         push_duration: seconds each push is spread over.
@@ -334,8 +334,13 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
 
     if plant not in ("drake", "lcp"):
         raise ValueError(f"plant must be 'drake' or 'lcp', got {plant!r}")
+    if estimator is None:
+        estimator = "on" if plant == "drake" else "off"
     if estimator not in ESTIMATOR_CHOICES:
         raise ValueError(f"estimator must be 'on' or 'off', got {estimator!r}")
+    if plant == "lcp" and estimator == "on":
+        raise ValueError("estimator: the lcp plant is the planner's own point-foot model, without sensors "
+                         "or estimator; use --plant drake for --estimator on")
     lat = parse_latency(latency)
     spec = get_robot("go1_point_foot")
     defaults = spec.defaults
@@ -457,18 +462,18 @@ def _pushes(kind, push_size, duration):
     return push_schedule(kind, size=push_size, duration=duration)
 
 
-def build_go1_stand(*, plant: str = "drake", meshcat=None, substeps=None, config=None, estimator: str = "on",
+def build_go1_stand(*, plant: str = "drake", meshcat=None, substeps=None, config=None, estimator: str | None = None,
                     latency=None, push_size: float = 3.0) -> Scenario:
-    """go1-stand: the Go1 standing for 10 s, pushed forward, backward, left and right (3 N·s
+    """The Go1 standing for 10 s, pushed forward, backward, left and right (3 N·s
     each by default) at 2, 4, 6, 8 s."""
     return build_go1(motion="go1_stand", name="go1-stand", plant=plant, meshcat=meshcat, config=config,
                      substeps=substeps, estimator=estimator, latency=latency,
                      pushes=_pushes("stand", push_size, 10.0), duration=10.0)
 
 
-def build_go1_trot(*, plant: str = "drake", meshcat=None, substeps=None, config=None, estimator: str = "on",
+def build_go1_trot(*, plant: str = "drake", meshcat=None, substeps=None, config=None, estimator: str | None = None,
                    latency=None, push_size: float = 3.0) -> Scenario:
-    """go1-trot: the Go1 trotting in place for 20 s, pushed sideways and forward in turn (3 N·s
+    """The Go1 trotting in place for 20 s, pushed sideways and forward in turn (3 N·s
     each by default) every 2 s from 2 s on."""
     return build_go1(motion="go1_trot", name="go1-trot", plant=plant, meshcat=meshcat, config=config,
                      substeps=substeps, estimator=estimator, latency=latency,
