@@ -1,0 +1,499 @@
+"""Go1ForceController: the 1 kHz low-level loop turning point-foot plans into joint torques (issue 13 §3).
+
+The paper's Go1 runs CI-MPC on the point-foot model at 100 Hz and "a pre-tuned
+low-level controller [that] generates joint torques that aim to match the forces
+specified by the policy that should be applied by each leg at the foot" at 1 kHz
+(§V-B, Table V). This is that controller, on the full Go1 MultibodyPlant.
+
+Sign convention (the point-foot model's input matrix B, :mod:`cimpc_drake.contact.point_foot`):
+u_i/h = f_i is the force leg i exerts on the body; the leg pushes its foot with −f_i.
+The point foot (mass m_f, the lumped lower leg) is in balance in stance when the
+ground pushes it with λ_i = f_i + m_f g e_z. On the full robot, leg i's joints hold
+the ground force λ_i statically when
+
+    τ_i = −J_iᵀ λ_i − g_i(q),
+
+J_i the joint columns of the foot point's world-frame translational Jacobian and
+g_i the leg's rows of the gravity generalised force (Drake's sign: M v̇ + C = g + τ).
+Every leg gets this feed-forward with λ_i = f_i + m_f g e_z (stance: the ground
+force it asks for; swing: the plan's foot acceleration m_f p̈ = −f − m_f g e_z, with
+``swing_feedforward``), plus feedback:
+
+* stance legs: a Cartesian spring-damper on the foot position relative to the
+  trunk, in the trunk frame, towards the plan's (from the planned body pose and
+  feet): the stance feet are on the ground, so this holds the body pose the plan
+  wants between policy updates;
+* swing legs: a Cartesian spring-damper in the world frame towards the planned
+  foot position and velocity.
+
+The plan (:class:`~cimpc_drake.systems.force_plan.ForcePlan`) is sampled at the
+controller's time: positions linear between knots, forces and stance held over a
+model step. Torques are clipped to the actuators' effort limits.
+
+Safe mode — joint PD to the nominal stand plus the stand's static torques — when
+the plan is missing, stale (older than ``stale_after``), non-finite, or the state
+estimate is non-finite (joints whose own readings are non-finite get the static
+torque only). The mode and its reason are on ``status``; the torques are never NaN.
+
+Ports:
+    input  ``estimated_state`` (plant states: q, v of the plant's layout, 37 for the Go1).
+    input  ``plan``            abstract :class:`ForcePlan` (or None: no plan yet).
+    output ``torques``         (na) actuation in the model instance's actuator order
+                               (connects to ``plant.get_actuation_input_port(instance)``).
+    output ``commanded_forces`` (12) the ground force λ_i asked of each foot (world, N;
+                               zero for swing legs; the stand's in safe mode).
+    output ``status``          (6) named by :data:`STATUS`: mode (0 normal, 1 safe),
+                               reason (:class:`Reason`), plan age (s, −1 without a plan),
+                               saturated joints, stance legs, update CPU time (ms).
+
+All three outputs are state (zero-order hold of the last 1 kHz update: no direct
+feedthrough, as on hardware the torques of a tick go out at the next).
+
+Robot data the plant does not carry (the foot frames, the stand, the point-foot
+model's foot mass and body CoM offset) is handed in as :class:`LegData` (systems
+never import robot modules).
+"""
+
+
+import enum
+import math
+import time as _time
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.common.containers import namedview
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from cimpc_drake.contact.point_foot import GRAVITY, euler_rotation, euler_rotation_derivatives
+from cimpc_drake.systems.force_plan import ForcePlan
+
+__all__ = ["Go1ForceControllerConfig", "LegData", "Go1ForceController", "AddGo1ForceController", "Reason",
+           "STATUS", "Status", "status_entry"]
+
+#: names of the ``status`` output entries, in order
+STATUS = ("mode", "reason", "plan_age", "saturated", "stance", "cpu_ms")
+Status = namedview("Go1ForceControllerStatus", STATUS)
+NORMAL, SAFE = 0, 1
+
+
+class Reason(enum.IntEnum):
+    """Why the controller is in safe mode (``status`` entry ``reason``)."""
+
+    OK = 0
+    NO_PLAN = 1
+    STALE_PLAN = 2
+    NONFINITE_PLAN = 3
+    NONFINITE_ESTIMATE = 4
+    NUMERICAL = 5  # the normal-mode torques came out non-finite
+
+
+def status_entry(data, name: str) -> np.ndarray:
+    """Entry ``name`` of status ``data`` ((n, 6) logged rows or one (6,) vector)."""
+    try:
+        i = STATUS.index(name)
+    except ValueError:
+        raise ValueError(f"name: unknown status entry {name!r}; known: {', '.join(STATUS)}") from None
+    return np.asarray(data)[..., i]
+
+
+def _gains(name: str, value, n: int = 3) -> np.ndarray:
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
+        raise TypeError(f"{name} must be a list of {n} numbers, got {type(value).__name__}")
+    if len(value) != n:
+        raise ValueError(f"{name} must have {n} entries, got {len(value)}")
+    out = []
+    for x in value:
+        if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
+            raise TypeError(f"{name} must be numbers, got {type(x).__name__}")
+        if not math.isfinite(float(x)) or float(x) < 0:
+            raise ValueError(f"{name} must be finite and >= 0, got {list(value)!r}")
+        out.append(float(x))
+    return np.array(out)
+
+
+def _number(name: str, value, *, low: float = 0.0, open_low: bool = True, high: float = math.inf) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a number, got {type(value).__name__}")
+    x = float(value)
+    if not math.isfinite(x) or x > high or x < low or (open_low and x == low):
+        raise ValueError(f"{name} must be in {'(' if open_low else '['}{low}, {high}], got {value!r}")
+    return x
+
+
+@dataclass
+class Go1ForceControllerConfig:
+    """Gains and limits (loadable from YAML with pydrake's ``yaml_load_typed``).
+
+    Attributes:
+        period: update period (s); 1 kHz as the Go1's low-level loop.
+        stale_after: a plan older than this (s, now − its ``time``) sends the controller to safe
+            mode; default 3 policy periods at 100 Hz.
+        body_kp, body_kd: balance feedback on the body CoM position (N/m) and velocity (N·s/m),
+            world x, y, z, towards the plan's (distributed over the stance feet).
+        attitude_kp, attitude_kd: balance feedback on the body attitude (N·m/rad) and angular
+            velocity (N·m·s/rad), about the trunk's x, y, z axes.
+        friction: the corrected stance forces are kept in this friction cone (and pushing).
+        stance_kp, stance_kd: stance-leg spring (N/m) and damper (N·s/m) on the foot position
+            relative to the trunk (trunk-frame x, y, z), towards the plan's.
+        swing_kp, swing_kd: swing-leg spring (N/m) and damper (N·s/m) on the world foot position.
+        safe_kp, safe_kd: safe-mode joint PD (N·m/rad, N·m·s/rad) per (hip, thigh, calf).
+        swing_feedforward: also apply the plan's leg force to swing feet (m_f p̈ = −f − m_f g).
+        effort_scale: torques are clipped to effort_scale × the actuators' effort limits (0, 1].
+    """
+
+    period: float = 0.001
+    stale_after: float = 0.03
+    body_kp: list[float] = field(default_factory=lambda: [1000.0, 1000.0, 1500.0])
+    body_kd: list[float] = field(default_factory=lambda: [150.0, 150.0, 150.0])
+    attitude_kp: list[float] = field(default_factory=lambda: [150.0, 150.0, 50.0])
+    attitude_kd: list[float] = field(default_factory=lambda: [8.0, 12.0, 5.0])
+    friction: float = 0.6
+    stance_kp: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    stance_kd: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    swing_kp: list[float] = field(default_factory=lambda: [600.0, 600.0, 600.0])
+    swing_kd: list[float] = field(default_factory=lambda: [15.0, 15.0, 15.0])
+    safe_kp: list[float] = field(default_factory=lambda: [40.0, 40.0, 40.0])
+    safe_kd: list[float] = field(default_factory=lambda: [1.5, 1.5, 1.5])
+    swing_feedforward: bool = True
+    effort_scale: float = 1.0
+
+    def __post_init__(self):
+        self.validate()
+
+    def validate(self) -> None:
+        """ValueError/TypeError naming the bad field."""
+        _number("period", self.period, high=0.1)
+        _number("stale_after", self.stale_after)
+        for name in ("body_kp", "body_kd", "attitude_kp", "attitude_kd", "stance_kp", "stance_kd", "swing_kp",
+                     "swing_kd", "safe_kp", "safe_kd"):
+            _gains(name, getattr(self, name))
+        if not isinstance(self.swing_feedforward, bool):
+            raise TypeError(f"swing_feedforward must be a bool, got {type(self.swing_feedforward).__name__}")
+        _number("effort_scale", self.effort_scale, high=1.0)
+        _number("friction", self.friction, high=10.0)
+        if self.stale_after < self.period:
+            raise ValueError(f"stale_after must be at least one period ({self.period} s), got {self.stale_after!r}")
+
+    @classmethod
+    def from_yaml(cls, source: str) -> "Go1ForceControllerConfig":
+        """Load from a YAML file path or YAML text (pydrake's ``yaml_load_typed``)."""
+        import os
+
+        from pydrake.common.yaml import yaml_load_typed
+
+        if "\n" not in source and os.path.exists(source):
+            cfg = yaml_load_typed(schema=cls, filename=source)
+        else:
+            cfg = yaml_load_typed(schema=cls, data=source)
+        cfg.validate()  # yaml_load_typed fills the fields after construction
+        return cfg
+
+
+@dataclass(frozen=True)
+class LegData:
+    """The robot data the controller needs besides its plant (legs in the plan's foot order).
+
+    Attributes:
+        trunk_body: the floating base body.
+        foot_frames: 4 frames at the foot centres (the point-foot model's foot points).
+        leg_joints: 12 joint names, 3 per leg in foot order (hip, thigh, calf).
+        stand_joints: 12 joint angles of the nominal stand (the safe mode's target).
+        foot_mass: m_f of the point-foot model (kg).
+        com_offset: the point-foot body coordinate (its CoM) in the trunk frame (m).
+    """
+
+    trunk_body: str
+    foot_frames: tuple
+    leg_joints: tuple
+    stand_joints: tuple
+    foot_mass: float
+    com_offset: tuple
+
+    def __post_init__(self):
+        if not isinstance(self.trunk_body, str) or not self.trunk_body:
+            raise ValueError(f"trunk_body must be a body name, got {self.trunk_body!r}")
+        for name, n in (("foot_frames", 4), ("leg_joints", 12)):
+            v = getattr(self, name)
+            if isinstance(v, str) or len(tuple(v)) != n or not all(isinstance(s, str) and s for s in v):
+                raise ValueError(f"{name} must be {n} names, got {v!r}")
+            object.__setattr__(self, name, tuple(v))
+        for name, n in (("stand_joints", 12), ("com_offset", 3)):
+            a = np.asarray(getattr(self, name), dtype=float)
+            if a.shape != (n,) or not np.isfinite(a).all():
+                raise ValueError(f"{name} must be {n} finite numbers, got {getattr(self, name)!r}")
+            object.__setattr__(self, name, tuple(float(x) for x in a))
+        object.__setattr__(self, "foot_mass", _number("foot_mass", self.foot_mass))
+
+
+class _Active:
+    """The plan in use and what was derived from it once (the stance targets)."""
+
+    __slots__ = ("plan", "r_trunk")
+
+    def __init__(self, plan: ForcePlan, r_trunk):
+        self.plan, self.r_trunk = plan, r_trunk
+
+    def __deepcopy__(self, memo):
+        return self
+
+
+class Go1ForceController(LeafSystem):
+    """The low-level force controller (module docstring).
+
+    Args:
+        plant: the finalized MultibodyPlant the torques drive (its state layout is the
+            ``estimated_state`` layout).
+        legs: :class:`LegData`.
+        config: :class:`Go1ForceControllerConfig` (default gains when None).
+        model_instance: the robot's model instance (None: the trunk body's).
+    """
+
+    def __init__(self, plant, legs: LegData, config: Go1ForceControllerConfig | None = None, *,
+                 model_instance=None):
+        super().__init__()
+        cfg = Go1ForceControllerConfig() if config is None else config
+        if not isinstance(cfg, Go1ForceControllerConfig):
+            raise TypeError(f"config must be a Go1ForceControllerConfig, got {type(cfg).__name__}")
+        cfg.validate()
+        if not isinstance(legs, LegData):
+            raise TypeError(f"legs must be LegData, got {type(legs).__name__}")
+        if not hasattr(plant, "is_finalized") or not plant.is_finalized():
+            raise ValueError("plant must be a finalized MultibodyPlant")
+        if not plant.HasBodyNamed(legs.trunk_body):
+            raise ValueError(f"legs.trunk_body: the plant has no body {legs.trunk_body!r}")
+        trunk = plant.GetBodyByName(legs.trunk_body)
+        if not trunk.is_floating_base_body():
+            raise ValueError(f"legs.trunk_body: {legs.trunk_body!r} is not a floating base body")
+        mi = trunk.model_instance() if model_instance is None else model_instance
+        self.config, self.legs, self._plant = cfg, legs, plant
+        self.nx = plant.num_multibody_states()
+        self._nq = plant.num_positions()
+        self._quat = trunk.floating_positions_start()
+        self._trunk = trunk
+        for f in legs.foot_frames:
+            if not plant.HasFrameNamed(f):
+                raise ValueError(f"legs.foot_frames: the plant has no frame {f!r}")
+        self._feet = [plant.GetFrameByName(f) for f in legs.foot_frames]
+        acts = list(plant.GetJointActuatorIndices(mi))
+        joint_slot = {plant.get_joint_actuator(a).joint().name(): k for k, a in enumerate(acts)}
+        self.na = len(acts)
+        pj, vj, slots, limits = [], [], [], []
+        for name in legs.leg_joints:
+            if not plant.HasJointNamed(name, mi):
+                raise ValueError(f"legs.leg_joints: the model instance has no joint {name!r}")
+            j = plant.GetJointByName(name, mi)
+            if j.num_velocities() != 1 or name not in joint_slot:
+                raise ValueError(f"legs.leg_joints: {name!r} must be an actuated 1-DoF joint")
+            pj.append(j.position_start())
+            vj.append(j.velocity_start())
+            slots.append(joint_slot[name])
+            lim = plant.get_joint_actuator(acts[joint_slot[name]]).effort_limit()
+            limits.append(lim if math.isfinite(lim) and lim > 0 else np.inf)
+        if self.na != 12:
+            raise ValueError(f"plant: the model instance must have 12 actuators (the leg joints), has {self.na}")
+        self._pj, self._vj, self._slots = np.array(pj), np.array(vj), np.array(slots)
+        self._vj_leg = self._vj.reshape(4, 3)
+        self.effort_limits = cfg.effort_scale * np.array(limits)
+        self._kst, self._dst = np.asarray(cfg.stance_kp, float), np.asarray(cfg.stance_kd, float)
+        self._kb, self._db = np.asarray(cfg.body_kp, float), np.asarray(cfg.body_kd, float)
+        self._ka, self._da = np.asarray(cfg.attitude_kp, float), np.asarray(cfg.attitude_kd, float)
+        self._vfloat = trunk.floating_velocities_start_in_v()
+        self._ksw, self._dsw = np.asarray(cfg.swing_kp, float), np.asarray(cfg.swing_kd, float)
+        self._ksafe = np.tile(np.asarray(cfg.safe_kp, float), 4)
+        self._dsafe = np.tile(np.asarray(cfg.safe_kd, float), 4)
+        self._stand = np.array(legs.stand_joints)
+        self._com = np.array(legs.com_offset)
+        self._mfg = np.array([0.0, 0.0, legs.foot_mass * GRAVITY])
+        self._ctx = plant.CreateDefaultContext()  # scratch for kinematics (never state)
+        self._zero3 = np.zeros(3)
+        self._tau_stand, self._lambda_stand = self._stand_feedforward(mi)
+
+        self.state_port = self.DeclareVectorInputPort("estimated_state", self.nx)
+        self.plan_port = self.DeclareAbstractInputPort("plan", AbstractValue.Make(None))
+        self._tau = self.DeclareDiscreteState(BasicVector(self._to_actuation(self._tau_stand)))
+        self._forces = self.DeclareDiscreteState(BasicVector(np.tile(self._lambda_stand, 4)))
+        self._status = self.DeclareDiscreteState(BasicVector(np.array([SAFE, Reason.NO_PLAN, -1, 0, 0, 0], float)))
+        self._active = self.DeclareAbstractState(AbstractValue.Make(None))
+        self.torques_port = self.DeclareStateOutputPort("torques", self._tau)
+        self.commanded_forces_port = self.DeclareStateOutputPort("commanded_forces", self._forces)
+        self.status_port = self.DeclareStateOutputPort("status", self._status)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(cfg.period, 0.0, self.Update)
+
+    # ------------------------------------------------------------------ helpers
+    def _to_actuation(self, tau_legs: np.ndarray) -> np.ndarray:
+        out = np.zeros(self.na)
+        out[self._slots] = tau_legs
+        return out
+
+    def _stand_feedforward(self, mi):
+        """Static torques of the nominal stand, trunk level, each foot carrying a quarter of the weight."""
+        p = self._plant
+        ctx = self._ctx
+        q = p.GetPositions(ctx)
+        q[self._pj] = self._stand
+        p.SetPositions(ctx, q)
+        p.SetFreeBodyPose(ctx, self._trunk, RigidTransform())
+        weight = p.CalcTotalMass(ctx, [mi]) * GRAVITY
+        lam = np.array([0.0, 0.0, weight / 4.0])
+        tau = -p.CalcGravityGeneralizedForces(ctx)[self._vj]
+        W = p.world_frame()
+        for i, frame in enumerate(self._feet):
+            J = p.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kV, frame, self._zero3, W, W)
+            tau[3 * i:3 * i + 3] -= J[:, self._vj_leg[i]].T @ lam
+        return tau, lam
+
+    def _trunk_frame_feet(self, plan: ForcePlan) -> np.ndarray:
+        """(H + 1, 4, 3) planned foot positions relative to the trunk origin, trunk frame:
+        R_kᵀ (p_foot − p_body) + c (the body coordinate is the CoM at c in the trunk frame)."""
+        r = np.empty((plan.q.shape[0], 4, 3))
+        for k, qk in enumerate(plan.q):
+            R = euler_rotation(qk[3:6])
+            r[k] = (qk[6:18].reshape(4, 3) - qk[:3]) @ R + self._com
+        return r
+
+    def _safe(self, x) -> np.ndarray:
+        qj, vj = x[self._pj], x[self._nq + self._vj]
+        pd = self._ksafe * (self._stand - qj) - self._dsafe * vj
+        return self._tau_stand + np.where(np.isfinite(pd), pd, 0.0)
+
+    def _balance(self, q_pf, v_pf, R, p_trunk, omega, v_trunk, feet_W, stance) -> np.ndarray:
+        """(4, 3) ground-force corrections of the stance feet: the body wrench of a PD on the CoM
+        position and the attitude towards the plan's, distributed by least squares over the
+        stance feet (min ‖Δλ‖ with Σ Δλ_i = F, Σ r_i × Δλ_i = M)."""
+        out = np.zeros((4, 3))
+        idx = np.flatnonzero(stance)
+        if idx.size == 0:
+            return out
+        c_W = R @ self._com
+        p_com, v_com = p_trunk + c_W, v_trunk + np.cross(omega, c_W)
+        theta, theta_dot = q_pf[3:6], v_pf[3:6]
+        R_des = euler_rotation(theta)
+        dR = euler_rotation_derivatives(theta) @ theta_dot  # Ṙ = Σ ∂R/∂θ_i θ̇_i
+        W_des = dR @ R_des.T  # [ω_des]×
+        omega_des = np.array([W_des[2, 1], W_des[0, 2], W_des[1, 0]])
+        E = R_des @ R.T
+        e_att = 0.5 * np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])  # world rotation error
+        F = self._kb * (q_pf[:3] - p_com) + self._db * (v_pf[:3] - v_com)
+        M = R @ (self._ka * (R.T @ e_att) + self._da * (R.T @ (omega_des - omega)))
+        n = idx.size
+        G = np.zeros((6, 3 * n))
+        for j, i in enumerate(idx):
+            r = feet_W[i] - p_com
+            G[:3, 3 * j:3 * j + 3] = np.eye(3)
+            G[3:, 3 * j:3 * j + 3] = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+        A = G @ G.T + 1e-6 * np.eye(6)
+        out[idx] = (G.T @ np.linalg.solve(A, np.concatenate([F, M]))).reshape(n, 3)
+        return out
+
+    def _cone(self, lam: np.ndarray) -> np.ndarray:
+        """λ projected into the friction cone (pushing, |λ_xy| ≤ μ λ_z), by scaling the tangential part."""
+        if lam[2] <= 0.0:
+            return np.zeros(3)
+        t = math.hypot(lam[0], lam[1])
+        cap = self.config.friction * lam[2]
+        if t > cap:
+            lam = np.array([lam[0] * cap / t, lam[1] * cap / t, lam[2]])
+        return lam
+
+    def _normal(self, x, active: _Active, t: float):
+        """Torques (leg order), commanded ground forces (12), stance legs."""
+        p, ctx = self._plant, self._ctx
+        plan = active.plan
+        k, a = plan.step_at(t)
+        q_pf, v_pf, f, stance = plan.sample(t)
+        r0, r1 = active.r_trunk[k], active.r_trunk[k + 1]
+        r_des = r0 + a * (r1 - r0)
+        rd_des = (r1 - r0) / plan.h if (t - plan.time) < plan.duration else np.zeros((4, 3))
+        p.SetPositionsAndVelocities(ctx, x)
+        v = x[self._nq:]
+        omega, v_trunk = v[self._vfloat:self._vfloat + 3], v[self._vfloat + 3:self._vfloat + 6]
+        tau = -p.CalcGravityGeneralizedForces(ctx)[self._vj]
+        X = p.EvalBodyPoseInWorld(ctx, self._trunk)
+        R, p_trunk = X.rotation().matrix(), X.translation()
+        W = p.world_frame()
+        J = [p.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kV, fr, self._zero3, W, W)
+             for fr in self._feet]
+        feet_W = np.array([p.CalcPointsPositions(ctx, fr, self._zero3, W)[:, 0] for fr in self._feet])
+        dlam = self._balance(q_pf, v_pf, R, p_trunk, omega, v_trunk, feet_W, stance)
+        lam_out = np.zeros(12)
+        for i in range(4):
+            sl = slice(3 * i, 3 * i + 3)
+            Jj = J[i][:, self._vj_leg[i]]
+            lam = f[sl] + self._mfg
+            if stance[i]:
+                lam = self._cone(lam + dlam[i])
+                r_B = R.T @ (feet_W[i] - p_trunk)
+                rd_B = R.T @ (Jj @ v[self._vj_leg[i]])
+                F_B = self._kst * (r_des[i] - r_B) + self._dst * (rd_des[i] - rd_B)
+                tau[sl] += Jj.T @ (R @ F_B - lam)
+                lam_out[sl] = lam
+            else:
+                F_W = self._ksw * (q_pf[6 + 3 * i:9 + 3 * i] - feet_W[i]) + self._dsw * (
+                    v_pf[6 + 3 * i:9 + 3 * i] - J[i] @ v)
+                if self.config.swing_feedforward:
+                    F_W = F_W - lam
+                tau[sl] += Jj.T @ F_W
+        return tau, lam_out, int(np.count_nonzero(stance))
+
+    # ------------------------------------------------------------------ update
+    def Update(self, context, state) -> None:
+        c0 = _time.thread_time()
+        t = context.get_time()
+        x = np.asarray(self.state_port.Eval(context), dtype=float)
+        plan = self.plan_port.Eval(context) if self.plan_port.HasValue(context) else None
+        if plan is not None and not isinstance(plan, ForcePlan):
+            raise TypeError(f"plan input must hold a ForcePlan (or None), got {type(plan).__name__}")
+        active: _Active | None = context.get_abstract_state(self._active).get_value()
+        if plan is not None and (active is None or active.plan is not plan):
+            active = _Active(plan, self._trunk_frame_feet(plan) if plan.finite else None)
+            state.get_mutable_abstract_state(self._active).set_value(active)
+        quat = x[self._quat:self._quat + 4]
+        estimate_ok = bool(np.isfinite(x).all()) and abs(float(quat @ quat) - 1.0) < 0.1
+        age = -1.0 if plan is None else t - plan.time
+        if not estimate_ok:
+            reason = Reason.NONFINITE_ESTIMATE
+        elif plan is None:
+            reason = Reason.NO_PLAN
+        elif not plan.finite:
+            reason = Reason.NONFINITE_PLAN
+        elif age > self.config.stale_after + 1e-9:
+            reason = Reason.STALE_PLAN
+        else:
+            reason = Reason.OK
+        stance_legs = 0
+        if reason == Reason.OK:
+            tau, lam, stance_legs = self._normal(x, active, t)
+            if not (np.isfinite(tau).all() and np.isfinite(lam).all()):
+                reason = Reason.NUMERICAL
+        if reason != Reason.OK:
+            tau, lam = self._safe(x), np.tile(self._lambda_stand, 4)
+        lim = self.effort_limits
+        saturated = int(np.count_nonzero(np.abs(tau) > lim))
+        tau = np.clip(tau, -lim, lim)
+        state.get_mutable_discrete_state(self._tau).SetFromVector(self._to_actuation(tau))
+        state.get_mutable_discrete_state(self._forces).SetFromVector(lam)
+        status = [NORMAL if reason == Reason.OK else SAFE, int(reason), age if math.isfinite(age) else -1.0,
+                  saturated, stance_legs, 1e3 * (_time.thread_time() - c0)]
+        state.get_mutable_discrete_state(self._status).SetFromVector(np.array(status, dtype=float))
+
+
+def AddGo1ForceController(builder, plant, legs: LegData, config: Go1ForceControllerConfig | None = None, *,
+                          model_instance=None, state_port=None, plan_port=None,
+                          name: str = "go1_force_controller") -> Go1ForceController:
+    """Add a :class:`Go1ForceController` called ``name``, its ``torques`` connected to the plant's
+    actuation input; ``state_port`` / ``plan_port`` (output ports) are connected to its
+    ``estimated_state`` / ``plan`` inputs when given. Returns the controller."""
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"name must be a non-empty string, got {name!r}")
+    ctrl = builder.AddSystem(Go1ForceController(plant, legs, config, model_instance=model_instance))
+    ctrl.set_name(name)
+    mi = ctrl._trunk.model_instance() if model_instance is None else model_instance
+    builder.Connect(ctrl.torques_port, plant.get_actuation_input_port(mi))
+    if state_port is not None:
+        builder.Connect(state_port, ctrl.state_port)
+    if plan_port is not None:
+        builder.Connect(plan_port, ctrl.plan_port)
+    return ctrl
