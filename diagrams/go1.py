@@ -35,7 +35,7 @@ from cimpc_drake.systems.state_map import AddStateMap
 
 from .common import Scenario, Set3dView, add_logger
 
-__all__ = ["AddGo1StateMap", "build_go1", "build_go1_stand", "build_go1_trot", "Go1Pushes", "parse_latency",
+__all__ = ["AddGo1StateMap", "build_go1", "build_go1_stand", "build_go1_trot", "Go1Pushes",
            "push_schedule", "go1_checks", "plot_go1", "DRAKE_TIME_STEP", "ESTIMATOR_CHOICES"]
 
 DRAKE_TIME_STEP = 1e-3
@@ -66,22 +66,6 @@ def _full_positions(x_pf):
 
 
 # ----------------------------------------------------------------------------------- options
-def parse_latency(value) -> float | str | None:
-    """``off`` / None → None; ``measured`` → "measured"; a number of seconds in [0, 0.1] → float.
-    ValueError naming ``latency`` otherwise."""
-    if value is None or value == "off":
-        return None
-    if value == "measured":
-        return "measured"
-    try:
-        d = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"latency must be 'off', 'measured' or a delay in seconds, got {value!r}") from None
-    if not (math.isfinite(d) and 0.0 <= d <= 0.1):
-        raise ValueError(f"latency must be a delay in [0, 0.1] s, got {value!r}")
-    return d
-
-
 def push_schedule(kind: str, *, size: float, start: float = 2.0, interval: float = 2.0,
                   duration: float = 20.0):
     """(times, impulses (k, 3) in N·s, world frame) of a scenario's pushes: ``stand`` four
@@ -183,43 +167,6 @@ class Go1Pushes(LeafSystem):
         mc.SetProperty(self.path, "visible", True, time_in_recording=t)
 
 
-class _TemporaryJointPd(LeafSystem):
-    """TEMPORARY stand-in for the low-level force controller (issue 13 §3, w13f's), removed
-    when it lands: joint PD around the plan's full configuration at the current time (leg IK)
-    plus τ = J_legᵀ(−Rᵀ f) of the planned leg forces; clipped to the effort limits."""
-
-    def __init__(self, h: float, kp: float = 40.0, kd: float = 1.5):
-        from pydrake.common.value import AbstractValue
-
-        super().__init__()
-        self.h, self.kp, self.kd = h, kp, kd
-        self.state_port = self.DeclareVectorInputPort("estimated_state", 37)
-        self.plan_port = self.DeclareAbstractInputPort("plan", AbstractValue.Make(None))
-        self.DeclareVectorOutputPort("torques", 12, self.CalcTorques)
-
-    def CalcTorques(self, context, output) -> None:
-        from cimpc_drake.robots import go1
-        from cimpc_drake.robots.go1_kinematics import leg_jacobian
-        from cimpc_drake.robots.go1_state import full_state, quaternion_rotation
-
-        x = self.state_port.Eval(context)
-        plan = self.plan_port.Eval(context)
-        q, v = x[7:19], x[25:37]
-        if plan is None or not np.all(np.isfinite(x)):
-            tau = 30.0 * (go1.STAND_JOINTS - q) - 1.0 * v
-        else:
-            s = min(max((context.get_time() - plan.start_time) / self.h, 0.0), 1.0)
-            qd = (1 - s) * plan.q[1] + s * plan.q[2]
-            vd = (plan.q[2] - plan.q[1]) / self.h
-            xf, _ = full_state(np.concatenate([qd, vd]))
-            R = quaternion_rotation(x[:4])
-            f = plan.u[0].reshape(4, 3) / self.h
-            tau = self.kp * (xf[7:19] - q) + self.kd * (xf[25:37] - v)
-            for k in range(4):
-                tau[3 * k:3 * k + 3] += leg_jacobian(k, q[3 * k:3 * k + 3]).T @ (-R.T @ f[k])
-        output.SetFromVector(np.clip(tau, -go1.EFFORT_LIMITS, go1.EFFORT_LIMITS))
-
-
 class _NonFootContacts(LeafSystem):
     """Number of contacts with the ground that involve a body other than the four feet."""
 
@@ -304,11 +251,13 @@ class _Handles:
     estimate_log: object = None
     true_full_log: object = None
     non_foot_log: object = None
+    force_status_log: object = None
 
 
 def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, config=None, substeps=None,
               estimator: str | None = None, latency=None, pushes=None, push_duration: float = 0.1,
-              sensor_config=None, estimator_config=None, duration: float = 10.0) -> Scenario:
+              sensor_config=None, estimator_config=None, force_controller_config=None,
+              duration: float = 10.0) -> Scenario:
     """Build the Go1 closed loop tracking the shipped ``motion`` (``go1_stand`` / ``go1_trot``).
 
     Args:
@@ -320,10 +269,12 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
         substeps: LcpSimulator steps per model step h (None: the defaults').
         estimator: ``"on"`` (sensors and Kalman filter) or ``"off"`` (the plant's true state);
             None: on for the drake plant, off (the only choice) for the lcp plant.
-        latency: :func:`parse_latency` value (drake plant only).
+        latency: ``"off"`` / None, ``"measured"`` or a delay in seconds
+            (:func:`cimpc_drake.systems.latency.parse_latency`; drake plant only).
         pushes: (times, impulses (k, 3) N·s) at the body CoM (None: none).
         push_duration: seconds each push is spread over.
-        sensor_config, estimator_config: the sensors' and the filter's configs (None: defaults).
+        sensor_config, estimator_config, force_controller_config: the sensors', the filter's
+            and the force controller's configs (None: their defaults).
         duration: the scenario's default duration (s).
     """
     from cimpc_drake.robots import get_robot
@@ -341,7 +292,11 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
     if plant == "lcp" and estimator == "on":
         raise ValueError("estimator: the lcp plant is the planner's own point-foot model, without sensors "
                          "or estimator; use --plant drake for --estimator on")
-    lat = parse_latency(latency)
+    from cimpc_drake.systems.latency import parse_latency
+
+    lat = parse_latency("off" if latency is None else latency)
+    if plant == "lcp" and lat != "off":
+        raise ValueError("latency: the lcp plant applies the planner's forces directly; latency needs --plant drake")
     spec = get_robot("go1_point_foot")
     defaults = spec.defaults
     cfg = copy.deepcopy(defaults.controller) if config is None else config
@@ -416,15 +371,21 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
         else:
             state_full = mbp.get_state_output_port(mi)
             b.Connect(true_pf, ctrl.state_port)
-        plan_port = ctrl.plan_port
-        if lat is not None:
-            raise ValueError("latency: the latency-aware mode needs the latency system (issue 13 §5), "
-                             "not in this build yet")
-        low = b.AddSystem(_TemporaryJointPd(h))
-        low.set_name("go1_force_controller")
-        b.Connect(state_full, low.GetInputPort("estimated_state"))
-        b.Connect(plan_port, low.GetInputPort("plan"))
-        b.Connect(low.get_output_port(), mbp.get_actuation_input_port(mi))
+        from cimpc_drake.systems.force_plan import PlanToForcePlan
+        from cimpc_drake.systems.go1_force_controller import AddGo1ForceController, LegData
+        from cimpc_drake.systems.latency import AddPlanLatency
+        from cimpc_drake.robots import go1
+
+        to_force = b.AddSystem(PlanToForcePlan(model, h, lambda plan: plan.start_time))
+        to_force.set_name("go1_force_plan")
+        b.Connect(ctrl.plan_port, to_force.plan_port)
+        plan_port = AddPlanLatency(b, to_force.force_plan_port, lat, diagnostics_port=ctrl.diagnostics_port)
+        legs = LegData("trunk", tuple(f"{leg}_foot" for leg in go1.LEGS), go1.JOINTS, tuple(go1.STAND_JOINTS),
+                       go1_params().params.foot_mass, tuple(com))
+        low = AddGo1ForceController(b, mbp, legs, force_controller_config, model_instance=mi, state_port=state_full,
+                                    plan_port=plan_port)
+        extra["force_controller"] = low
+        handles.force_status_log = add_logger(b, low.status_port, LOG_PERIOD)
         pusher = b.AddSystem(Go1Pushes(mbp, "trunk", com, times, imps, push_duration, meshcat=meshcat))
         pusher.set_name("go1_pushes")
         b.Connect(mbp.get_state_output_port(mi), pusher.state_port)
