@@ -197,8 +197,8 @@ def go1_checks(res, ref, *, trot: bool, push_times=(), fall_height: float, end_f
     No fall: body height above ``fall_height`` (half the nominal), |pitch|, |roll| < 0.5 rad,
     no trunk or knee contact (``non_foot_contacts``: logged counts); trot resumed within
     ``resume_window`` after each push (the last 0.8 s cycle of the window: every foot's height
-    within 0.03 m RMS of the reference's and each foot lifting at least half the reference's
-    apex clearance); every foot within ``end_foot_tol`` of its reference position at the end.
+    within 0.03 m RMS of the reference's and each foot lifting at least half its reference
+    swing height); every foot within ``end_foot_tol`` of its reference position at the end.
     Returns (success, reason, figures).
     """
     t, x = res.t, res.x
@@ -224,20 +224,20 @@ def go1_checks(res, ref, *, trot: bool, push_times=(), fall_height: float, end_f
         reason = "fell: a trunk, hip, thigh or knee touched the ground"
     resumed = []
     if trot and not reason:
-        apex = float(np.max(ref.q[:, 8::3]) - np.min(ref.q[:, 8::3]))
+        apex = ref.q[:, 8::3].max(axis=0) - ref.q[:, 8::3].min(axis=0)  # each foot's swing height
         for tp in push_times:
             w = (t >= tp + resume_window - 0.8) & (t <= tp + resume_window)
             if not np.any(w) or t[-1] < tp + resume_window - 1e-6:
                 continue
             ez = q[w][:, 8::3] - qref[w][:, 8::3]
             rms = float(np.sqrt(np.mean(ez ** 2)))
-            lift = (q[w][:, 8::3].max(axis=0) - q[w][:, 8::3].min(axis=0))
-            ok = rms <= 0.03 and bool(np.all(lift >= 0.5 * apex))
+            lift = (q[w][:, 8::3].max(axis=0) - q[w][:, 8::3].min(axis=0)) / apex
+            ok = rms <= 0.03 and bool(np.all(lift >= 0.5))
             resumed.append({"push_time_s": float(tp), "foot_height_rms_m": rms,
-                            "min_lift_m": float(lift.min()), "resumed": ok})
+                            "min_lift_fraction": float(lift.min()), "resumed": ok})
             if not ok and not reason:
                 reason = (f"trot not resumed within {resume_window:g} s of the push at {tp:g} s "
-                          f"(foot height RMS {rms:.3f} m, smallest lift {lift.min():.3f} m)")
+                          f"(foot height RMS {rms:.3f} m, smallest lift {lift.min():.2f} of the reference's)")
         fig["resumed"] = resumed
     if not reason and fig["end_foot_error_m"] > end_foot_tol:
         reason = f"a foot ends {fig['end_foot_error_m']:.3f} m from its reference position (> {end_foot_tol} m)"
@@ -257,7 +257,7 @@ class _Handles:
 def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, config=None, substeps=None,
               estimator: str | None = None, latency=None, pushes=None, push_duration: float = 0.1,
               sensor_config=None, estimator_config=None, force_controller_config=None,
-              duration: float = 10.0) -> Scenario:
+              duration: float = 10.0, feedforward_only: bool = False, knot_difference: bool = True) -> Scenario:
     """Build the Go1 closed loop tracking the shipped ``motion`` (``go1_stand`` / ``go1_trot``).
 
     Args:
@@ -276,6 +276,8 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
         sensor_config, estimator_config, force_controller_config: the sensors', the filter's
             and the force controller's configs (None: their defaults).
         duration: the scenario's default duration (s).
+        feedforward_only: drive the force controller with the reference's own plan (no MPC in
+            the loop; the controller still runs, its plan unused): the low-level loop alone.
     """
     from cimpc_drake.robots import get_robot
     from cimpc_drake.robots.go1_point_foot import go1_params
@@ -355,6 +357,13 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
         tmap = AddGo1StateMap(b, name="go1_true_state_map", com_offset=com)
         b.Connect(mbp.get_state_output_port(mi), tmap.GetInputPort("plant_state"))
         true_pf = tmap.GetOutputPort("point_foot_state")
+        planner_in = ctrl.state_port
+        if knot_difference and ctrl.n_phases > 1:
+            from cimpc_drake.systems.knot_difference import AddKnotDifference
+
+            kd = AddKnotDifference(b, 18, h, ctrl.period)
+            b.Connect(kd.output_port, ctrl.state_port)
+            planner_in = kd.input_port
         if estimator == "on":
             from cimpc_drake.systems.go1_sensors import AddGo1Sensors
             from cimpc_drake.systems.legged_estimator import AddGo1StateEstimator
@@ -364,13 +373,13 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
             state_full = est.estimated_state_port
             emap = AddGo1StateMap(b, name="go1_state_map", com_offset=com)
             b.Connect(state_full, emap.GetInputPort("plant_state"))
-            b.Connect(emap.GetOutputPort("point_foot_state"), ctrl.state_port)
+            b.Connect(emap.GetOutputPort("point_foot_state"), planner_in)
             handles.estimate_log = add_logger(b, state_full, LOG_PERIOD)
             handles.true_full_log = add_logger(b, mbp.get_state_output_port(mi), LOG_PERIOD)
             extra["estimator_system"] = est
         else:
             state_full = mbp.get_state_output_port(mi)
-            b.Connect(true_pf, ctrl.state_port)
+            b.Connect(true_pf, planner_in)
         from cimpc_drake.systems.force_plan import PlanToForcePlan
         from cimpc_drake.systems.go1_force_controller import AddGo1ForceController, LegData
         from cimpc_drake.systems.latency import AddPlanLatency
@@ -380,6 +389,10 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
         to_force.set_name("go1_force_plan")
         b.Connect(ctrl.plan_port, to_force.plan_port)
         plan_port = AddPlanLatency(b, to_force.force_plan_port, lat, diagnostics_port=ctrl.diagnostics_port)
+        if feedforward_only:  # the reference's own forces, no MPC (the low-level loop alone, for comparison)
+            from cimpc_drake.systems.force_plan import AddReferencePlanSource
+
+            plan_port = AddReferencePlanSource(b, ref, model, period=ctrl.period, horizon=cfg.horizon).plan_port
         legs = LegData("trunk", tuple(f"{leg}_foot" for leg in go1.LEGS), go1.JOINTS, tuple(go1.STAND_JOINTS),
                        go1_params().params.foot_mass, tuple(com))
         low = AddGo1ForceController(b, mbp, legs, force_controller_config, model_instance=mi, state_port=state_full,
