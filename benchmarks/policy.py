@@ -31,6 +31,9 @@ from cimpc_drake.progress import SimulationProgress  # noqa: E402
 CASES = {"pushbot": ("pushbot-push", 12.0), "hopper": ("hopper-forward", 20.0),
          "quadruped": ("quadruped-forward", 20.0), "hopper3d": ("hopper3d-forward", 10.0),
          "biped": ("biped-walk", 20.0), "hopper_parkour": ("hopper-parkour", 5.3)}
+CASES["go1"] = ("go1-trot", 10.0)  # the Go1 point-foot policy at 100 Hz (Table V), on the point-foot plant
+#: builder arguments per robot (the Go1's scenarios default to the full MultibodyPlant)
+KWARGS = {"go1": {"plant": "lcp"}}
 
 
 def _split_ms(res) -> dict:
@@ -60,12 +63,12 @@ def main(argv=None) -> int:
     out = {}
     for robot in robots:
         scenario, duration = CASES[robot]
-        sc = SCENARIOS[scenario]()
+        sc = SCENARIOS[scenario](**KWARGS.get(robot, {}))
         with SimulationProgress(duration, solve_times=sc.live_solve_times, desc=f"{robot} ({scenario})",
                                 quiet=args.quiet, leave=False) as bar:
             res = run_scenario(sc, duration, monitor=bar if bar.enabled else None)
         s = res.solve_ms
-        period = sc.reference.h * 1e3
+        period = getattr(sc.controller, "period", sc.reference.h) * 1e3  # the update period
         split = _split_ms(res)
         cpu = res.diagnostic("cpu_ms")
         out[robot] = {

@@ -486,7 +486,8 @@ def plot_go1(res, sc, path: str) -> None:
             line, = ax[2].plot(res.t, res.forces[:, k], lw=0.8, label=f"{feet[k]} measured")
             ax[2].step(tp, up[:, 3 * k + 2], where="post", color=line.get_color(), ls="--", lw=0.8,
                        label=f"{feet[k]} planned")
-    ax[2].set_ylabel("vertical foot force (N)")
+    ax[2].set_ylim(-10.0, 150.0)  # touchdown impacts (1 ms spikes) clipped
+    ax[2].set_ylabel("vertical foot force (N)\nsolid: measured normal, dashed: planned")
     ax[2].legend(fontsize=6, ncol=4)
     for k in range(4):
         line, = ax[3].plot(res.t, res.x[:, 8 + 3 * k], label=feet[k])
