@@ -216,7 +216,8 @@ _STAND_Z = float(stand_configuration()[2])
 #: horizon of 4 knots (0.20 s; Table V's 0.10 s = 2 knots diverged within 3 s of trotting on the
 #: point-foot LcpSimulator at 5 ms, as did 3 knots and 2 s at the body's x-y weight of 10; on the
 #: full Go1 the trot fell within 3 s with input weights 10x these: the force controller tracks the
-#: plan's body pose, which starts at the measured state, so the stabilising is the MPC's); weights per coordinate (body position, Euler angles
+#: plan's body pose, which starts at the measured state, so the stabilising is the MPC's; with the
+#: estimator's noise the feet wandered 0.17 m in 3 s at a foot x-y weight of 3); weights per coordinate (body position, Euler angles
 #: yaw/pitch/roll, then the four feet x y z); the fall criterion of issue 13 (trunk below half
 #: its nominal height, |pitch| or |roll| off by 0.5 rad)
 DEFAULTS = RobotDefaults(
@@ -224,7 +225,7 @@ DEFAULTS = RobotDefaults(
     substeps=10,  # LcpSimulator: 5 ms steps, two per policy update
     controller=CiMpcConfig(
         horizon=4, iterations=3, kappa=2e-4,
-        q_weights=[100.0, 100.0, 30.0] + [10.0, 30.0, 30.0] + [3.0, 3.0, 10.0] * 4,
+        q_weights=[100.0, 100.0, 30.0] + [10.0, 30.0, 30.0] + [10.0, 10.0, 10.0] * 4,
         v_weights=[0.1, 0.1, 0.1] + [0.03, 0.03, 0.03] + [0.01, 0.01, 0.01] * 4,
         u_weights=[0.1, 0.1, 0.03] * 4,
         terminal=1.0,
