@@ -244,6 +244,33 @@ def go1_checks(res, ref, *, trot: bool, push_times=(), fall_height: float, end_f
     return not reason, reason, fig
 
 
+def estimation_errors(estimate, true, com_offset) -> dict:
+    """RMS errors of logged full-state estimates (rows of 37) against the plant's true states:
+    trunk position (m), trunk velocity (m/s), attitude (rad, the rotation angle between the
+    estimated and true trunk orientations), foot positions (m, the point-foot map's foot
+    centres), and the largest trunk position error (m)."""
+    from cimpc_drake.robots.go1_state import point_foot_state, quaternion_rotation
+
+    e, x = np.asarray(estimate, float), np.asarray(true, float)
+    n = min(len(e), len(x))
+    e, x = e[:n], x[:n]
+    dp = e[:, 4:7] - x[:, 4:7]
+    dv = e[:, 22:25] - x[:, 22:25]
+    ang = np.empty(n)
+    feet = np.empty((n, 12))
+    for i in range(n):
+        R = quaternion_rotation(e[i, :4]).T @ quaternion_rotation(x[i, :4])
+        ang[i] = math.acos(min(1.0, max(-1.0, 0.5 * (np.trace(R) - 1.0))))
+        feet[i] = point_foot_state(e[i], com_offset)[6:18] - point_foot_state(x[i], com_offset)[6:18]
+
+    def rms(a):
+        return float(np.sqrt(np.mean(np.sum(np.reshape(a, (n, -1, 3)) ** 2, axis=-1)))) if a.ndim > 1 else \
+            float(np.sqrt(np.mean(a ** 2)))
+
+    return {"samples": int(n), "trunk_position_rms_m": rms(dp), "trunk_position_max_m": float(np.abs(dp).max()),
+            "trunk_velocity_rms_mps": rms(dv), "attitude_rms_rad": rms(ang), "foot_position_rms_m": rms(feet)}
+
+
 # ----------------------------------------------------------------------------------- builder
 @dataclass
 class _Handles:
@@ -424,6 +451,10 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
             nfc = handles.non_foot_log.FindLog(extra["running_context"]).data()[0]
         ok, why, figs = go1_checks(res, ref, trot=trot, push_times=times, fall_height=fall_height,
                                    non_foot_contacts=nfc)
+        if handles.estimate_log is not None and "running_context" in extra:
+            ctx = extra["running_context"]
+            figs["estimation"] = estimation_errors(handles.estimate_log.FindLog(ctx).data().T,
+                                                   handles.true_full_log.FindLog(ctx).data().T, com)
         extra["checks"] = figs
         return ok, why
 
