@@ -127,20 +127,25 @@ class Go1Pushes(LeafSystem):
             self.DeclarePeriodicPublishEvent(1.0 / 32.0, 0.0, self.Draw)
 
     def _active(self, t: float):
-        hit = (t >= self.times - 1e-9) & (t < self.times + self.width - 1e-9)
-        return hit
+        return (t >= self.times - 1e-9) & (t < self.times + self.width - 1e-9)
 
-    def CalcForces(self, context, output) -> None:
+    def _force(self, F):
         from pydrake.multibody.math import SpatialForce
 
-        t = context.get_time()
-        hit = self._active(t)
         f = self._cls()
         f.body_index = self._body.index()
         f.p_BoBq_B = self._c
-        F = self.impulses[hit].sum(axis=0) / self.width if hit.any() else np.zeros(3)
         f.F_Bq_W = SpatialForce(np.zeros(3), F)
-        output.set_value([f])
+        return [f]
+
+    def CalcForces(self, context, output) -> None:
+        hit = self._active(context.get_time())
+        if not hit.any():  # no push: the same zero force every step (built once)
+            if not hasattr(self, "_zero"):
+                self._zero = self._force(np.zeros(3))
+            output.set_value(self._zero)
+            return
+        output.set_value(self._force(self.impulses[hit].sum(axis=0) / self.width))
 
     def Draw(self, context) -> None:
         """The arrow: pointing along the push, its tip at the trunk (recorded at this time)."""

@@ -39,6 +39,16 @@ NX_FULL = 37
 NX_POINT_FOOT = 36
 
 
+def _leg_constants():
+    from cimpc_drake.robots import go1
+
+    legs = ("FL", "FR", "RL", "RR")
+    return np.array([go1.HIP_OFFSET[k] for k in legs]), np.array([go1.THIGH_OFFSET[k] for k in legs])
+
+
+_HIPS, _LY = _leg_constants()
+
+
 def _com_offset(com_offset) -> np.ndarray:
     if com_offset is None:
         from cimpc_drake.robots.go1_point_foot import go1_params
@@ -128,12 +138,31 @@ def point_foot_state(x_full, com_offset=None) -> np.ndarray:
     out[18:21] = vt + np.cross(w, rc)
     E = euler_rate_matrix(th)
     out[21:24] = np.linalg.solve(E, w) if abs(math.cos(th[1])) > 1e-9 else np.nan
-    for k in range(4):
-        ql, dql = q[7 + 3 * k:10 + 3 * k], v[6 + 3 * k:9 + 3 * k]
-        rf = R @ leg_fk(k, ql)
-        out[6 + 3 * k:9 + 3 * k] = pt + rf
-        out[24 + 3 * k:27 + 3 * k] = vt + np.cross(w, rf) + R @ (leg_jacobian(k, ql) @ dql)
+    f, df = _legs(q[7:19], v[6:18])  # trunk-frame foot centres and their rates, (4, 3)
+    rf = f @ R.T
+    out[6:18] = (pt + rf).ravel()
+    out[24:36] = (vt + np.cross(w, rf) + df @ R.T).ravel()
     return out
+
+
+def _legs(joints, rates) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`leg_fk` and :func:`leg_jacobian` · rates of the four legs at once, (4, 3) each."""
+    from cimpc_drake.robots import go1
+
+    a = np.asarray(joints, dtype=float).reshape(4, 3)
+    d = np.asarray(rates, dtype=float).reshape(4, 3)
+    L1, L2 = go1.THIGH_LENGTH, go1.CALF_LENGTH
+    q1, q2, q23 = a[:, 0], a[:, 1], a[:, 1] + a[:, 2]
+    s2, c2, s23, c23 = np.sin(q2), np.cos(q2), np.sin(q23), np.cos(q23)
+    xp = -L1 * s2 - L2 * s23
+    zp = -L1 * c2 - L2 * c23
+    c, s = np.cos(q1), np.sin(q1)
+    f = _HIPS + np.column_stack([xp, _LY * c - zp * s, _LY * s + zp * c])
+    # the leg Jacobian's rows (leg_jacobian): x' rate and the hip-frame rotation by q1
+    dxp = zp * d[:, 1] - L2 * c23 * d[:, 2]
+    dzp = -xp * d[:, 1] + L2 * s23 * d[:, 2]
+    df = np.column_stack([dxp, (-_LY * s - zp * c) * d[:, 0] - s * dzp, (_LY * c - zp * s) * d[:, 0] + c * dzp])
+    return f, df
 
 
 def full_state(x_pf, com_offset=None) -> tuple[np.ndarray, bool]:
