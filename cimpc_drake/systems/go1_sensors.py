@@ -27,7 +27,6 @@ the seed and a copied Context continues the same stream. ``noise = False`` turns
 noise and the quantisation off (exact samples).
 """
 
-from __future__ import annotations
 
 import math
 import os
@@ -124,8 +123,9 @@ def _number(name: str, value, *, lo: float | None = None, hi: float | None = Non
         raise ValueError(f"{name} must be a number, got {value!r}")
     x = float(value)
     if not math.isfinite(x) or (lo is not None and x < lo) or (hi is not None and x > hi):
-        rng = f"in [{lo:g}, {hi:g}]" if lo is not None and hi is not None else f">= {lo:g}"
-        raise ValueError(f"{name} must be a finite number {rng}, got {value!r}")
+        rng = ("" if lo is None and hi is None else f" in [{lo:g}, {hi:g}]" if lo is not None and hi is not None
+               else f" >= {lo:g}" if lo is not None else f" <= {hi:g}")
+        raise ValueError(f"{name} must be a finite number{rng}, got {value!r}")
     return x
 
 

@@ -46,7 +46,6 @@ computed once in a cache entry that the periodic update then commits), so the es
 describes the plant's current state, with no step of delay.
 """
 
-from __future__ import annotations
 
 import math
 import os
