@@ -60,8 +60,9 @@ def test_default_noise_meets_the_accuracy_targets_with_mocap():
     out = rig.run(2.0)
     assert np.all(out["status"] == EstimatorStatus.OK)
     err = _state_errors(out)
+    # RMS of the error norms (the position of each foot a 3-vector)
     rms = {k: float(np.sqrt(np.mean(v ** 2 if k == "attitude" else np.sum(v ** 2, axis=1)
-                                    / (3 if k != "feet" else 12)))) for k, v in err.items()}
+                                    / (1 if k != "feet" else 4)))) for k, v in err.items()}
     assert rms["position"] <= 5e-3 and rms["velocity"] <= 0.05, rms
     assert rms["attitude"] <= 0.01 and rms["feet"] <= 5e-3, rms
     assert rms["position"] > 1e-5  # the noise is really there

@@ -21,7 +21,9 @@ filter on the translational states):
   (trunk origin position and velocity, the four foot centres). Process: the accelerometer
   rotated by the attitude estimate, minus gravity, a_W = R a_B + g, integrated as the
   plant integrates (v ← v + dt a_W, p ← p + dt v); stance feet held still (small
-  process noise, ``stance_foot_drift``), swing feet free (large, ``swing_foot_drift``).
+  process noise, ``stance_foot_drift``; the centre of a foot sphere moves as it rolls,
+  ω × r e_z, from the gyro and the encoder rates), swing feet free (large,
+  ``swing_foot_drift``).
   Measurements every tick: the foot positions relative to the trunk from leg kinematics
   of the encoders, f_i − p = R fk_i(q_enc) (all feet; the swing ones follow it); for
   stance feet the height of a foot centre on the flat ground (``stance_height_std``,
@@ -95,6 +97,9 @@ class LeggedEstimatorConfig:
         stance_height_std: noise of the pseudo-measurement "a stance foot centre is at
             ground_height + foot_radius" (m); None: not used.
         ground_height, foot_radius: the flat ground (m) and the foot sphere radius (m).
+        rolling_feet: a stance foot's centre moves as its sphere rolls on the ground,
+            ṗ_i = ω_i × (foot_radius e_z), ω_i the foot body's angular velocity from the gyro
+            and the encoder rates (else the centre is held still).
         contact_height: foot-centre clearance above the ground below which a foot is in
             contact when contact is estimated (m); it leaves contact above
             contact_height + contact_hysteresis.
@@ -120,6 +125,7 @@ class LeggedEstimatorConfig:
     stance_height_std: Optional[float] = 0.003
     ground_height: float = 0.0
     foot_radius: float = 0.02
+    rolling_feet: bool = True
     contact_height: float = 0.005
     contact_hysteresis: float = 0.005
     use_mocap: bool = True
@@ -152,8 +158,9 @@ class LeggedEstimatorConfig:
             raise ValueError(f"stance_height_std must be positive or None, got {self.stance_height_std!r}")
         _number("ground_height", self.ground_height)
         _number("contact_height", self.contact_height)
-        if not isinstance(self.use_mocap, bool):
-            raise ValueError(f"use_mocap must be a bool, got {self.use_mocap!r}")
+        for name in ("use_mocap", "rolling_feet"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
         if (not isinstance(self.max_bad_samples, (int, np.integer)) or isinstance(self.max_bad_samples, bool)
                 or self.max_bad_samples < 0):
             raise ValueError(f"max_bad_samples must be an integer >= 0, got {self.max_bad_samples!r}")
@@ -239,6 +246,9 @@ class LeggedKalmanFilter(LeafSystem):
         self._kin = plant.CreateDefaultContext()
         self._q_kin = plant.GetPositions(self._kin).copy()
         self._q_kin[self._qb] = [1, 0, 0, 0, 0, 0, 0]
+        self._v_kin = np.zeros(plant.num_velocities())
+        self._gravity = np.array(plant.gravity_field().gravity_vector())
+        self._patterns = {}  # contact pattern -> (H, z tail, R diagonal, Q) of the tick
         self._base = plant.GetBodyByName(base_body).body_frame()
         self._feet = [plant.GetFrameByName(f) for f in feet]
         nf, n = self._nf, 6 + 3 * len(feet)
@@ -293,7 +303,17 @@ class LeggedKalmanFilter(LeafSystem):
         """(nf, 3) foot centres in the base frame at joint angles ``qj``."""
         self._q_kin[self._qj] = qj
         self._plant.SetPositions(self._kin, self._q_kin)
-        return np.array([self._plant.CalcPointsPositions(self._kin, f, np.zeros(3), self._base)[:, 0]
+        # the base is at the world origin in the private context: world = base frame, and the
+        # body poses are computed once per call and cached by the plant
+        return np.array([f.CalcPoseInWorld(self._kin).translation() for f in self._feet])
+
+    def _foot_spin(self, vj, w_b) -> np.ndarray:
+        """(nf, 3) angular velocities of the foot bodies in the base frame (base turning at
+        ``w_b``, joints at ``vj``; positions as last set by :meth:`_foot_offsets`)."""
+        self._v_kin[self._vb[:3]] = w_b
+        self._v_kin[self._vj] = vj
+        self._plant.SetVelocities(self._kin, self._v_kin)
+        return np.array([self._plant.EvalBodySpatialVelocityInWorld(self._kin, f.body()).rotational()
                          for f in self._feet])
 
     def _initial_vector(self, x0) -> np.ndarray:
@@ -341,8 +361,7 @@ class LeggedKalmanFilter(LeafSystem):
     def _step_vector(self, context, s) -> np.ndarray:
         cfg, L, nf, n = self.config, self._lay, self._nf, self._n
         acc, gyr, qj, vj = self._inputs(context)
-        good = bool(np.all(np.isfinite(acc)) and np.all(np.isfinite(gyr)) and np.all(np.isfinite(qj))
-                    and np.all(np.isfinite(vj)))
+        good = math.isfinite(float(acc.sum() + gyr.sum() + qj.sum() + vj.sum()))  # inf − inf is NaN
         if s[L["primed"].start] == 0.0:  # the initial estimate describes this sample
             if good:
                 self._write_output(s, s[L["quat"]], s[L["x"]], qj, vj, gyr)
@@ -360,26 +379,19 @@ class LeggedKalmanFilter(LeafSystem):
         P = s[L["P"]].reshape(n, n)
         dt = cfg.period
         # prediction: a_W = R a_B + g, integrated as the plant does
-        a_w = R @ acc + self._plant.gravity_field().gravity_vector()
+        a_w = R @ acc + self._gravity
         x[3:6] += dt * a_w
         x[0:3] += dt * x[3:6]
         r = self._foot_offsets(qj) @ R.T  # (nf, 3) feet relative to the trunk, world frame
         contact = self._contact(context, s, x, r)
-        Q = self._Qtrunk.copy()
-        qf = np.where(contact > 0.5, self._q_stance, self._q_swing)
-        idx = 6 + np.arange(3 * nf)
-        Q[idx, idx] += np.repeat(qf, 3)
+        if cfg.rolling_feet and cfg.foot_radius > 0:  # a stance sphere rolls: ṗ_centre = ω × r e_z
+            w = self._foot_spin(vj, gyr) @ R.T
+            roll = dt * cfg.foot_radius * np.column_stack([w[:, 1], -w[:, 0], np.zeros(nf)])
+            x[6:] += (roll * (contact > 0.5)[:, None]).ravel()
+        H, z_tail, Rm, Q = self._pattern(contact)
         P = self._F @ P @ self._F.T + Q
-        # leg kinematics: f_i − p = R fk_i(q)
-        H, z = self._H, r.ravel()
-        Rm = cfg.foot_kinematics_std ** 2 * np.ones(3 * nf)
-        if cfg.stance_height_std is not None and np.any(contact > 0.5):
-            st = np.flatnonzero(contact > 0.5)
-            Hh = np.zeros((len(st), n))
-            Hh[np.arange(len(st)), 8 + 3 * st] = 1.0
-            H = np.vstack([H, Hh])
-            z = np.concatenate([z, np.full(len(st), cfg.ground_height + cfg.foot_radius)])
-            Rm = np.concatenate([Rm, np.full(len(st), cfg.stance_height_std ** 2)])
+        # leg kinematics f_i − p = R fk_i(q) (+ stance foot heights on the ground)
+        z = np.concatenate([r.ravel(), z_tail]) if len(z_tail) else r.ravel()
         y = z - H @ x
         if not np.all(np.isfinite(y)) or np.max(np.abs(y[:3 * nf])) > cfg.max_innovation:
             return self._diverged(s)
@@ -417,9 +429,30 @@ class LeggedKalmanFilter(LeafSystem):
         self._push_history(s, quat, x)
         return s
 
+    def _pattern(self, contact):
+        """(H, z tail, R diagonal, Q) for a contact pattern (cached: 2^nf patterns)."""
+        key = tuple(contact > 0.5)
+        got = self._patterns.get(key)
+        if got is None:
+            cfg, n, nf = self.config, self._n, self._nf
+            stance = np.array(key)
+            Q = self._Qtrunk.copy()
+            idx = 6 + np.arange(3 * nf)
+            Q[idx, idx] += np.repeat(np.where(stance, self._q_stance, self._q_swing), 3)
+            H, Rm, z_tail = self._H, np.full(3 * nf, cfg.foot_kinematics_std ** 2), np.zeros(0)
+            if cfg.stance_height_std is not None and stance.any():
+                st = np.flatnonzero(stance)
+                Hh = np.zeros((len(st), n))
+                Hh[np.arange(len(st)), 8 + 3 * st] = 1.0
+                H = np.vstack([H, Hh])
+                z_tail = np.full(len(st), cfg.ground_height + cfg.foot_radius)
+                Rm = np.concatenate([Rm, np.full(len(st), cfg.stance_height_std ** 2)])
+            got = self._patterns[key] = (H, z_tail, np.diag(Rm), Q)
+        return got
+
     def _update(self, x, P, H, y, Rm):
         PHt = P @ H.T
-        S = H @ PHt + np.diag(Rm)
+        S = H @ PHt + (Rm if Rm.ndim == 2 else np.diag(Rm))
         K = np.linalg.solve(S, PHt.T).T
         x = x + K @ y
         P = P - K @ S @ K.T
