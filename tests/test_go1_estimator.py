@@ -167,6 +167,8 @@ def test_bad_ports_and_arguments_name_the_field():
         Go1StateEstimator(plant, initial_state=np.zeros(30))
     with pytest.raises(TypeError, match="config"):
         Go1StateEstimator(plant, {"period": 1e-3})
+    with pytest.raises(ValueError, match="period"):
+        Go1StateEstimator(plant, LeggedEstimatorConfig(period=2e-3))
     est = b.AddSystem(Go1StateEstimator(plant))
     with pytest.raises(Exception, match="contact"):  # Drake's own size check names the port
         b.Connect(three.get_output_port(), est.contact_input_port)

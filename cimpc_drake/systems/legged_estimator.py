@@ -232,6 +232,9 @@ class LeggedKalmanFilter(LeafSystem):
         if not isinstance(cfg, LeggedEstimatorConfig):
             raise TypeError(f"config must be a LeggedEstimatorConfig, got {type(cfg).__name__}")
         cfg.validate()
+        if abs(plant.time_step() - cfg.period) > 1e-12:
+            raise ValueError(f"period: the filter runs at the plant's time step; period = {cfg.period:g} s, "
+                             f"plant time step = {plant.time_step():g} s")
         if not plant.HasBodyNamed(base_body):
             raise ValueError(f"base_body {base_body!r} is not a body of the plant")
         feet = tuple(feet)
