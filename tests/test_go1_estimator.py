@@ -134,6 +134,18 @@ def test_too_many_bad_samples_diverge():
     assert np.all(np.isfinite(out["estimate"]))
 
 
+def test_covariance_blow_up_diverges():
+    """Without mocap the position variance grows; past ``max_position_std`` the filter reports
+    DIVERGED and holds its estimate."""
+    rig = build(Go1SensorConfig(seed=1, mocap=False),
+                LeggedEstimatorConfig(use_mocap=False, position_drift=0.1, max_position_std=0.003))
+    out = rig.run(0.3)
+    st, E = out["status"][:, 0], out["estimate"]
+    first = np.flatnonzero(st == EstimatorStatus.DIVERGED)[0]
+    assert 0 < first < len(st) - 10 and np.all(st[first:] == EstimatorStatus.DIVERGED)
+    assert np.all(np.isfinite(E)) and np.all(E[first:] == E[first - 1])
+
+
 @pytest.mark.parametrize("field,value", [
     ("accelerometer_std", -1.0), ("foot_kinematics_std", 0.0), ("stance_height_std", 0.0),
     ("period", 0.0), ("max_bad_samples", -1), ("use_mocap", "yes"), ("contact_height", math.nan),
