@@ -181,6 +181,9 @@ def test_bad_ports_and_arguments_name_the_field():
         Go1StateEstimator(plant, {"period": 1e-3})
     with pytest.raises(ValueError, match="period"):
         Go1StateEstimator(plant, LeggedEstimatorConfig(period=2e-3))
+    late = AddGo1Sensors(b, plant, Go1SensorConfig(mocap_latency=0.08), name="late_sensors")
+    with pytest.raises(ValueError, match="mocap_max_delay"):
+        AddGo1StateEstimator(b, plant, late)
     est = b.AddSystem(Go1StateEstimator(plant))
     with pytest.raises(Exception, match="contact"):  # Drake's own size check names the port
         b.Connect(three.get_output_port(), est.contact_input_port)

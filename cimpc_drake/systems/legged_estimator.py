@@ -535,7 +535,12 @@ def AddGo1StateEstimator(builder, plant, sensors, config: LeggedEstimatorConfig 
     """Add a :func:`Go1StateEstimator` to ``builder`` fed by ``sensors`` (a
     :class:`~.go1_sensors.Go1Sensors`); ``contact_port``: an output port of 4 contact
     flags (the plan's schedule), None: contact is estimated."""
-    est = builder.AddSystem(Go1StateEstimator(plant, config, initial_state=initial_state))
+    est = Go1StateEstimator(plant, config, initial_state=initial_state)
+    scfg = getattr(sensors, "config", None)
+    if scfg is not None and scfg.mocap and est.config.use_mocap and scfg.mocap_latency > est.config.mocap_max_delay:
+        raise ValueError(f"mocap_max_delay ({est.config.mocap_max_delay:g} s) must cover the sensors' mocap_latency "
+                         f"({scfg.mocap_latency:g} s), else no frame could be fused")
+    est = builder.AddSystem(est)
     est.set_name(name)
     pairs = [(sensors.imu_acceleration_port, est.imu_acceleration_port),
              (sensors.imu_angular_velocity_port, est.imu_angular_velocity_port),
