@@ -166,6 +166,48 @@ def run(motion: str, mocap: bool, duration: float, push: float, seed: int, debug
             "cpu_s_per_sim_s_whole_diagram": cpu / duration}
 
 
+def errors(plant, T, E, feet_est=None) -> dict:
+    """RMS and max error norms of estimates E against true plant states T (N, 37); the feet
+    are ``feet_est`` (N, 12) or, None, the kinematic feet of E (what a state map gives)."""
+    T = T.copy()
+    T[:, :4] /= np.linalg.norm(T[:, :4], axis=1, keepdims=True)
+    feet = _true_feet(plant, T)
+    fe = _true_feet(plant, E) if feet_est is None else feet_est
+    att = 2 * np.arccos(np.clip(np.abs(np.sum(T[:, :4] * E[:, :4], axis=1) / np.linalg.norm(E[:, :4], axis=1)), 0, 1))
+    e = {"trunk_position_m": np.linalg.norm(T[:, 4:7] - E[:, 4:7], axis=1),
+         "trunk_velocity_mps": np.linalg.norm(T[:, 22:25] - E[:, 22:25], axis=1), "attitude_rad": att,
+         "foot_position_m": np.linalg.norm((feet - fe).reshape(-1, 4, 3), axis=2)}
+    return {"rms": {k: float(np.sqrt(np.mean(v ** 2))) for k, v in e.items()},
+            "max": {k: float(np.max(v)) for k, v in e.items()},
+            "final_trunk_position_error_m": float(e["trunk_position_m"][-1])}
+
+
+def cimpc_trot(duration: float, mocap: bool, seed: int) -> dict:
+    """The closed-loop CI-MPC trot (``diagrams.go1``, issue 13 integration) with the sensors and
+    this estimator in the loop, errors of the logged estimate (5 ms log) against the plant."""
+    from cimpc_drake.diagrams.common import run_scenario
+    from cimpc_drake.diagrams.go1 import build_go1, push_schedule
+
+    sc = build_go1(motion="go1_trot", name="go1-trot", plant="drake", estimator="on",
+                   pushes=push_schedule("trot", size=3.0, duration=20.0), duration=20.0,
+                   sensor_config=Go1SensorConfig(seed=seed, mocap=mocap),
+                   estimator_config=LeggedEstimatorConfig(use_mocap=mocap))
+    t0 = time.perf_counter()
+    res = run_scenario(sc, duration)
+    wall = time.perf_counter() - t0
+    ctx = sc.extra["running_context"]
+    h = sc.extra["handles"]
+    T = h.true_full_log.FindLog(ctx).data().T.copy()
+    E = h.estimate_log.FindLog(ctx).data().T.copy()
+    plant = sc.extra["estimator_system"]._plant
+    out = {"motion": "cimpc_trot", "mocap": mocap, "duration_s": res.sim_time_s, "seed": seed,
+           "scenario_success": bool(res.success), "failure_reason": res.failure_reason, "wall_s": wall,
+           "trunk_height_min_m": float(np.min(T[:, 6])), "fell": bool(np.min(T[:, 6]) < 0.5 * go1.stand_configuration()[6]),
+           "feet_from": "kinematic feet of the estimated state (what the planner's state map sees)"}
+    out.update(errors(plant, T, E))
+    return out
+
+
 def _true_feet(plant, X):
     ctx = plant.CreateDefaultContext()
     frames = [plant.GetFrameByName(f"{leg}_foot") for leg in go1.LEGS]
@@ -209,9 +251,13 @@ def main(argv=None) -> int:
     ap.add_argument("--duration-scale", type=float, default=1.0, help="scale the 10 s / 20 s runs (quick checks)")
     ap.add_argument("--push", type=float, default=3.0, help="push impulse (N·s)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--cimpc-trot", action="store_true",
+                    help="also the closed-loop CI-MPC go1-trot (needs diagrams/go1.py of the integration)")
+    ap.add_argument("--only-cimpc-trot", action="store_true", help="only the closed-loop CI-MPC go1-trot")
     args = ap.parse_args(argv)
     rows = []
-    for motion, dur in (("stand_pushes", 10.0), ("trot_replay", 20.0)):
+    args.cimpc_trot |= args.only_cimpc_trot
+    for motion, dur in (() if args.only_cimpc_trot else (("stand_pushes", 10.0), ("trot_replay", 20.0))):
         for mocap in (True, False):
             r = run(motion, mocap, dur * args.duration_scale, args.push, args.seed)
             rows.append(r)
@@ -221,6 +267,15 @@ def main(argv=None) -> int:
                   f"{1e3 * r['final_trunk_position_error_m']:6.2f} mm  fell={r['fell']}  stance-foot speed mean "
                   f"{r['true_stance_foot_speed_mps']['mean']:.3f} m/s  contact agreement "
                   f"{r['contact_estimate_agreement']:.2f}", flush=True)
+    if args.cimpc_trot:
+        for mocap in (True, False):
+            r = cimpc_trot(20.0 * args.duration_scale, mocap, args.seed)
+            rows.append(r)
+            print(f"cimpc_trot    mocap={str(mocap):5s} pos {1e3 * r['rms']['trunk_position_m']:6.2f} mm  "
+                  f"vel {r['rms']['trunk_velocity_mps']:.4f} m/s  att {r['rms']['attitude_rad']:.5f} rad  "
+                  f"feet {1e3 * r['rms']['foot_position_m']:5.2f} mm  final pos err "
+                  f"{1e3 * r['final_trunk_position_error_m']:6.2f} mm  success={r['scenario_success']} "
+                  f"{r['failure_reason']}", flush=True)
     cost = tick_cost()
     print(f"per tick: estimator {cost['estimator_step_us']:.0f} us, sensors update {cost['sensors_update_us']:.0f} us")
     out = {"benchmark": "go1_estimator", "sensor_config": Go1SensorConfig().as_dict(),
