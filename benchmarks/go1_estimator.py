@@ -204,7 +204,11 @@ def cimpc_trot(duration: float, mocap: bool, seed: int) -> dict:
            "scenario_success": bool(res.success), "failure_reason": res.failure_reason, "wall_s": wall,
            "trunk_height_min_m": float(np.min(T[:, 6])), "fell": bool(np.min(T[:, 6]) < 0.5 * go1.stand_configuration()[6]),
            "feet_from": "kinematic feet of the estimated state (what the planner's state map sees)"}
-    out.update(errors(plant, T, E))
+    low = np.flatnonzero(T[:, 6] < 0.5 * go1.stand_configuration()[6])
+    out["fall_time_s"] = float(low[0] * duration / max(len(T) - 1, 1)) if len(low) else None
+    up = slice(0, low[0]) if len(low) else slice(None)  # the errors while standing or trotting
+    out.update(errors(plant, T[up], E[up]))
+    out["errors_over"] = "the run" if not len(low) else "the run until the fall"
     return out
 
 
