@@ -22,6 +22,7 @@ attitude (rotation angle, rad), foot position (m, over the four feet), joint vel
 """
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -94,7 +95,8 @@ def trot_knots():
     return q, ref.h
 
 
-def run(motion: str, mocap: bool, duration: float, push: float, seed: int, debug: dict | None = None) -> dict:
+def run(motion: str, mocap: bool, duration: float, push: float, seed: int, debug: dict | None = None,
+        overrides: str | None = None) -> dict:
     b = DiagramBuilder()
     plant, _, mi = add_robot_plant(b, go1.SPEC, time_step=DT, discrete_contact_approximation="sap")
     sensors = AddGo1Sensors(b, plant, Go1SensorConfig(seed=seed, mocap=mocap))
@@ -108,7 +110,7 @@ def run(motion: str, mocap: bool, duration: float, push: float, seed: int, debug
         pd = b.AddSystem(JointPd(60.0, 2.0))
         q0 = go1.stand_configuration()
     x0 = np.concatenate([q0, np.zeros(18)])
-    est = AddGo1StateEstimator(b, plant, sensors, LeggedEstimatorConfig(use_mocap=mocap), initial_state=x0)
+    est = AddGo1StateEstimator(b, plant, sensors, _estimator_config(mocap, overrides), initial_state=x0)
     b.Connect(plant.get_state_output_port(), pd.x)
     b.Connect(pd.get_output_port(), plant.get_actuation_input_port(mi))
     times = np.arange(1, 5) * 2.0 if motion == "stand_pushes" else np.arange(2.0, duration, 2.0)
@@ -141,9 +143,7 @@ def run(motion: str, mocap: bool, duration: float, push: float, seed: int, debug
     fell = bool(np.min(T[:, 6]) < 0.5 * go1.stand_configuration()[6])
     # how still the feet really are in stance (the filter's model): horizontal speed of the
     # foot centres while touching (centre below radius + 0.5 mm); it includes rolling
-    touch = feet[:, 2::3] < go1.FOOT_RADIUS + 5e-4
-    vxy = np.linalg.norm(np.diff(feet.reshape(-1, 4, 3)[:, :, :2], axis=0), axis=2) / DT
-    stance_speed = vxy[touch[1:] & touch[:-1]]
+    stance_speed, touch = stance_foot_speed(feet, DT)
     contact_agree = float(np.mean((d["contact"] > 0.5) == touch))
     # per-tick cost of the sensors and the estimator: their calc methods timed in isolation
     if debug is not None:
@@ -160,9 +160,7 @@ def run(motion: str, mocap: bool, duration: float, push: float, seed: int, debug
             "status_ok_fraction": float(np.mean(d["status"][:, 0] == EstimatorStatus.OK)),
             "stance_fraction": float(np.mean(d["contact"])),
             "contact_estimate_agreement": contact_agree,
-            "true_stance_foot_speed_mps": {"median": float(np.median(stance_speed)),
-                                           "mean": float(np.mean(stance_speed)),
-                                           "p95": float(np.percentile(stance_speed, 95))},
+            "true_stance_foot_speed_mps": stance_speed,
             "cpu_s_per_sim_s_whole_diagram": cpu / duration}
 
 
@@ -182,7 +180,12 @@ def errors(plant, T, E, feet_est=None) -> dict:
             "final_trunk_position_error_m": float(e["trunk_position_m"][-1])}
 
 
-def cimpc_trot(duration: float, mocap: bool, seed: int) -> dict:
+def _estimator_config(mocap: bool, overrides: str | None) -> LeggedEstimatorConfig:
+    base = LeggedEstimatorConfig.from_yaml(overrides) if overrides else LeggedEstimatorConfig()
+    return dataclasses.replace(base, use_mocap=mocap and base.use_mocap)
+
+
+def cimpc_trot(duration: float, mocap: bool, seed: int, overrides: str | None = None) -> dict:
     """The closed-loop CI-MPC trot (``diagrams.go1``, issue 13 integration) with the sensors and
     this estimator in the loop, errors of the logged estimate (5 ms log) against the plant."""
     from cimpc_drake.diagrams.common import run_scenario
@@ -191,7 +194,7 @@ def cimpc_trot(duration: float, mocap: bool, seed: int) -> dict:
     sc = build_go1(motion="go1_trot", name="go1-trot", plant="drake", estimator="on",
                    pushes=push_schedule("trot", size=3.0, duration=20.0), duration=20.0,
                    sensor_config=Go1SensorConfig(seed=seed, mocap=mocap),
-                   estimator_config=LeggedEstimatorConfig(use_mocap=mocap))
+                   estimator_config=_estimator_config(mocap, overrides))
     t0 = time.perf_counter()
     res = run_scenario(sc, duration)
     wall = time.perf_counter() - t0
@@ -208,8 +211,19 @@ def cimpc_trot(duration: float, mocap: bool, seed: int) -> dict:
     out["fall_time_s"] = float(low[0] * duration / max(len(T) - 1, 1)) if len(low) else None
     up = slice(0, low[0]) if len(low) else slice(None)  # the errors while standing or trotting
     out.update(errors(plant, T[up], E[up]))
+    out["true_stance_foot_speed_mps"] = stance_foot_speed(_true_feet(plant, T[up]),
+                                                          duration / max(len(T) - 1, 1))[0]
     out["errors_over"] = "the run" if not len(low) else "the run until the fall"
     return out
+
+
+def stance_foot_speed(feet, dt):
+    """Statistics of the true horizontal speed of the foot centres while touching the ground
+    (centre below radius + 0.5 mm; rolling included), and the touching flags (N, 4)."""
+    touch = feet[:, 2::3] < go1.FOOT_RADIUS + 5e-4
+    vxy = np.linalg.norm(np.diff(feet.reshape(-1, 4, 3)[:, :, :2], axis=0), axis=2) / dt
+    v = vxy[touch[1:] & touch[:-1]]
+    return {"median": float(np.median(v)), "mean": float(np.mean(v)), "p95": float(np.percentile(v, 95))}, touch
 
 
 def _true_feet(plant, X):
@@ -257,13 +271,15 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--cimpc-trot", action="store_true",
                     help="also the closed-loop CI-MPC go1-trot (needs diagrams/go1.py of the integration)")
+    ap.add_argument("--estimator-config", metavar="YAML", help="estimator settings (file or YAML text)")
+    ap.add_argument("--no-mocap-only", action="store_true", help="only the runs without motion capture")
     ap.add_argument("--only-cimpc-trot", action="store_true", help="only the closed-loop CI-MPC go1-trot")
     args = ap.parse_args(argv)
     rows = []
     args.cimpc_trot |= args.only_cimpc_trot
     for motion, dur in (() if args.only_cimpc_trot else (("stand_pushes", 10.0), ("trot_replay", 20.0))):
-        for mocap in (True, False):
-            r = run(motion, mocap, dur * args.duration_scale, args.push, args.seed)
+        for mocap in ((False,) if args.no_mocap_only else (True, False)):
+            r = run(motion, mocap, dur * args.duration_scale, args.push, args.seed, overrides=args.estimator_config)
             rows.append(r)
             print(f"{motion:13s} mocap={str(mocap):5s} pos {1e3 * r['rms']['trunk_position_m']:6.2f} mm  "
                   f"vel {r['rms']['trunk_velocity_mps']:.4f} m/s  att {r['rms']['attitude_rad']:.5f} rad  "
@@ -272,18 +288,19 @@ def main(argv=None) -> int:
                   f"{r['true_stance_foot_speed_mps']['mean']:.3f} m/s  contact agreement "
                   f"{r['contact_estimate_agreement']:.2f}", flush=True)
     if args.cimpc_trot:
-        for mocap in (True, False):
-            r = cimpc_trot(20.0 * args.duration_scale, mocap, args.seed)
+        for mocap in ((False,) if args.no_mocap_only else (True, False)):
+            r = cimpc_trot(20.0 * args.duration_scale, mocap, args.seed, args.estimator_config)
             rows.append(r)
             print(f"cimpc_trot    mocap={str(mocap):5s} pos {1e3 * r['rms']['trunk_position_m']:6.2f} mm  "
                   f"vel {r['rms']['trunk_velocity_mps']:.4f} m/s  att {r['rms']['attitude_rad']:.5f} rad  "
                   f"feet {1e3 * r['rms']['foot_position_m']:5.2f} mm  final pos err "
-                  f"{1e3 * r['final_trunk_position_error_m']:6.2f} mm  success={r['scenario_success']} "
+                  f"{1e3 * r['final_trunk_position_error_m']:6.2f} mm  stance-foot speed mean "
+                  f"{r['true_stance_foot_speed_mps']['mean']:.3f} m/s  fall {r['fall_time_s']}  success={r['scenario_success']} "
                   f"{r['failure_reason']}", flush=True)
     cost = tick_cost()
     print(f"per tick: estimator {cost['estimator_step_us']:.0f} us, sensors update {cost['sensors_update_us']:.0f} us")
     out = {"benchmark": "go1_estimator", "sensor_config": Go1SensorConfig().as_dict(),
-           "estimator_config": LeggedEstimatorConfig().as_dict(), "runs": rows, "tick_cost": cost,
+           "estimator_config": _estimator_config(True, args.estimator_config).as_dict(), "runs": rows, "tick_cost": cost,
            "note": "stand_pushes and trot_replay are joint-PD motions on the true state (no CI-MPC); "
                    "RMS of error norms against the plant's true state"}
     if args.json:
