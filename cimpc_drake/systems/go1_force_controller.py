@@ -46,8 +46,8 @@ Ports:
                                reason (:class:`Reason`), plan age (s, −1 without a plan),
                                saturated joints, stance legs, update CPU time (ms).
 
-All three outputs are state (zero-order hold of the last 1 kHz update: no direct
-feedthrough, as on hardware the torques of a tick go out at the next).
+All three outputs are read from discrete state (zero-order hold of the last 1 kHz update:
+no direct feedthrough; as on hardware, the torques of a tick go out until the next).
 
 Robot data the plant does not carry (the foot frames, the stand, the point-foot
 model's foot mass and body CoM offset) is handed in as :class:`LegData` (systems
@@ -67,7 +67,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from cimpc_drake.contact.point_foot import GRAVITY, euler_rotation, euler_rotation_derivatives
+from cimpc_drake.contact.point_foot import GRAVITY, euler_rotation
 from cimpc_drake.systems.force_plan import ForcePlan
 
 __all__ = ["Go1ForceControllerConfig", "LegData", "Go1ForceController", "AddGo1ForceController", "Reason",
@@ -228,6 +228,10 @@ class LegData:
         object.__setattr__(self, "foot_mass", _number("foot_mass", self.foot_mass))
 
 
+def _cross(a, b) -> np.ndarray:
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 class _Active:
     """The plan in use and what was derived from it once (the stance targets)."""
 
@@ -301,6 +305,8 @@ class Go1ForceController(LeafSystem):
         self._kb, self._db = np.asarray(cfg.body_kp, float), np.asarray(cfg.body_kd, float)
         self._ka, self._da = np.asarray(cfg.attitude_kp, float), np.asarray(cfg.attitude_kd, float)
         self._vfloat = trunk.floating_velocities_start_in_v()
+        self._leg_rows = np.arange(4)[:, None]
+        self._eye3, self._eye6_reg = np.eye(3), 1e-6 * np.eye(6)
         self._ksw, self._dsw = np.asarray(cfg.swing_kp, float), np.asarray(cfg.swing_kd, float)
         self._ksafe = np.tile(np.asarray(cfg.safe_kp, float), 4)
         self._dsafe = np.tile(np.asarray(cfg.safe_kd, float), 4)
@@ -313,16 +319,28 @@ class Go1ForceController(LeafSystem):
 
         self.state_port = self.DeclareVectorInputPort("estimated_state", self.nx)
         self.plan_port = self.DeclareAbstractInputPort("plan", AbstractValue.Make(None))
-        self._tau = self.DeclareDiscreteState(BasicVector(self._to_actuation(self._tau_stand)))
-        self._forces = self.DeclareDiscreteState(BasicVector(np.tile(self._lambda_stand, 4)))
-        self._status = self.DeclareDiscreteState(BasicVector(np.array([SAFE, Reason.NO_PLAN, -1, 0, 0, 0], float)))
+        # one discrete group (torques, commanded forces, status): one state write per tick
+        self._sl_tau, self._sl_lam = slice(0, self.na), slice(self.na, self.na + 12)
+        self._sl_status = slice(self.na + 12, self.na + 12 + len(STATUS))
+        out0 = np.concatenate([self._to_actuation(self._tau_stand), np.tile(self._lambda_stand, 4),
+                               [SAFE, Reason.NO_PLAN, -1, 0, 0, 0]])
+        self._out = self.DeclareDiscreteState(BasicVector(out0))
         self._active = self.DeclareAbstractState(AbstractValue.Make(None))
-        self.torques_port = self.DeclareStateOutputPort("torques", self._tau)
-        self.commanded_forces_port = self.DeclareStateOutputPort("commanded_forces", self._forces)
-        self.status_port = self.DeclareStateOutputPort("status", self._status)
+        ticket = {self.discrete_state_ticket(self._out)}
+        self.torques_port = self.DeclareVectorOutputPort("torques", self.na, self._output(self._sl_tau),
+                                                         prerequisites_of_calc=ticket)
+        self.commanded_forces_port = self.DeclareVectorOutputPort("commanded_forces", 12, self._output(self._sl_lam),
+                                                                  prerequisites_of_calc=ticket)
+        self.status_port = self.DeclareVectorOutputPort("status", len(STATUS), self._output(self._sl_status),
+                                                        prerequisites_of_calc=ticket)
         self.DeclarePeriodicUnrestrictedUpdateEvent(cfg.period, 0.0, self.Update)
 
     # ------------------------------------------------------------------ helpers
+    def _output(self, sl: slice):
+        def calc(context, output):
+            output.SetFromVector(context.get_discrete_state(self._out).get_value()[sl])
+        return calc
+
     def _to_actuation(self, tau_legs: np.ndarray) -> np.ndarray:
         out = np.zeros(self.na)
         out[self._slots] = tau_legs
@@ -364,79 +382,92 @@ class Go1ForceController(LeafSystem):
         position and the attitude towards the plan's, distributed by least squares over the
         stance feet (min ‖Δλ‖ with Σ Δλ_i = F, Σ r_i × Δλ_i = M)."""
         out = np.zeros((4, 3))
-        idx = np.flatnonzero(stance)
-        if idx.size == 0:
+        n = int(stance.sum())
+        if n == 0:
             return out
         c_W = R @ self._com
-        p_com, v_com = p_trunk + c_W, v_trunk + np.cross(omega, c_W)
-        theta, theta_dot = q_pf[3:6], v_pf[3:6]
-        R_des = euler_rotation(theta)
-        dR = euler_rotation_derivatives(theta) @ theta_dot  # Ṙ = Σ ∂R/∂θ_i θ̇_i
-        W_des = dR @ R_des.T  # [ω_des]×
-        omega_des = np.array([W_des[2, 1], W_des[0, 2], W_des[1, 0]])
-        E = R_des @ R.T
+        p_com = p_trunk + c_W
+        v_com = v_trunk + _cross(omega, c_W)
+        a, b, _ = q_pf[3:6]
+        da, db, dc = v_pf[3:6]
+        ca, sa, cb, sb = math.cos(a), math.sin(a), math.cos(b), math.sin(b)
+        # ω of R = R_z(a) R_y(b) R_x(c): e_z ȧ + R_z e_y ḃ + R_z R_y e_x ċ (world)
+        omega_des = np.array([-sa * db + ca * cb * dc, ca * db + sa * cb * dc, da - sb * dc])
+        E = euler_rotation(q_pf[3:6]) @ R.T
         e_att = 0.5 * np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])  # world rotation error
-        F = self._kb * (q_pf[:3] - p_com) + self._db * (v_pf[:3] - v_com)
-        M = R @ (self._ka * (R.T @ e_att) + self._da * (R.T @ (omega_des - omega)))
-        n = idx.size
-        G = np.zeros((6, 3 * n))
-        for j, i in enumerate(idx):
-            r = feet_W[i] - p_com
-            G[:3, 3 * j:3 * j + 3] = np.eye(3)
-            G[3:, 3 * j:3 * j + 3] = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
-        A = G @ G.T + 1e-6 * np.eye(6)
-        out[idx] = (G.T @ np.linalg.solve(A, np.concatenate([F, M]))).reshape(n, 3)
+        wrench = np.empty(6)
+        wrench[:3] = self._kb * (q_pf[:3] - p_com) + self._db * (v_pf[:3] - v_com)
+        wrench[3:] = R @ (self._ka * (e_att @ R) + self._da * ((omega_des - omega) @ R))
+        r = feet_W[stance] - p_com  # (n, 3)
+        # G = [I … I; [r_1]× … [r_n]×]; G Gᵀ = [[n I, −[Σr]×], [[Σr]×, Σ (|r|² I − r rᵀ)]]
+        x, y, z = r.sum(axis=0)
+        S = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+        A = self._eye6_reg.copy()
+        A[:3, :3] += n * self._eye3
+        A[:3, 3:] = S.T
+        A[3:, :3] = S
+        A[3:, 3:] += self._eye3 * float(np.sum(r * r)) - r.T @ r
+        sol = np.linalg.solve(A, wrench)
+        m = sol[3:]
+        # Δλ_i = y_F + [r_i]×ᵀ y_M = y_F − r_i × y_M
+        d = np.empty_like(r)
+        d[:, 0] = sol[0] - (r[:, 1] * m[2] - r[:, 2] * m[1])
+        d[:, 1] = sol[1] - (r[:, 2] * m[0] - r[:, 0] * m[2])
+        d[:, 2] = sol[2] - (r[:, 0] * m[1] - r[:, 1] * m[0])
+        out[stance] = d
         return out
 
     def _cone(self, lam: np.ndarray) -> np.ndarray:
-        """λ projected into the friction cone (pushing, |λ_xy| ≤ μ λ_z), by scaling the tangential part."""
-        if lam[2] <= 0.0:
-            return np.zeros(3)
-        t = math.hypot(lam[0], lam[1])
-        cap = self.config.friction * lam[2]
-        if t > cap:
-            lam = np.array([lam[0] * cap / t, lam[1] * cap / t, lam[2]])
-        return lam
+        """(4, 3) forces projected into the friction cone (pushing, |λ_xy| ≤ μ λ_z), by scaling the
+        tangential part (a force that pulls becomes zero)."""
+        lz = np.maximum(lam[:, 2], 0.0)
+        t = np.hypot(lam[:, 0], lam[:, 1])
+        cap = self.config.friction * lz
+        scale = np.where(t > cap, cap / np.maximum(t, 1e-300), 1.0)
+        out = lam * scale[:, None]
+        out[:, 2] = lz
+        return out
 
     def _normal(self, x, active: _Active, t: float):
-        """Torques (leg order), commanded ground forces (12), stance legs."""
+        """Torques (leg order), commanded ground forces (12), stance legs (vectorised over the legs)."""
         p, ctx = self._plant, self._ctx
         plan = active.plan
         k, a = plan.step_at(t)
         q_pf, v_pf, f, stance = plan.sample(t)
         r0, r1 = active.r_trunk[k], active.r_trunk[k + 1]
-        r_des = r0 + a * (r1 - r0)
-        rd_des = (r1 - r0) / plan.h if (t - plan.time) < plan.duration else np.zeros((4, 3))
         p.SetPositionsAndVelocities(ctx, x)
         v = x[self._nq:]
-        omega, v_trunk = v[self._vfloat:self._vfloat + 3], v[self._vfloat + 3:self._vfloat + 6]
+        vs = self._vfloat
+        omega, v_trunk = v[vs:vs + 3], v[vs + 3:vs + 6]
         tau = -p.CalcGravityGeneralizedForces(ctx)[self._vj]
         X = p.EvalBodyPoseInWorld(ctx, self._trunk)
         R, p_trunk = X.rotation().matrix(), X.translation()
-        W = p.world_frame()
-        J = [p.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kV, fr, self._zero3, W, W)
-             for fr in self._feet]
-        feet_W = np.array([p.CalcPointsPositions(ctx, fr, self._zero3, W)[:, 0] for fr in self._feet])
-        dlam = self._balance(q_pf, v_pf, R, p_trunk, omega, v_trunk, feet_W, stance)
-        lam_out = np.zeros(12)
-        for i in range(4):
-            sl = slice(3 * i, 3 * i + 3)
-            Jj = J[i][:, self._vj_leg[i]]
-            lam = f[sl] + self._mfg
-            if stance[i]:
-                lam = self._cone(lam + dlam[i])
-                r_B = R.T @ (feet_W[i] - p_trunk)
-                rd_B = R.T @ (Jj @ v[self._vj_leg[i]])
-                F_B = self._kst * (r_des[i] - r_B) + self._dst * (rd_des[i] - rd_B)
-                tau[sl] += Jj.T @ (R @ F_B - lam)
-                lam_out[sl] = lam
-            else:
-                F_W = self._ksw * (q_pf[6 + 3 * i:9 + 3 * i] - feet_W[i]) + self._dsw * (
-                    v_pf[6 + 3 * i:9 + 3 * i] - J[i] @ v)
-                if self.config.swing_feedforward:
-                    F_W = F_W - lam
-                tau[sl] += Jj.T @ F_W
-        return tau, lam_out, int(np.count_nonzero(stance))
+        W, z3, kV = p.world_frame(), self._zero3, JacobianWrtVariable.kV
+        J = np.array([p.CalcJacobianTranslationalVelocity(ctx, kV, fr, z3, W, W) for fr in self._feet])  # (4, 3, nv)
+        feet_W = np.array([p.CalcPointsPositions(ctx, fr, z3, W)[:, 0] for fr in self._feet])
+        Jj = J[self._leg_rows, :, self._vj_leg].transpose(0, 2, 1)  # (4, 3, 3): joint columns per leg
+        lam = f.reshape(4, 3) + self._mfg
+        lam_st = self._cone(lam + self._balance(q_pf, v_pf, R, p_trunk, omega, v_trunk, feet_W, stance))
+        # force each leg applies to its foot (τ = Jᵀ F): stance −λ + trunk-frame spring; swing PD (− λ)
+        qd_leg = v[self._vj_leg]  # (4, 3)
+        foot_rel_v = np.einsum("kij,kj->ki", Jj, qd_leg)  # foot velocity relative to the trunk, world
+        F = np.zeros((4, 3))
+        if stance.any():
+            r_des = r0 + a * (r1 - r0)
+            rd_des = (r1 - r0) / plan.h if (t - plan.time) < plan.duration else np.zeros((4, 3))
+            r_B = (feet_W - p_trunk) @ R
+            F_B = self._kst * (r_des - r_B) + self._dst * (rd_des - foot_rel_v @ R)
+            F[stance] = (F_B @ R.T - lam_st)[stance]
+        swing = ~stance
+        if swing.any():
+            p_des, v_des = q_pf[6:18].reshape(4, 3), v_pf[6:18].reshape(4, 3)
+            F_sw = self._ksw * (p_des - feet_W) + self._dsw * (v_des - J @ v)
+            if self.config.swing_feedforward:
+                F_sw = F_sw - lam
+            F[swing] = F_sw[swing]
+        tau += np.einsum("kij,ki->kj", Jj, F).reshape(12)
+        lam_out = np.where(stance[:, None], lam_st, 0.0).reshape(12)
+        return tau, lam_out, int(stance.sum())
 
     # ------------------------------------------------------------------ update
     def Update(self, context, state) -> None:
@@ -472,12 +503,12 @@ class Go1ForceController(LeafSystem):
             tau, lam = self._safe(x), np.tile(self._lambda_stand, 4)
         lim = self.effort_limits
         saturated = int(np.count_nonzero(np.abs(tau) > lim))
-        tau = np.clip(tau, -lim, lim)
-        state.get_mutable_discrete_state(self._tau).SetFromVector(self._to_actuation(tau))
-        state.get_mutable_discrete_state(self._forces).SetFromVector(lam)
-        status = [NORMAL if reason == Reason.OK else SAFE, int(reason), age if math.isfinite(age) else -1.0,
-                  saturated, stance_legs, 1e3 * (_time.thread_time() - c0)]
-        state.get_mutable_discrete_state(self._status).SetFromVector(np.array(status, dtype=float))
+        out = np.empty(self._sl_status.stop)
+        out[self._slots] = np.clip(tau, -lim, lim)
+        out[self._sl_lam] = lam
+        out[self._sl_status] = (NORMAL if reason == Reason.OK else SAFE, int(reason), age if math.isfinite(age) else -1.0,
+                                saturated, stance_legs, 1e3 * (_time.thread_time() - c0))
+        state.get_mutable_discrete_state(self._out).SetFromVector(out)
 
 
 def AddGo1ForceController(builder, plant, legs: LegData, config: Go1ForceControllerConfig | None = None, *,
