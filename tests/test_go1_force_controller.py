@@ -109,9 +109,31 @@ class PlanFault(LeafSystem):
             out.set_value(None)
 
 
-def build(legs, reference, model, *, config=None, state_fault=None, plan_fault=None, plan=True, latency=None):
+class TrunkPushes(LeafSystem):
+    """Generalised force on the trunk's translational entries: impulses (N·s, world) over 20 ms."""
+
+    def __init__(self, nv, v_start, pushes):
+        super().__init__()
+        self._nv, self._vs, self._pushes = nv, v_start, [(t, np.asarray(j, float)) for t, j in pushes]
+        self.DeclareVectorOutputPort("f", nv, self.Calc)
+
+    def Calc(self, context, out):
+        f = np.zeros(self._nv)
+        t = context.get_time()
+        for t0, j in self._pushes:
+            if t0 <= t < t0 + 0.02 - 1e-9:
+                f[self._vs + 3:self._vs + 6] += j / 0.02
+        out.SetFromVector(f)
+
+
+def build(legs, reference, model, *, config=None, state_fault=None, plan_fault=None, plan=True, latency=None,
+          pushes=()):
     b = DiagramBuilder()
     plant, sg, mi = add_robot_plant(b, go1.SPEC, time_step=1e-3, discrete_contact_approximation="sap")
+    if pushes:
+        trunk = plant.GetBodyByName("trunk")
+        push = b.AddSystem(TrunkPushes(plant.num_velocities(), trunk.floating_velocities_start_in_v(), pushes))
+        b.Connect(push.get_output_port(), plant.get_applied_generalized_force_input_port())
     state = plant.get_state_output_port(mi)
     if state_fault is not None:
         f = b.AddSystem(StateFault(plant.num_multibody_states(), *state_fault))
@@ -254,6 +276,27 @@ def test_stand_holds_and_commanded_forces_are_the_measured_ones(legs, stand, mod
     cmd = out["cmd"][-1].reshape(4, 3)
     assert out["x"][-1, 6] > 0.9 * z0  # the springs hold it
     assert (np.linalg.norm(meas - cmd, axis=1) / np.linalg.norm(cmd, axis=1)).min() > 0.3
+
+
+def test_stand_survives_3_Ns_pushes_forward_and_sideways(legs, stand, model):
+    """The issue's push size (3 N·s, 0.23 m/s on 13 kg) forward at 0.3 s and sideways at 0.9 s, the
+    stand reference's plans (no MPC): the balance feedback brings the trunk back within 1 cm, level,
+    no torque saturated. Contrast: with the balance gains at zero (the plan's forces alone) the
+    robot does not come back."""
+    pushes = [(0.3, [3.0, 0.0, 0.0]), (0.9, [0.0, 3.0, 0.0])]
+    sim, plant, mi, fc, logs = build(legs, stand, model, pushes=pushes)
+    out = run(sim, logs, 1.6)
+    x, t = out["x"], out["x_t"]
+    moved = np.abs(x[:, 4:6] - x[0, 4:6])
+    assert moved[(t > 0.3) & (t < 0.9), 0].max() > 0.005 and moved[t > 0.9, 1].max() > 0.005  # pushed
+    assert np.linalg.norm(x[-1, 4:6] - x[0, 4:6]) < 0.01 and np.abs(attitude(x)).max() < 0.05
+    assert x[:, 6].min() > 0.9 * x[0, 6] and status_entry(out["status"], "saturated").max() == 0
+
+    off = Go1ForceControllerConfig(body_kp=[0, 0, 0], body_kd=[0, 0, 0], attitude_kp=[0, 0, 0],
+                                   attitude_kd=[0, 0, 0])
+    sim, plant, mi, fc, logs = build(legs, stand, model, config=off, pushes=pushes)
+    x = run(sim, logs, 1.6)["x"]
+    assert np.linalg.norm(x[-1, 4:6] - x[0, 4:6]) > 0.05 or x[:, 6].min() < 0.5 * x[0, 6]
 
 
 def lift_reference(h=0.05, lift=0.06, shift=(-0.035, -0.025)) -> Reference:

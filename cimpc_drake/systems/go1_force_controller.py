@@ -17,12 +17,15 @@ J_i the joint columns of the foot point's world-frame translational Jacobian and
 g_i the leg's rows of the gravity generalised force (Drake's sign: M v̇ + C = g + τ).
 Every leg gets this feed-forward with λ_i = f_i + m_f g e_z (stance: the ground
 force it asks for; swing: the plan's foot acceleration m_f p̈ = −f − m_f g e_z, with
-``swing_feedforward``), plus feedback:
+``swing_feedforward``), plus feedback between policy updates:
 
-* stance legs: a Cartesian spring-damper on the foot position relative to the
-  trunk, in the trunk frame, towards the plan's (from the planned body pose and
-  feet): the stance feet are on the ground, so this holds the body pose the plan
-  wants between policy updates;
+* stance legs, balance: a PD on the body CoM position and attitude towards the
+  plan's gives a corrective body wrench (F, M), distributed over the stance feet
+  by least squares (min ‖Δλ‖ subject to Σ Δλ_i = F, Σ r_i × Δλ_i = M, as the
+  MIT Cheetah's balance controller); the corrected λ_i is kept in the friction
+  cone. Optionally (``stance_kp``, default off) a Cartesian spring on each stance
+  foot's position relative to the trunk. With the feedback gains at zero the
+  stance torque is exactly τ = −J_iᵀ(f_i + m_f g) − g_i, the paper's J_legᵀ f;
 * swing legs: a Cartesian spring-damper in the world frame towards the planned
   foot position and velocity.
 
@@ -203,6 +206,12 @@ class LegData:
         stand_joints: 12 joint angles of the nominal stand (the safe mode's target).
         foot_mass: m_f of the point-foot model (kg).
         com_offset: the point-foot body coordinate (its CoM) in the trunk frame (m).
+
+    For the Go1 (``robots.go1``, ``robots.go1_point_foot``)::
+
+        d = go1_params()
+        LegData("trunk", tuple(f"{leg}_foot" for leg in go1.LEGS), go1.JOINTS,
+                tuple(go1.STAND_JOINTS), d.params.foot_mass, d.com_offset)
     """
 
     trunk_body: str
