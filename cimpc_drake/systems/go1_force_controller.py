@@ -459,7 +459,7 @@ class Go1ForceController(LeafSystem):
         lam_st = self._cone(lam + self._balance(q_pf, v_pf, R, p_trunk, omega, v_trunk, feet_W, stance))
         # force each leg applies to its foot (τ = Jᵀ F): stance −λ + trunk-frame spring; swing PD (− λ)
         qd_leg = v[self._vj_leg]  # (4, 3)
-        foot_rel_v = np.einsum("kij,kj->ki", Jj, qd_leg)  # foot velocity relative to the trunk, world
+        foot_rel_v = (Jj @ qd_leg[:, :, None])[:, :, 0]  # foot velocity relative to the trunk, world
         F = np.zeros((4, 3))
         if stance.any():
             r_des = r0 + a * (r1 - r0)
@@ -474,7 +474,7 @@ class Go1ForceController(LeafSystem):
             if self.config.swing_feedforward:
                 F_sw = F_sw - lam
             F[swing] = F_sw[swing]
-        tau += np.einsum("kij,ki->kj", Jj, F).reshape(12)
+        tau += (F[:, None, :] @ Jj).reshape(12)  # τ_k = J_kᵀ F_k
         lam_out = np.where(stance[:, None], lam_st, 0.0).reshape(12)
         return tau, lam_out, int(stance.sum())
 
