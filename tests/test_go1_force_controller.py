@@ -618,3 +618,24 @@ def test_plan_to_force_plan_system(model, stand):
     assert isinstance(fp, ForcePlan) and fp.time == 0.25 and np.allclose(fp.forces, stand.u[:2] / stand.h)
     with pytest.raises(TypeError, match="plan_time"):
         PlanToForcePlan(model, stand.h, 0.25)
+
+
+def test_overflowing_plan_is_a_numerical_fault(legs, stand, model):
+    """Finite but absurd plan forces (1e308 N) overflow the torques: safe mode, reason NUMERICAL,
+    finite torques within the limits."""
+    plant, _ = go1.make_go1_plant(1e-3)
+    from cimpc_drake.systems.go1_force_controller import Go1ForceController
+
+    fc = Go1ForceController(plant, legs)
+    ctx = fc.CreateDefaultContext()
+    good = force_plan_from_reference(stand, model, 0.0, 2)
+    bad = ForcePlan(0.0, good.h, good.q, np.full_like(good.forces, 1e308), good.stance)
+    fc.state_port.FixValue(ctx, np.concatenate([full_configuration(stand.q[1])[0], np.zeros(18)]))
+    for plan, reason in ((good, Reason.OK), (bad, Reason.NUMERICAL)):
+        fc.plan_port.FixValue(ctx, AbstractValue.Make(plan))
+        nxt = ctx.Clone()
+        with np.errstate(over="ignore", invalid="ignore"):
+            fc.Update(ctx, nxt.get_mutable_state())
+        st = fc.status_port.Eval(nxt)
+        tau = fc.torques_port.Eval(nxt)
+        assert st[1] == reason and np.isfinite(tau).all() and np.all(np.abs(tau) <= go1.EFFORT_LIMITS + 1e-12)

@@ -90,7 +90,7 @@ class Reason(enum.IntEnum):
     STALE_PLAN = 2
     NONFINITE_PLAN = 3
     NONFINITE_ESTIMATE = 4
-    NUMERICAL = 5  # the normal-mode torques came out non-finite
+    NUMERICAL = 5  # the normal-mode torques came out non-finite (or their kinematics failed)
 
 
 def status_entry(data, name: str) -> np.ndarray:
@@ -505,9 +505,12 @@ class Go1ForceController(LeafSystem):
             reason = Reason.OK
         stance_legs = 0
         if reason == Reason.OK:
-            tau, lam, stance_legs = self._normal(x, active, t)
-            if not (np.isfinite(tau).all() and np.isfinite(lam).all()):
-                reason = Reason.NUMERICAL
+            try:
+                tau, lam, stance_legs = self._normal(x, active, t)
+                if not (np.isfinite(tau).all() and np.isfinite(lam).all()):
+                    reason = Reason.NUMERICAL
+            except (RuntimeError, ValueError, FloatingPointError, np.linalg.LinAlgError):
+                reason, stance_legs = Reason.NUMERICAL, 0
         if reason != Reason.OK:
             tau, lam = self._safe(x), np.tile(self._lambda_stand, 4)
         lim = self.effort_limits
