@@ -620,22 +620,40 @@ def test_plan_to_force_plan_system(model, stand):
         PlanToForcePlan(model, stand.h, 0.25)
 
 
-def test_overflowing_plan_is_a_numerical_fault(legs, stand, model):
-    """Finite but absurd plan forces (1e308 N) overflow the torques: safe mode, reason NUMERICAL,
-    finite torques within the limits."""
+def test_diverged_estimate_and_numerical_faults_are_safe_mode(legs, stand, model, monkeypatch):
+    """A diverged estimator (finite, absurd: 1e3 m/s, 1e308; a non-unit quaternion) is
+    IMPLAUSIBLE_ESTIMATE; normal-mode torques that come out non-finite, or kinematics that
+    throw, are NUMERICAL; the torques stay finite and within the limits."""
     plant, _ = go1.make_go1_plant(1e-3)
     from cimpc_drake.systems.go1_force_controller import Go1ForceController
 
     fc = Go1ForceController(plant, legs)
     ctx = fc.CreateDefaultContext()
-    good = force_plan_from_reference(stand, model, 0.0, 2)
-    bad = ForcePlan(0.0, good.h, good.q, np.full_like(good.forces, 1e308), good.stance)
-    fc.state_port.FixValue(ctx, np.concatenate([full_configuration(stand.q[1])[0], np.zeros(18)]))
-    for plan, reason in ((good, Reason.OK), (bad, Reason.NUMERICAL)):
-        fc.plan_port.FixValue(ctx, AbstractValue.Make(plan))
+    fc.plan_port.FixValue(ctx, AbstractValue.Make(force_plan_from_reference(stand, model, 0.0, 2)))
+    x0 = np.concatenate([full_configuration(stand.q[1])[0], np.zeros(18)])
+
+    def tick(x):
+        fc.state_port.FixValue(ctx, x)
         nxt = ctx.Clone()
-        with np.errstate(over="ignore", invalid="ignore"):
-            fc.Update(ctx, nxt.get_mutable_state())
-        st = fc.status_port.Eval(nxt)
+        fc.Update(ctx, nxt.get_mutable_state())
         tau = fc.torques_port.Eval(nxt)
-        assert st[1] == reason and np.isfinite(tau).all() and np.all(np.abs(tau) <= go1.EFFORT_LIMITS + 1e-12)
+        assert np.isfinite(tau).all() and np.all(np.abs(tau) <= go1.EFFORT_LIMITS + 1e-12)
+        return fc.status_port.Eval(nxt)[1]
+
+    assert tick(x0) == Reason.OK
+    fast, huge, quat = x0.copy(), x0.copy(), x0.copy()
+    fast[19 + 3] = 1e3
+    huge[19:] = 1e308
+    quat[:4] = [0.5, 0.0, 0.0, 0.0]
+    assert tick(fast) == tick(huge) == tick(quat) == Reason.IMPLAUSIBLE_ESTIMATE
+    real = fc._normal
+    monkeypatch.setattr(fc, "_normal", lambda *a: (np.full(12, np.nan),) + real(*a)[1:])
+    assert tick(x0) == Reason.NUMERICAL
+
+    def throws(*a):
+        raise RuntimeError("kinematics failed")
+
+    monkeypatch.setattr(fc, "_normal", throws)
+    assert tick(x0) == Reason.NUMERICAL
+    with pytest.raises(ValueError, match="max_speed"):
+        Go1ForceControllerConfig(max_speed=0.0)

@@ -36,7 +36,8 @@ model step. Torques are clipped to the actuators' effort limits.
 Safe mode — joint PD to the nominal stand plus the stand's static torques — when
 the plan is missing, stale (older than ``stale_after``), non-finite, or the state
 estimate is non-finite (joints whose own readings are non-finite get the static
-torque only). The mode and its reason are on ``status``; the torques are never NaN.
+torque only) or implausible (a diverged estimator: a speed above ``max_speed``, a
+non-unit quaternion). The mode and its reason are on ``status``; the torques are never NaN.
 
 Ports:
     input  ``estimated_state`` (plant states: q, v of the plant's layout, 37 for the Go1).
@@ -91,6 +92,7 @@ class Reason(enum.IntEnum):
     NONFINITE_PLAN = 3
     NONFINITE_ESTIMATE = 4
     NUMERICAL = 5  # the normal-mode torques came out non-finite (or their kinematics failed)
+    IMPLAUSIBLE_ESTIMATE = 6  # finite but impossible: a speed above max_speed, a non-unit quaternion
 
 
 def status_entry(data, name: str) -> np.ndarray:
@@ -145,6 +147,8 @@ class Go1ForceControllerConfig:
         safe_kp, safe_kd: safe-mode joint PD (N·m/rad, N·m·s/rad) per (hip, thigh, calf).
         swing_feedforward: also apply the plan's leg force to swing feet (m_f p̈ = −f − m_f g).
         effort_scale: torques are clipped to effort_scale × the actuators' effort limits (0, 1].
+        max_speed: an estimate with any velocity entry above this (m/s, rad/s) is implausible (a
+            diverged estimator): safe mode. The Go1's joints reach 30 rad/s.
     """
 
     period: float = 0.001
@@ -162,6 +166,7 @@ class Go1ForceControllerConfig:
     safe_kd: list[float] = field(default_factory=lambda: [1.5, 1.5, 1.5])
     swing_feedforward: bool = True
     effort_scale: float = 1.0
+    max_speed: float = 50.0
 
     def __post_init__(self):
         self.validate()
@@ -177,6 +182,7 @@ class Go1ForceControllerConfig:
             raise TypeError(f"swing_feedforward must be a bool, got {type(self.swing_feedforward).__name__}")
         _number("effort_scale", self.effort_scale, high=1.0)
         _number("friction", self.friction, high=10.0)
+        _number("max_speed", self.max_speed)
         if self.stale_after < self.period:
             raise ValueError(f"stale_after must be at least one period ({self.period} s), got {self.stale_after!r}")
 
@@ -491,10 +497,11 @@ class Go1ForceController(LeafSystem):
             active = _Active(plan, self._trunk_frame_feet(plan) if plan.finite else None)
             state.get_mutable_abstract_state(self._active).set_value(active)
         quat = x[self._quat:self._quat + 4]
-        estimate_ok = bool(np.isfinite(x).all()) and abs(float(quat @ quat) - 1.0) < 0.1
         age = -1.0 if plan is None else t - plan.time
-        if not estimate_ok:
+        if not np.isfinite(x).all():
             reason = Reason.NONFINITE_ESTIMATE
+        elif abs(float(quat @ quat) - 1.0) > 0.1 or float(np.abs(x[self._nq:]).max()) > self.config.max_speed:
+            reason = Reason.IMPLAUSIBLE_ESTIMATE
         elif plan is None:
             reason = Reason.NO_PLAN
         elif not plan.finite:
