@@ -657,3 +657,49 @@ def test_diverged_estimate_and_numerical_faults_are_safe_mode(legs, stand, model
     assert tick(x0) == Reason.NUMERICAL
     with pytest.raises(ValueError, match="max_speed"):
         Go1ForceControllerConfig(max_speed=0.0)
+
+
+def test_balance_wrench_and_its_distribution(legs):
+    """The balance feedback's corrections Δλ of three or four stance feet sum to the PD force
+    F = K_p (p_des − p_com) + K_d (v_des − v_com) and their moments about the CoM to the PD moment,
+    and are the least-norm such forces (in the row space of G); checked on random poses against
+    numpy's own linear algebra."""
+    from pydrake.math import RollPitchYaw, RotationMatrix
+
+    from cimpc_drake.contact.point_foot import euler_rotation
+    from cimpc_drake.systems.go1_force_controller import Go1ForceController
+
+    plant, _ = go1.make_go1_plant(1e-3)
+    cfg = Go1ForceControllerConfig(body_kp=[800, 900, 1000], body_kd=[50, 60, 70], attitude_kp=[100, 120, 40],
+                                   attitude_kd=[5, 6, 7])
+    fc = Go1ForceController(plant, legs, cfg)
+    rng = np.random.default_rng(3)
+    c = np.array(legs.com_offset)
+    for trial in range(50):
+        R = RotationMatrix(RollPitchYaw(rng.normal(0, 0.2, 3))).matrix()
+        q, v = rng.normal(0, 0.1, 18), rng.normal(0, 0.3, 18)
+        pt, w, vt = rng.normal(0, 0.05, 3), rng.normal(0, 0.5, 3), rng.normal(0, 0.3, 3)
+        feet = np.array([[0.19, 0.13, 0.0], [0.19, -0.13, 0.0], [-0.19, 0.13, 0.0], [-0.19, -0.13, 0.0]])
+        feet += rng.normal(0, 0.02, (4, 3))
+        stance = np.ones(4, bool)
+        if trial % 2:
+            stance[rng.integers(0, 4)] = False  # three or four feet
+        d = fc._balance(q, v, R, pt, w, vt, feet, stance)
+        assert np.all(d[~stance] == 0.0)
+        p_com, v_com = pt + R @ c, vt + np.cross(w, R @ c)
+        F = np.array(cfg.body_kp) * (q[:3] - p_com) + np.array(cfg.body_kd) * (v[:3] - v_com)
+        Rd = euler_rotation(q[3:6])
+        dRd = (euler_rotation(q[3:6] + 1e-7 * v[3:6]) - euler_rotation(q[3:6] - 1e-7 * v[3:6])) / 2e-7
+        Wd = dRd @ Rd.T
+        w_des = np.array([Wd[2, 1], Wd[0, 2], Wd[1, 0]])
+        E = Rd @ R.T
+        e = 0.5 * np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
+        M = R @ (np.array(cfg.attitude_kp) * (R.T @ e) + np.array(cfg.attitude_kd) * (R.T @ (w_des - w)))
+        r = feet[stance] - p_com
+        tol = 1e-3  # the ε = 1e-6 regularisation of G Gᵀ
+        assert np.allclose(d[stance].sum(axis=0), F, rtol=tol, atol=tol)
+        assert np.allclose(np.cross(r, d[stance]).sum(axis=0), M, rtol=tol, atol=tol)
+        G = np.vstack([np.hstack([np.eye(3)] * len(r)),
+                       np.hstack([np.array([[0, -x[2], x[1]], [x[2], 0, -x[0]], [-x[1], x[0], 0]]) for x in r])])
+        y = np.linalg.lstsq(G.T, d[stance].reshape(-1), rcond=None)
+        assert np.allclose(G.T @ y[0], d[stance].reshape(-1), atol=1e-8)  # least norm: in range(Gᵀ)

@@ -243,10 +243,6 @@ class LegData:
         object.__setattr__(self, "foot_mass", _number("foot_mass", self.foot_mass))
 
 
-def _cross(a, b) -> np.ndarray:
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
-
-
 class _Active:
     """The plan in use and what was derived from it once (the stance targets)."""
 
@@ -317,11 +313,11 @@ class Go1ForceController(LeafSystem):
         self._vj_leg = self._vj.reshape(4, 3)
         self.effort_limits = cfg.effort_scale * np.array(limits)
         self._kst, self._dst = np.asarray(cfg.stance_kp, float), np.asarray(cfg.stance_kd, float)
-        self._kb, self._db = np.asarray(cfg.body_kp, float), np.asarray(cfg.body_kd, float)
-        self._ka, self._da = np.asarray(cfg.attitude_kp, float), np.asarray(cfg.attitude_kd, float)
         self._vfloat = trunk.floating_velocities_start_in_v()
         self._leg_rows = np.arange(4)[:, None]
-        self._eye3, self._eye6_reg = np.eye(3), 1e-6 * np.eye(6)
+        self._kb_l, self._db_l = [float(v) for v in cfg.body_kp], [float(v) for v in cfg.body_kd]
+        self._ka_l, self._da_l = [float(v) for v in cfg.attitude_kp], [float(v) for v in cfg.attitude_kd]
+        self._com_list = [float(v) for v in legs.com_offset]
         self._ksw, self._dsw = np.asarray(cfg.swing_kp, float), np.asarray(cfg.swing_kd, float)
         self._ksafe = np.tile(np.asarray(cfg.safe_kp, float), 4)
         self._dsafe = np.tile(np.asarray(cfg.safe_kd, float), 4)
@@ -393,43 +389,91 @@ class Go1ForceController(LeafSystem):
         return self._tau_stand + np.where(np.isfinite(pd), pd, 0.0)
 
     def _balance(self, q_pf, v_pf, R, p_trunk, omega, v_trunk, feet_W, stance) -> np.ndarray:
-        """(4, 3) ground-force corrections of the stance feet: the body wrench of a PD on the CoM
-        position and the attitude towards the plan's, distributed by least squares over the
-        stance feet (min ‖Δλ‖ with Σ Δλ_i = F, Σ r_i × Δλ_i = M)."""
+        """(4, 3) ground-force corrections of the stance feet: the body wrench (F, M) of a PD on
+        the CoM position and the attitude towards the plan's, distributed by least squares over
+        the stance feet: Δλ = Gᵀ (G Gᵀ + εI)⁻¹ (F, M), G = [I … I; [r_1]× … [r_n]×] (min ‖Δλ‖
+        with Σ Δλ_i = F, Σ r_i × Δλ_i = M); in floats, G Gᵀ solved by its 3x3 Schur complement."""
+        idx = [i for i in range(4) if stance[i]]
         out = np.zeros((4, 3))
-        n = int(stance.sum())
-        if n == 0:
+        if not idx:
             return out
-        c_W = R @ self._com
-        p_com = p_trunk + c_W
-        v_com = v_trunk + _cross(omega, c_W)
-        a, b, _ = q_pf[3:6]
-        da, db, dc = v_pf[3:6]
-        ca, sa, cb, sb = math.cos(a), math.sin(a), math.cos(b), math.sin(b)
-        # ω of R = R_z(a) R_y(b) R_x(c): e_z ȧ + R_z e_y ḃ + R_z R_y e_x ċ (world)
-        omega_des = np.array([-sa * db + ca * cb * dc, ca * db + sa * cb * dc, da - sb * dc])
-        E = euler_rotation(q_pf[3:6]) @ R.T
-        e_att = 0.5 * np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])  # world rotation error
-        wrench = np.empty(6)
-        wrench[:3] = self._kb * (q_pf[:3] - p_com) + self._db * (v_pf[:3] - v_com)
-        wrench[3:] = R @ (self._ka * (e_att @ R) + self._da * ((omega_des - omega) @ R))
-        r = feet_W[stance] - p_com  # (n, 3)
-        # G = [I … I; [r_1]× … [r_n]×]; G Gᵀ = [[n I, −[Σr]×], [[Σr]×, Σ (|r|² I − r rᵀ)]]
-        x, y, z = r.sum(axis=0)
-        S = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-        A = self._eye6_reg.copy()
-        A[:3, :3] += n * self._eye3
-        A[:3, 3:] = S.T
-        A[3:, :3] = S
-        A[3:, 3:] += self._eye3 * float(np.sum(r * r)) - r.T @ r
-        sol = np.linalg.solve(A, wrench)
-        m = sol[3:]
-        # Δλ_i = y_F + [r_i]×ᵀ y_M = y_F − r_i × y_M
-        d = np.empty_like(r)
-        d[:, 0] = sol[0] - (r[:, 1] * m[2] - r[:, 2] * m[1])
-        d[:, 1] = sol[1] - (r[:, 2] * m[0] - r[:, 0] * m[2])
-        d[:, 2] = sol[2] - (r[:, 0] * m[1] - r[:, 1] * m[0])
-        out[stance] = d
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+        cx, cy, cz = self._com_list
+        px, py, pz = p_trunk.tolist()
+        wx, wy, wz = omega.tolist()
+        vx, vy, vz = v_trunk.tolist()
+        # CoM position and velocity (world)
+        cwx, cwy, cwz = r00 * cx + r01 * cy + r02 * cz, r10 * cx + r11 * cy + r12 * cz, r20 * cx + r21 * cy + r22 * cz
+        gx, gy, gz = px + cwx, py + cwy, pz + cwz
+        gvx, gvy, gvz = vx + wy * cwz - wz * cwy, vy + wz * cwx - wx * cwz, vz + wx * cwy - wy * cwx
+        qd, vd = q_pf.tolist(), v_pf.tolist()
+        a, b, c = qd[3:6]
+        da, db, dc = vd[3:6]
+        ca, sa, cb, sb, cc, sc = math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(c), math.sin(c)
+        # R_des = R_z(a) R_y(b) R_x(c) (euler_rotation) and its ω (world): e_z ȧ + R_z e_y ḃ + R_z R_y e_x ċ
+        d00, d01, d02 = ca * cb, ca * sb * sc - sa * cc, ca * sb * cc + sa * sc
+        d10, d11, d12 = sa * cb, sa * sb * sc + ca * cc, sa * sb * cc - ca * sc
+        d20, d21, d22 = -sb, cb * sc, cb * cc
+        odx, ody, odz = -sa * db + ca * cb * dc, ca * db + sa * cb * dc, da - sb * dc
+        # attitude error: vee of the skew part of E = R_des Rᵀ (world)
+        e01 = d00 * r10 + d01 * r11 + d02 * r12
+        e02 = d00 * r20 + d01 * r21 + d02 * r22
+        e10 = d10 * r00 + d11 * r01 + d12 * r02
+        e12 = d10 * r20 + d11 * r21 + d12 * r22
+        e20 = d20 * r00 + d21 * r01 + d22 * r02
+        e21 = d20 * r10 + d21 * r11 + d22 * r12
+        ex, ey, ez = 0.5 * (e21 - e12), 0.5 * (e02 - e20), 0.5 * (e10 - e01)
+        kb, db_, ka, da_ = self._kb_l, self._db_l, self._ka_l, self._da_l
+        Fx = kb[0] * (qd[0] - gx) + db_[0] * (vd[0] - gvx)
+        Fy = kb[1] * (qd[1] - gy) + db_[1] * (vd[1] - gvy)
+        Fz = kb[2] * (qd[2] - gz) + db_[2] * (vd[2] - gvz)
+        # moment: gains about the trunk axes, τ_B = ka Rᵀe + da Rᵀ(ω_des − ω), M = R τ_B
+        ox, oy, oz = odx - wx, ody - wy, odz - wz
+        tb0 = ka[0] * (r00 * ex + r10 * ey + r20 * ez) + da_[0] * (r00 * ox + r10 * oy + r20 * oz)
+        tb1 = ka[1] * (r01 * ex + r11 * ey + r21 * ez) + da_[1] * (r01 * ox + r11 * oy + r21 * oz)
+        tb2 = ka[2] * (r02 * ex + r12 * ey + r22 * ez) + da_[2] * (r02 * ox + r12 * oy + r22 * oz)
+        Mx = r00 * tb0 + r01 * tb1 + r02 * tb2
+        My = r10 * tb0 + r11 * tb1 + r12 * tb2
+        Mz = r20 * tb0 + r21 * tb1 + r22 * tb2
+        # G Gᵀ + εI = [[n' I, Sᵀ], [S, B]], S = [s]×, s = Σ r_j, B = (Σ|r_j|² + ε) I − Σ r_j r_jᵀ
+        feet = feet_W.tolist()
+        rs = [(feet[i][0] - gx, feet[i][1] - gy, feet[i][2] - gz) for i in idx]
+        sx = sum(r[0] for r in rs)
+        sy = sum(r[1] for r in rs)
+        sz = sum(r[2] for r in rs)
+        xx = sum(r[0] * r[0] for r in rs)
+        yy = sum(r[1] * r[1] for r in rs)
+        zz = sum(r[2] * r[2] for r in rs)
+        xy = sum(r[0] * r[1] for r in rs)
+        xz = sum(r[0] * r[2] for r in rs)
+        yz = sum(r[1] * r[2] for r in rs)
+        eps = 1e-6
+        n = len(rs) + eps
+        tr = xx + yy + zz + eps
+        ss = sx * sx + sy * sy + sz * sz
+        # Schur complement C = B − S Sᵀ/n' = B + (s sᵀ − |s|² I)/n'; rhs = M − S F/n' = M − (s × F)/n'
+        c00 = tr - xx + (sx * sx - ss) / n
+        c11 = tr - yy + (sy * sy - ss) / n
+        c22 = tr - zz + (sz * sz - ss) / n
+        c01 = -xy + sx * sy / n
+        c02 = -xz + sx * sz / n
+        c12 = -yz + sy * sz / n
+        bx = Mx - (sy * Fz - sz * Fy) / n
+        by = My - (sz * Fx - sx * Fz) / n
+        bz = Mz - (sx * Fy - sy * Fx) / n
+        # symmetric 3x3 solve by the adjugate
+        a00, a01, a02 = c11 * c22 - c12 * c12, c02 * c12 - c01 * c22, c01 * c12 - c02 * c11
+        a11, a12, a22 = c00 * c22 - c02 * c02, c01 * c02 - c00 * c12, c00 * c11 - c01 * c01
+        det = c00 * a00 + c01 * a01 + c02 * a02
+        mx = (a00 * bx + a01 * by + a02 * bz) / det
+        my = (a01 * bx + a11 * by + a12 * bz) / det
+        mz = (a02 * bx + a12 * by + a22 * bz) / det
+        # y_F = (F − Sᵀ y_M)/n' = (F + s × y_M)/n';  Δλ_j = y_F − r_j × y_M
+        fx = (Fx + sy * mz - sz * my) / n
+        fy = (Fy + sz * mx - sx * mz) / n
+        fz = (Fz + sx * my - sy * mx) / n
+        for i, (x, y, z) in zip(idx, rs):
+            out[i] = (fx - (y * mz - z * my), fy - (z * mx - x * mz), fz - (x * my - y * mx))
         return out
 
     def _cone(self, lam: np.ndarray) -> np.ndarray:
