@@ -109,9 +109,31 @@ class PlanFault(LeafSystem):
             out.set_value(None)
 
 
-def build(legs, reference, model, *, config=None, state_fault=None, plan_fault=None, plan=True, latency=None):
+class TrunkPushes(LeafSystem):
+    """Generalised force on the trunk's translational entries: impulses (N·s, world) over 20 ms."""
+
+    def __init__(self, nv, v_start, pushes):
+        super().__init__()
+        self._nv, self._vs, self._pushes = nv, v_start, [(t, np.asarray(j, float)) for t, j in pushes]
+        self.DeclareVectorOutputPort("f", nv, self.Calc)
+
+    def Calc(self, context, out):
+        f = np.zeros(self._nv)
+        t = context.get_time()
+        for t0, j in self._pushes:
+            if t0 <= t < t0 + 0.02 - 1e-9:
+                f[self._vs + 3:self._vs + 6] += j / 0.02
+        out.SetFromVector(f)
+
+
+def build(legs, reference, model, *, config=None, state_fault=None, plan_fault=None, plan=True, latency=None,
+          pushes=()):
     b = DiagramBuilder()
     plant, sg, mi = add_robot_plant(b, go1.SPEC, time_step=1e-3, discrete_contact_approximation="sap")
+    if pushes:
+        trunk = plant.GetBodyByName("trunk")
+        push = b.AddSystem(TrunkPushes(plant.num_velocities(), trunk.floating_velocities_start_in_v(), pushes))
+        b.Connect(push.get_output_port(), plant.get_applied_generalized_force_input_port())
     state = plant.get_state_output_port(mi)
     if state_fault is not None:
         f = b.AddSystem(StateFault(plant.num_multibody_states(), *state_fault))
@@ -254,6 +276,27 @@ def test_stand_holds_and_commanded_forces_are_the_measured_ones(legs, stand, mod
     cmd = out["cmd"][-1].reshape(4, 3)
     assert out["x"][-1, 6] > 0.9 * z0  # the springs hold it
     assert (np.linalg.norm(meas - cmd, axis=1) / np.linalg.norm(cmd, axis=1)).min() > 0.3
+
+
+def test_stand_survives_3_Ns_pushes_forward_and_sideways(legs, stand, model):
+    """The issue's push size (3 N·s, 0.23 m/s on 13 kg) forward at 0.3 s and sideways at 0.9 s, the
+    stand reference's plans (no MPC): the balance feedback brings the trunk back within 1 cm, level,
+    no torque saturated. Contrast: with the balance gains at zero (the plan's forces alone) the
+    robot does not come back."""
+    pushes = [(0.3, [3.0, 0.0, 0.0]), (0.9, [0.0, 3.0, 0.0])]
+    sim, plant, mi, fc, logs = build(legs, stand, model, pushes=pushes)
+    out = run(sim, logs, 1.6)
+    x, t = out["x"], out["x_t"]
+    moved = np.abs(x[:, 4:6] - x[0, 4:6])
+    assert moved[(t > 0.3) & (t < 0.9), 0].max() > 0.005 and moved[t > 0.9, 1].max() > 0.005  # pushed
+    assert np.linalg.norm(x[-1, 4:6] - x[0, 4:6]) < 0.01 and np.abs(attitude(x)).max() < 0.05
+    assert x[:, 6].min() > 0.9 * x[0, 6] and status_entry(out["status"], "saturated").max() == 0
+
+    off = Go1ForceControllerConfig(body_kp=[0, 0, 0], body_kd=[0, 0, 0], attitude_kp=[0, 0, 0],
+                                   attitude_kd=[0, 0, 0])
+    sim, plant, mi, fc, logs = build(legs, stand, model, config=off, pushes=pushes)
+    x = run(sim, logs, 1.6)["x"]
+    assert np.linalg.norm(x[-1, 4:6] - x[0, 4:6]) > 0.05 or x[:, 6].min() < 0.5 * x[0, 6]
 
 
 def lift_reference(h=0.05, lift=0.06, shift=(-0.035, -0.025)) -> Reference:
@@ -575,3 +618,88 @@ def test_plan_to_force_plan_system(model, stand):
     assert isinstance(fp, ForcePlan) and fp.time == 0.25 and np.allclose(fp.forces, stand.u[:2] / stand.h)
     with pytest.raises(TypeError, match="plan_time"):
         PlanToForcePlan(model, stand.h, 0.25)
+
+
+def test_diverged_estimate_and_numerical_faults_are_safe_mode(legs, stand, model, monkeypatch):
+    """A diverged estimator (finite, absurd: 1e3 m/s, 1e308; a non-unit quaternion) is
+    IMPLAUSIBLE_ESTIMATE; normal-mode torques that come out non-finite, or kinematics that
+    throw, are NUMERICAL; the torques stay finite and within the limits."""
+    plant, _ = go1.make_go1_plant(1e-3)
+    from cimpc_drake.systems.go1_force_controller import Go1ForceController
+
+    fc = Go1ForceController(plant, legs)
+    ctx = fc.CreateDefaultContext()
+    fc.plan_port.FixValue(ctx, AbstractValue.Make(force_plan_from_reference(stand, model, 0.0, 2)))
+    x0 = np.concatenate([full_configuration(stand.q[1])[0], np.zeros(18)])
+
+    def tick(x):
+        fc.state_port.FixValue(ctx, x)
+        nxt = ctx.Clone()
+        fc.Update(ctx, nxt.get_mutable_state())
+        tau = fc.torques_port.Eval(nxt)
+        assert np.isfinite(tau).all() and np.all(np.abs(tau) <= go1.EFFORT_LIMITS + 1e-12)
+        return fc.status_port.Eval(nxt)[1]
+
+    assert tick(x0) == Reason.OK
+    fast, huge, quat = x0.copy(), x0.copy(), x0.copy()
+    fast[19 + 3] = 1e3
+    huge[19:] = 1e308
+    quat[:4] = [0.5, 0.0, 0.0, 0.0]
+    assert tick(fast) == tick(huge) == tick(quat) == Reason.IMPLAUSIBLE_ESTIMATE
+    real = fc._normal
+    monkeypatch.setattr(fc, "_normal", lambda *a: (np.full(12, np.nan),) + real(*a)[1:])
+    assert tick(x0) == Reason.NUMERICAL
+
+    def throws(*a):
+        raise RuntimeError("kinematics failed")
+
+    monkeypatch.setattr(fc, "_normal", throws)
+    assert tick(x0) == Reason.NUMERICAL
+    with pytest.raises(ValueError, match="max_speed"):
+        Go1ForceControllerConfig(max_speed=0.0)
+
+
+def test_balance_wrench_and_its_distribution(legs):
+    """The balance feedback's corrections Δλ of three or four stance feet sum to the PD force
+    F = K_p (p_des − p_com) + K_d (v_des − v_com) and their moments about the CoM to the PD moment,
+    and are the least-norm such forces (in the row space of G); checked on random poses against
+    numpy's own linear algebra."""
+    from pydrake.math import RollPitchYaw, RotationMatrix
+
+    from cimpc_drake.contact.point_foot import euler_rotation
+    from cimpc_drake.systems.go1_force_controller import Go1ForceController
+
+    plant, _ = go1.make_go1_plant(1e-3)
+    cfg = Go1ForceControllerConfig(body_kp=[800, 900, 1000], body_kd=[50, 60, 70], attitude_kp=[100, 120, 40],
+                                   attitude_kd=[5, 6, 7])
+    fc = Go1ForceController(plant, legs, cfg)
+    rng = np.random.default_rng(3)
+    c = np.array(legs.com_offset)
+    for trial in range(50):
+        R = RotationMatrix(RollPitchYaw(rng.normal(0, 0.2, 3))).matrix()
+        q, v = rng.normal(0, 0.1, 18), rng.normal(0, 0.3, 18)
+        pt, w, vt = rng.normal(0, 0.05, 3), rng.normal(0, 0.5, 3), rng.normal(0, 0.3, 3)
+        feet = np.array([[0.19, 0.13, 0.0], [0.19, -0.13, 0.0], [-0.19, 0.13, 0.0], [-0.19, -0.13, 0.0]])
+        feet += rng.normal(0, 0.02, (4, 3))
+        stance = np.ones(4, bool)
+        if trial % 2:
+            stance[rng.integers(0, 4)] = False  # three or four feet
+        d = fc._balance(q, v, R, pt, w, vt, feet, stance)
+        assert np.all(d[~stance] == 0.0)
+        p_com, v_com = pt + R @ c, vt + np.cross(w, R @ c)
+        F = np.array(cfg.body_kp) * (q[:3] - p_com) + np.array(cfg.body_kd) * (v[:3] - v_com)
+        Rd = euler_rotation(q[3:6])
+        dRd = (euler_rotation(q[3:6] + 1e-7 * v[3:6]) - euler_rotation(q[3:6] - 1e-7 * v[3:6])) / 2e-7
+        Wd = dRd @ Rd.T
+        w_des = np.array([Wd[2, 1], Wd[0, 2], Wd[1, 0]])
+        E = Rd @ R.T
+        e = 0.5 * np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
+        M = R @ (np.array(cfg.attitude_kp) * (R.T @ e) + np.array(cfg.attitude_kd) * (R.T @ (w_des - w)))
+        r = feet[stance] - p_com
+        tol = 1e-3  # the ε = 1e-6 regularisation of G Gᵀ
+        assert np.allclose(d[stance].sum(axis=0), F, rtol=tol, atol=tol)
+        assert np.allclose(np.cross(r, d[stance]).sum(axis=0), M, rtol=tol, atol=tol)
+        G = np.vstack([np.hstack([np.eye(3)] * len(r)),
+                       np.hstack([np.array([[0, -x[2], x[1]], [x[2], 0, -x[0]], [-x[1], x[0], 0]]) for x in r])])
+        y = np.linalg.lstsq(G.T, d[stance].reshape(-1), rcond=None)
+        assert np.allclose(G.T @ y[0], d[stance].reshape(-1), atol=1e-8)  # least norm: in range(Gᵀ)

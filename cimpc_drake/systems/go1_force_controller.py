@@ -17,12 +17,15 @@ J_i the joint columns of the foot point's world-frame translational Jacobian and
 g_i the leg's rows of the gravity generalised force (Drake's sign: M v̇ + C = g + τ).
 Every leg gets this feed-forward with λ_i = f_i + m_f g e_z (stance: the ground
 force it asks for; swing: the plan's foot acceleration m_f p̈ = −f − m_f g e_z, with
-``swing_feedforward``), plus feedback:
+``swing_feedforward``), plus feedback between policy updates:
 
-* stance legs: a Cartesian spring-damper on the foot position relative to the
-  trunk, in the trunk frame, towards the plan's (from the planned body pose and
-  feet): the stance feet are on the ground, so this holds the body pose the plan
-  wants between policy updates;
+* stance legs, balance: a PD on the body CoM position and attitude towards the
+  plan's gives a corrective body wrench (F, M), distributed over the stance feet
+  by least squares (min ‖Δλ‖ subject to Σ Δλ_i = F, Σ r_i × Δλ_i = M, as the
+  MIT Cheetah's balance controller); the corrected λ_i is kept in the friction
+  cone. Optionally (``stance_kp``, default off) a Cartesian spring on each stance
+  foot's position relative to the trunk. With the feedback gains at zero the
+  stance torque is exactly τ = −J_iᵀ(f_i + m_f g) − g_i, the paper's J_legᵀ f;
 * swing legs: a Cartesian spring-damper in the world frame towards the planned
   foot position and velocity.
 
@@ -33,7 +36,8 @@ model step. Torques are clipped to the actuators' effort limits.
 Safe mode — joint PD to the nominal stand plus the stand's static torques — when
 the plan is missing, stale (older than ``stale_after``), non-finite, or the state
 estimate is non-finite (joints whose own readings are non-finite get the static
-torque only). The mode and its reason are on ``status``; the torques are never NaN.
+torque only) or implausible (a diverged estimator: a speed above ``max_speed``, a
+non-unit quaternion). The mode and its reason are on ``status``; the torques are never NaN.
 
 Ports:
     input  ``estimated_state`` (plant states: q, v of the plant's layout, 37 for the Go1).
@@ -46,8 +50,8 @@ Ports:
                                reason (:class:`Reason`), plan age (s, −1 without a plan),
                                saturated joints, stance legs, update CPU time (ms).
 
-All three outputs are state (zero-order hold of the last 1 kHz update: no direct
-feedthrough, as on hardware the torques of a tick go out at the next).
+All three outputs are read from discrete state (zero-order hold of the last 1 kHz update:
+no direct feedthrough; as on hardware, the torques of a tick go out until the next).
 
 Robot data the plant does not carry (the foot frames, the stand, the point-foot
 model's foot mass and body CoM offset) is handed in as :class:`LegData` (systems
@@ -67,7 +71,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from cimpc_drake.contact.point_foot import GRAVITY, euler_rotation, euler_rotation_derivatives
+from cimpc_drake.contact.point_foot import GRAVITY, euler_rotation
 from cimpc_drake.systems.force_plan import ForcePlan
 
 __all__ = ["Go1ForceControllerConfig", "LegData", "Go1ForceController", "AddGo1ForceController", "Reason",
@@ -87,7 +91,8 @@ class Reason(enum.IntEnum):
     STALE_PLAN = 2
     NONFINITE_PLAN = 3
     NONFINITE_ESTIMATE = 4
-    NUMERICAL = 5  # the normal-mode torques came out non-finite
+    NUMERICAL = 5  # the normal-mode torques came out non-finite (or their kinematics failed)
+    IMPLAUSIBLE_ESTIMATE = 6  # finite but impossible: a speed above max_speed, a non-unit quaternion
 
 
 def status_entry(data, name: str) -> np.ndarray:
@@ -142,6 +147,8 @@ class Go1ForceControllerConfig:
         safe_kp, safe_kd: safe-mode joint PD (N·m/rad, N·m·s/rad) per (hip, thigh, calf).
         swing_feedforward: also apply the plan's leg force to swing feet (m_f p̈ = −f − m_f g).
         effort_scale: torques are clipped to effort_scale × the actuators' effort limits (0, 1].
+        max_speed: an estimate with any velocity entry above this (m/s, rad/s) is implausible (a
+            diverged estimator): safe mode. The Go1's joints reach 30 rad/s.
     """
 
     period: float = 0.001
@@ -159,6 +166,7 @@ class Go1ForceControllerConfig:
     safe_kd: list[float] = field(default_factory=lambda: [1.5, 1.5, 1.5])
     swing_feedforward: bool = True
     effort_scale: float = 1.0
+    max_speed: float = 50.0
 
     def __post_init__(self):
         self.validate()
@@ -174,6 +182,7 @@ class Go1ForceControllerConfig:
             raise TypeError(f"swing_feedforward must be a bool, got {type(self.swing_feedforward).__name__}")
         _number("effort_scale", self.effort_scale, high=1.0)
         _number("friction", self.friction, high=10.0)
+        _number("max_speed", self.max_speed)
         if self.stale_after < self.period:
             raise ValueError(f"stale_after must be at least one period ({self.period} s), got {self.stale_after!r}")
 
@@ -203,6 +212,12 @@ class LegData:
         stand_joints: 12 joint angles of the nominal stand (the safe mode's target).
         foot_mass: m_f of the point-foot model (kg).
         com_offset: the point-foot body coordinate (its CoM) in the trunk frame (m).
+
+    For the Go1 (``robots.go1``, ``robots.go1_point_foot``)::
+
+        d = go1_params()
+        LegData("trunk", tuple(f"{leg}_foot" for leg in go1.LEGS), go1.JOINTS,
+                tuple(go1.STAND_JOINTS), d.params.foot_mass, d.com_offset)
     """
 
     trunk_body: str
@@ -298,9 +313,11 @@ class Go1ForceController(LeafSystem):
         self._vj_leg = self._vj.reshape(4, 3)
         self.effort_limits = cfg.effort_scale * np.array(limits)
         self._kst, self._dst = np.asarray(cfg.stance_kp, float), np.asarray(cfg.stance_kd, float)
-        self._kb, self._db = np.asarray(cfg.body_kp, float), np.asarray(cfg.body_kd, float)
-        self._ka, self._da = np.asarray(cfg.attitude_kp, float), np.asarray(cfg.attitude_kd, float)
         self._vfloat = trunk.floating_velocities_start_in_v()
+        self._leg_rows = np.arange(4)[:, None]
+        self._kb_l, self._db_l = [float(v) for v in cfg.body_kp], [float(v) for v in cfg.body_kd]
+        self._ka_l, self._da_l = [float(v) for v in cfg.attitude_kp], [float(v) for v in cfg.attitude_kd]
+        self._com_list = [float(v) for v in legs.com_offset]
         self._ksw, self._dsw = np.asarray(cfg.swing_kp, float), np.asarray(cfg.swing_kd, float)
         self._ksafe = np.tile(np.asarray(cfg.safe_kp, float), 4)
         self._dsafe = np.tile(np.asarray(cfg.safe_kd, float), 4)
@@ -313,16 +330,28 @@ class Go1ForceController(LeafSystem):
 
         self.state_port = self.DeclareVectorInputPort("estimated_state", self.nx)
         self.plan_port = self.DeclareAbstractInputPort("plan", AbstractValue.Make(None))
-        self._tau = self.DeclareDiscreteState(BasicVector(self._to_actuation(self._tau_stand)))
-        self._forces = self.DeclareDiscreteState(BasicVector(np.tile(self._lambda_stand, 4)))
-        self._status = self.DeclareDiscreteState(BasicVector(np.array([SAFE, Reason.NO_PLAN, -1, 0, 0, 0], float)))
+        # one discrete group (torques, commanded forces, status): one state write per tick
+        self._sl_tau, self._sl_lam = slice(0, self.na), slice(self.na, self.na + 12)
+        self._sl_status = slice(self.na + 12, self.na + 12 + len(STATUS))
+        out0 = np.concatenate([self._to_actuation(self._tau_stand), np.tile(self._lambda_stand, 4),
+                               [SAFE, Reason.NO_PLAN, -1, 0, 0, 0]])
+        self._out = self.DeclareDiscreteState(BasicVector(out0))
         self._active = self.DeclareAbstractState(AbstractValue.Make(None))
-        self.torques_port = self.DeclareStateOutputPort("torques", self._tau)
-        self.commanded_forces_port = self.DeclareStateOutputPort("commanded_forces", self._forces)
-        self.status_port = self.DeclareStateOutputPort("status", self._status)
+        ticket = {self.discrete_state_ticket(self._out)}
+        self.torques_port = self.DeclareVectorOutputPort("torques", self.na, self._output(self._sl_tau),
+                                                         prerequisites_of_calc=ticket)
+        self.commanded_forces_port = self.DeclareVectorOutputPort("commanded_forces", 12, self._output(self._sl_lam),
+                                                                  prerequisites_of_calc=ticket)
+        self.status_port = self.DeclareVectorOutputPort("status", len(STATUS), self._output(self._sl_status),
+                                                        prerequisites_of_calc=ticket)
         self.DeclarePeriodicUnrestrictedUpdateEvent(cfg.period, 0.0, self.Update)
 
     # ------------------------------------------------------------------ helpers
+    def _output(self, sl: slice):
+        def calc(context, output):
+            output.SetFromVector(context.get_discrete_state(self._out).get_value()[sl])
+        return calc
+
     def _to_actuation(self, tau_legs: np.ndarray) -> np.ndarray:
         out = np.zeros(self.na)
         out[self._slots] = tau_legs
@@ -360,83 +389,144 @@ class Go1ForceController(LeafSystem):
         return self._tau_stand + np.where(np.isfinite(pd), pd, 0.0)
 
     def _balance(self, q_pf, v_pf, R, p_trunk, omega, v_trunk, feet_W, stance) -> np.ndarray:
-        """(4, 3) ground-force corrections of the stance feet: the body wrench of a PD on the CoM
-        position and the attitude towards the plan's, distributed by least squares over the
-        stance feet (min ‖Δλ‖ with Σ Δλ_i = F, Σ r_i × Δλ_i = M)."""
+        """(4, 3) ground-force corrections of the stance feet: the body wrench (F, M) of a PD on
+        the CoM position and the attitude towards the plan's, distributed by least squares over
+        the stance feet: Δλ = Gᵀ (G Gᵀ + εI)⁻¹ (F, M), G = [I … I; [r_1]× … [r_n]×] (min ‖Δλ‖
+        with Σ Δλ_i = F, Σ r_i × Δλ_i = M); in floats, G Gᵀ solved by its 3x3 Schur complement."""
+        idx = [i for i in range(4) if stance[i]]
         out = np.zeros((4, 3))
-        idx = np.flatnonzero(stance)
-        if idx.size == 0:
+        if not idx:
             return out
-        c_W = R @ self._com
-        p_com, v_com = p_trunk + c_W, v_trunk + np.cross(omega, c_W)
-        theta, theta_dot = q_pf[3:6], v_pf[3:6]
-        R_des = euler_rotation(theta)
-        dR = euler_rotation_derivatives(theta) @ theta_dot  # Ṙ = Σ ∂R/∂θ_i θ̇_i
-        W_des = dR @ R_des.T  # [ω_des]×
-        omega_des = np.array([W_des[2, 1], W_des[0, 2], W_des[1, 0]])
-        E = R_des @ R.T
-        e_att = 0.5 * np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])  # world rotation error
-        F = self._kb * (q_pf[:3] - p_com) + self._db * (v_pf[:3] - v_com)
-        M = R @ (self._ka * (R.T @ e_att) + self._da * (R.T @ (omega_des - omega)))
-        n = idx.size
-        G = np.zeros((6, 3 * n))
-        for j, i in enumerate(idx):
-            r = feet_W[i] - p_com
-            G[:3, 3 * j:3 * j + 3] = np.eye(3)
-            G[3:, 3 * j:3 * j + 3] = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
-        A = G @ G.T + 1e-6 * np.eye(6)
-        out[idx] = (G.T @ np.linalg.solve(A, np.concatenate([F, M]))).reshape(n, 3)
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+        cx, cy, cz = self._com_list
+        px, py, pz = p_trunk.tolist()
+        wx, wy, wz = omega.tolist()
+        vx, vy, vz = v_trunk.tolist()
+        # CoM position and velocity (world)
+        cwx, cwy, cwz = r00 * cx + r01 * cy + r02 * cz, r10 * cx + r11 * cy + r12 * cz, r20 * cx + r21 * cy + r22 * cz
+        gx, gy, gz = px + cwx, py + cwy, pz + cwz
+        gvx, gvy, gvz = vx + wy * cwz - wz * cwy, vy + wz * cwx - wx * cwz, vz + wx * cwy - wy * cwx
+        qd, vd = q_pf.tolist(), v_pf.tolist()
+        a, b, c = qd[3:6]
+        da, db, dc = vd[3:6]
+        ca, sa, cb, sb, cc, sc = math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(c), math.sin(c)
+        # R_des = R_z(a) R_y(b) R_x(c) (euler_rotation) and its ω (world): e_z ȧ + R_z e_y ḃ + R_z R_y e_x ċ
+        d00, d01, d02 = ca * cb, ca * sb * sc - sa * cc, ca * sb * cc + sa * sc
+        d10, d11, d12 = sa * cb, sa * sb * sc + ca * cc, sa * sb * cc - ca * sc
+        d20, d21, d22 = -sb, cb * sc, cb * cc
+        odx, ody, odz = -sa * db + ca * cb * dc, ca * db + sa * cb * dc, da - sb * dc
+        # attitude error: vee of the skew part of E = R_des Rᵀ (world)
+        e01 = d00 * r10 + d01 * r11 + d02 * r12
+        e02 = d00 * r20 + d01 * r21 + d02 * r22
+        e10 = d10 * r00 + d11 * r01 + d12 * r02
+        e12 = d10 * r20 + d11 * r21 + d12 * r22
+        e20 = d20 * r00 + d21 * r01 + d22 * r02
+        e21 = d20 * r10 + d21 * r11 + d22 * r12
+        ex, ey, ez = 0.5 * (e21 - e12), 0.5 * (e02 - e20), 0.5 * (e10 - e01)
+        kb, db_, ka, da_ = self._kb_l, self._db_l, self._ka_l, self._da_l
+        Fx = kb[0] * (qd[0] - gx) + db_[0] * (vd[0] - gvx)
+        Fy = kb[1] * (qd[1] - gy) + db_[1] * (vd[1] - gvy)
+        Fz = kb[2] * (qd[2] - gz) + db_[2] * (vd[2] - gvz)
+        # moment: gains about the trunk axes, τ_B = ka Rᵀe + da Rᵀ(ω_des − ω), M = R τ_B
+        ox, oy, oz = odx - wx, ody - wy, odz - wz
+        tb0 = ka[0] * (r00 * ex + r10 * ey + r20 * ez) + da_[0] * (r00 * ox + r10 * oy + r20 * oz)
+        tb1 = ka[1] * (r01 * ex + r11 * ey + r21 * ez) + da_[1] * (r01 * ox + r11 * oy + r21 * oz)
+        tb2 = ka[2] * (r02 * ex + r12 * ey + r22 * ez) + da_[2] * (r02 * ox + r12 * oy + r22 * oz)
+        Mx = r00 * tb0 + r01 * tb1 + r02 * tb2
+        My = r10 * tb0 + r11 * tb1 + r12 * tb2
+        Mz = r20 * tb0 + r21 * tb1 + r22 * tb2
+        # G Gᵀ + εI = [[n' I, Sᵀ], [S, B]], S = [s]×, s = Σ r_j, B = (Σ|r_j|² + ε) I − Σ r_j r_jᵀ
+        feet = feet_W.tolist()
+        rs = [(feet[i][0] - gx, feet[i][1] - gy, feet[i][2] - gz) for i in idx]
+        sx = sum(r[0] for r in rs)
+        sy = sum(r[1] for r in rs)
+        sz = sum(r[2] for r in rs)
+        xx = sum(r[0] * r[0] for r in rs)
+        yy = sum(r[1] * r[1] for r in rs)
+        zz = sum(r[2] * r[2] for r in rs)
+        xy = sum(r[0] * r[1] for r in rs)
+        xz = sum(r[0] * r[2] for r in rs)
+        yz = sum(r[1] * r[2] for r in rs)
+        eps = 1e-6
+        n = len(rs) + eps
+        tr = xx + yy + zz + eps
+        ss = sx * sx + sy * sy + sz * sz
+        # Schur complement C = B − S Sᵀ/n' = B + (s sᵀ − |s|² I)/n'; rhs = M − S F/n' = M − (s × F)/n'
+        c00 = tr - xx + (sx * sx - ss) / n
+        c11 = tr - yy + (sy * sy - ss) / n
+        c22 = tr - zz + (sz * sz - ss) / n
+        c01 = -xy + sx * sy / n
+        c02 = -xz + sx * sz / n
+        c12 = -yz + sy * sz / n
+        bx = Mx - (sy * Fz - sz * Fy) / n
+        by = My - (sz * Fx - sx * Fz) / n
+        bz = Mz - (sx * Fy - sy * Fx) / n
+        # symmetric 3x3 solve by the adjugate
+        a00, a01, a02 = c11 * c22 - c12 * c12, c02 * c12 - c01 * c22, c01 * c12 - c02 * c11
+        a11, a12, a22 = c00 * c22 - c02 * c02, c01 * c02 - c00 * c12, c00 * c11 - c01 * c01
+        det = c00 * a00 + c01 * a01 + c02 * a02
+        mx = (a00 * bx + a01 * by + a02 * bz) / det
+        my = (a01 * bx + a11 * by + a12 * bz) / det
+        mz = (a02 * bx + a12 * by + a22 * bz) / det
+        # y_F = (F − Sᵀ y_M)/n' = (F + s × y_M)/n';  Δλ_j = y_F − r_j × y_M
+        fx = (Fx + sy * mz - sz * my) / n
+        fy = (Fy + sz * mx - sx * mz) / n
+        fz = (Fz + sx * my - sy * mx) / n
+        for i, (x, y, z) in zip(idx, rs):
+            out[i] = (fx - (y * mz - z * my), fy - (z * mx - x * mz), fz - (x * my - y * mx))
         return out
 
     def _cone(self, lam: np.ndarray) -> np.ndarray:
-        """λ projected into the friction cone (pushing, |λ_xy| ≤ μ λ_z), by scaling the tangential part."""
-        if lam[2] <= 0.0:
-            return np.zeros(3)
-        t = math.hypot(lam[0], lam[1])
-        cap = self.config.friction * lam[2]
-        if t > cap:
-            lam = np.array([lam[0] * cap / t, lam[1] * cap / t, lam[2]])
-        return lam
+        """(4, 3) forces projected into the friction cone (pushing, |λ_xy| ≤ μ λ_z), by scaling the
+        tangential part (a force that pulls becomes zero)."""
+        lz = np.maximum(lam[:, 2], 0.0)
+        t = np.hypot(lam[:, 0], lam[:, 1])
+        cap = self.config.friction * lz
+        scale = np.where(t > cap, cap / np.maximum(t, 1e-300), 1.0)
+        out = lam * scale[:, None]
+        out[:, 2] = lz
+        return out
 
     def _normal(self, x, active: _Active, t: float):
-        """Torques (leg order), commanded ground forces (12), stance legs."""
+        """Torques (leg order), commanded ground forces (12), stance legs (vectorised over the legs)."""
         p, ctx = self._plant, self._ctx
         plan = active.plan
         k, a = plan.step_at(t)
         q_pf, v_pf, f, stance = plan.sample(t)
         r0, r1 = active.r_trunk[k], active.r_trunk[k + 1]
-        r_des = r0 + a * (r1 - r0)
-        rd_des = (r1 - r0) / plan.h if (t - plan.time) < plan.duration else np.zeros((4, 3))
         p.SetPositionsAndVelocities(ctx, x)
         v = x[self._nq:]
-        omega, v_trunk = v[self._vfloat:self._vfloat + 3], v[self._vfloat + 3:self._vfloat + 6]
+        vs = self._vfloat
+        omega, v_trunk = v[vs:vs + 3], v[vs + 3:vs + 6]
         tau = -p.CalcGravityGeneralizedForces(ctx)[self._vj]
         X = p.EvalBodyPoseInWorld(ctx, self._trunk)
         R, p_trunk = X.rotation().matrix(), X.translation()
-        W = p.world_frame()
-        J = [p.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kV, fr, self._zero3, W, W)
-             for fr in self._feet]
-        feet_W = np.array([p.CalcPointsPositions(ctx, fr, self._zero3, W)[:, 0] for fr in self._feet])
-        dlam = self._balance(q_pf, v_pf, R, p_trunk, omega, v_trunk, feet_W, stance)
-        lam_out = np.zeros(12)
-        for i in range(4):
-            sl = slice(3 * i, 3 * i + 3)
-            Jj = J[i][:, self._vj_leg[i]]
-            lam = f[sl] + self._mfg
-            if stance[i]:
-                lam = self._cone(lam + dlam[i])
-                r_B = R.T @ (feet_W[i] - p_trunk)
-                rd_B = R.T @ (Jj @ v[self._vj_leg[i]])
-                F_B = self._kst * (r_des[i] - r_B) + self._dst * (rd_des[i] - rd_B)
-                tau[sl] += Jj.T @ (R @ F_B - lam)
-                lam_out[sl] = lam
-            else:
-                F_W = self._ksw * (q_pf[6 + 3 * i:9 + 3 * i] - feet_W[i]) + self._dsw * (
-                    v_pf[6 + 3 * i:9 + 3 * i] - J[i] @ v)
-                if self.config.swing_feedforward:
-                    F_W = F_W - lam
-                tau[sl] += Jj.T @ F_W
-        return tau, lam_out, int(np.count_nonzero(stance))
+        W, z3, kV = p.world_frame(), self._zero3, JacobianWrtVariable.kV
+        J = np.array([p.CalcJacobianTranslationalVelocity(ctx, kV, fr, z3, W, W) for fr in self._feet])  # (4, 3, nv)
+        feet_W = np.array([p.CalcPointsPositions(ctx, fr, z3, W)[:, 0] for fr in self._feet])
+        Jj = J[self._leg_rows, :, self._vj_leg].transpose(0, 2, 1)  # (4, 3, 3): joint columns per leg
+        lam = f.reshape(4, 3) + self._mfg
+        lam_st = self._cone(lam + self._balance(q_pf, v_pf, R, p_trunk, omega, v_trunk, feet_W, stance))
+        # force each leg applies to its foot (τ = Jᵀ F): stance −λ + trunk-frame spring; swing PD (− λ)
+        qd_leg = v[self._vj_leg]  # (4, 3)
+        foot_rel_v = (Jj @ qd_leg[:, :, None])[:, :, 0]  # foot velocity relative to the trunk, world
+        F = np.zeros((4, 3))
+        if stance.any():
+            r_des = r0 + a * (r1 - r0)
+            rd_des = (r1 - r0) / plan.h if (t - plan.time) < plan.duration else np.zeros((4, 3))
+            r_B = (feet_W - p_trunk) @ R
+            F_B = self._kst * (r_des - r_B) + self._dst * (rd_des - foot_rel_v @ R)
+            F[stance] = (F_B @ R.T - lam_st)[stance]
+        swing = ~stance
+        if swing.any():
+            p_des, v_des = q_pf[6:18].reshape(4, 3), v_pf[6:18].reshape(4, 3)
+            F_sw = self._ksw * (p_des - feet_W) + self._dsw * (v_des - J @ v)
+            if self.config.swing_feedforward:
+                F_sw = F_sw - lam
+            F[swing] = F_sw[swing]
+        tau += (F[:, None, :] @ Jj).reshape(12)  # τ_k = J_kᵀ F_k
+        lam_out = np.where(stance[:, None], lam_st, 0.0).reshape(12)
+        return tau, lam_out, int(stance.sum())
 
     # ------------------------------------------------------------------ update
     def Update(self, context, state) -> None:
@@ -451,10 +541,11 @@ class Go1ForceController(LeafSystem):
             active = _Active(plan, self._trunk_frame_feet(plan) if plan.finite else None)
             state.get_mutable_abstract_state(self._active).set_value(active)
         quat = x[self._quat:self._quat + 4]
-        estimate_ok = bool(np.isfinite(x).all()) and abs(float(quat @ quat) - 1.0) < 0.1
         age = -1.0 if plan is None else t - plan.time
-        if not estimate_ok:
+        if not np.isfinite(x).all():
             reason = Reason.NONFINITE_ESTIMATE
+        elif abs(float(quat @ quat) - 1.0) > 0.1 or float(np.abs(x[self._nq:]).max()) > self.config.max_speed:
+            reason = Reason.IMPLAUSIBLE_ESTIMATE
         elif plan is None:
             reason = Reason.NO_PLAN
         elif not plan.finite:
@@ -465,19 +556,22 @@ class Go1ForceController(LeafSystem):
             reason = Reason.OK
         stance_legs = 0
         if reason == Reason.OK:
-            tau, lam, stance_legs = self._normal(x, active, t)
-            if not (np.isfinite(tau).all() and np.isfinite(lam).all()):
-                reason = Reason.NUMERICAL
+            try:
+                tau, lam, stance_legs = self._normal(x, active, t)
+                if not (np.isfinite(tau).all() and np.isfinite(lam).all()):
+                    reason = Reason.NUMERICAL
+            except (RuntimeError, ValueError, FloatingPointError, np.linalg.LinAlgError):
+                reason, stance_legs = Reason.NUMERICAL, 0
         if reason != Reason.OK:
             tau, lam = self._safe(x), np.tile(self._lambda_stand, 4)
         lim = self.effort_limits
         saturated = int(np.count_nonzero(np.abs(tau) > lim))
-        tau = np.clip(tau, -lim, lim)
-        state.get_mutable_discrete_state(self._tau).SetFromVector(self._to_actuation(tau))
-        state.get_mutable_discrete_state(self._forces).SetFromVector(lam)
-        status = [NORMAL if reason == Reason.OK else SAFE, int(reason), age if math.isfinite(age) else -1.0,
-                  saturated, stance_legs, 1e3 * (_time.thread_time() - c0)]
-        state.get_mutable_discrete_state(self._status).SetFromVector(np.array(status, dtype=float))
+        out = np.empty(self._sl_status.stop)
+        out[self._slots] = np.clip(tau, -lim, lim)
+        out[self._sl_lam] = lam
+        out[self._sl_status] = (NORMAL if reason == Reason.OK else SAFE, int(reason), age if math.isfinite(age) else -1.0,
+                                saturated, stance_legs, 1e3 * (_time.thread_time() - c0))
+        state.get_mutable_discrete_state(self._out).SetFromVector(out)
 
 
 def AddGo1ForceController(builder, plant, legs: LegData, config: Go1ForceControllerConfig | None = None, *,
