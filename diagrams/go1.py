@@ -7,6 +7,7 @@
       → Kalman filter at 1 kHz (:mod:`cimpc_drake.systems.legged_estimator`; ``estimator="off"``:
         the plant's true state instead)
       → state map (full state → point-foot state, :func:`AddGo1StateMap`)
+      → KnotDifference (the planner's configuration pair from measured configurations)
       → CI-MPC at 100 Hz on the point-foot model (h = 0.05 s)
       → plan (→ ``latency``: delayed by the measured solve time or a fixed delay)
       → low-level force controller at 1 kHz (planned foot forces → joint torques)
@@ -310,6 +311,10 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
         duration: the scenario's default duration (s).
         feedforward_only: drive the force controller with the reference's own plan (no MPC in
             the loop; the controller still runs, its plan unused): the low-level loop alone.
+        knot_difference: give the planner (q(t − h), q(t)) from measured configurations
+            (:class:`~cimpc_drake.systems.knot_difference.KnotDifference`) rather than
+            (q − h v, q) (drake plant, policy faster than h; without it the trot at 100 Hz fell
+            within 3 s).
     """
     from cimpc_drake.robots import get_robot
     from cimpc_drake.robots.go1_point_foot import go1_params
