@@ -313,8 +313,8 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
             the loop; the controller still runs, its plan unused): the low-level loop alone.
         knot_difference: give the planner (q(t − h), q(t)) from measured configurations
             (:class:`~cimpc_drake.systems.knot_difference.KnotDifference`) rather than
-            (q − h v, q) (drake plant, policy faster than h; without it the trot at 100 Hz fell
-            within 3 s).
+            (q − h v, q) (drake plant, policy faster than h; measured with earlier weights, the
+            trot at 100 Hz fell after 2.0 s without it and after 2.6 s with it).
     """
     from cimpc_drake.robots import get_robot
     from cimpc_drake.robots.go1_point_foot import go1_params
