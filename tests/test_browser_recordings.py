@@ -223,3 +223,143 @@ def test_checks_reject_blank_and_still_pictures():
     moved = np.roll(m0, 12, axis=1)
     d, changed = motion(m0, moved)
     assert d == pytest.approx(12.0) and changed > 0.2
+
+
+# ----------------------------------------------------------------------------------- the Go1
+# The full Go1 of go1-trot (MultibodyPlant, sensors, Kalman filter, CI-MPC, force controller), pushed
+# sideways at GO1_PUSH s. Its visuals are unsaturated (models/go1/go1.urdf: "silver" 0.70 0.75 0.84 and
+# "dark" 0.15 0.15 0.15), close to Meshcat's grey background, so the hue mask above cannot see them.
+# The robot's pixels are found instead against a plate: the same page at the same animation time with
+# the Go1's subtree (/drake/visualizer/go1) hidden; what differs from the plate is the robot.
+GO1_DURATION = 1.5
+GO1_PUSH = 0.5  # a 3 N·s push to the left, spread over 0.1 s
+GO1_TIMES = (0.3, 1.2)  # trotting before the push; trotting, displaced, after it
+GO1_PUSH_SHOT = GO1_PUSH + 0.05  # the push's red arrow on screen
+
+
+def record_go1(path: Path):
+    """A short go1-trot run on the full Diagram (--plant drake, estimator on), one push, recorded."""
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    from cimpc_drake.diagrams import run_scenario
+    from cimpc_drake.diagrams.go1 import build_go1, push_schedule
+
+    meshcat = Meshcat(MeshcatParams(host="localhost", port=0))
+    sc = build_go1(motion="go1_trot", name="go1-trot", plant="drake", meshcat=meshcat, duration=GO1_DURATION,
+                   pushes=push_schedule("trot", size=3.0, start=GO1_PUSH, interval=1.0, duration=GO1_DURATION))
+    res = run_scenario(sc, GO1_DURATION, record=str(path))
+    return sc, res
+
+
+def plate_mask(img: np.ndarray, plate: np.ndarray, tol: float = 0.06) -> np.ndarray:
+    """Pixels of ``img`` that differ from ``plate`` (the same view without the robot) by more than ``tol``
+    in some channel: the robot's own pixels, whatever its colours."""
+    return np.abs(img - plate).max(axis=2) > tol
+
+
+def set_go1_visible(page, visible: bool) -> None:
+    page.evaluate("(v) => { viewer.scene_tree.find(['drake', 'visualizer', 'go1']).object.visible = v;"
+                  " viewer.set_dirty(); }", visible)
+
+
+def test_go1_recording_in_browser(browser, tmp_path):
+    html = tmp_path / "go1-trot.html"
+    sc, res = record_go1(html)
+    assert res.success, res.failure_reason
+    assert html.stat().st_size > 100_000, "the static HTML is missing Meshcat's viewer"
+    page = browser.new_page()
+    errors = []
+    page.on("pageerror", lambda exc: errors.append(str(exc)))
+    page.goto(html.as_uri())
+    page.wait_for_function("() => window.viewer && viewer.animator && viewer.animator.actions.length > 0",
+                           timeout=60_000)
+    assert page.evaluate("() => viewer.animator.duration") == pytest.approx(GO1_DURATION, abs=0.1)
+    page.evaluate("() => { const g = document.querySelector('.dg.main'); if (g) g.style.display = 'none'; }")
+    assert page.evaluate("() => viewer.scene_tree.find(['drake', 'visualizer', 'go1']).children !== undefined"
+                         " && Object.keys(viewer.scene_tree.find(['drake', 'visualizer', 'go1']).children)"
+                         ".length") > 0, "no Go1 in the scene"
+    out = artefact_dir()
+    times = (*GO1_TIMES, GO1_PUSH_SHOT)
+    imgs, plates = [], []
+    for k, t in enumerate(times):
+        png = shoot(page, t)
+        (out / f"go1-trot_t{k}.png").write_bytes(png)
+        imgs.append(_decode(png))
+    set_go1_visible(page, False)
+    for k, t in enumerate(times):
+        png = shoot(page, t)
+        (out / f"go1-trot_t{k}_plate.png").write_bytes(png)
+        plates.append(_decode(png))
+    set_go1_visible(page, True)
+    page.close()
+    assert not errors, f"JavaScript errors: {errors}"
+    figs = go1_picture_checks(imgs[:2], plates[:2], imgs[2], plates[2], plates[0])
+    with open(out / "go1-trot.json", "w") as fh:
+        json.dump({"scenario": "go1-trot", "times_s": list(times), **figs}, fh)
+        fh.write("\n")
+    assert not figs["failures"], figs["failures"]
+
+
+def go1_picture_checks(imgs, plates, push_img, push_plate, quiet_plate) -> dict:
+    """The Go1's picture checks: the canvas is not blank, the robot (pixels differing from the plate)
+    covers at least 300 px at both times and moves between them (its centroid by more than 3 px, more
+    than 20 % of its pixels changed), and the push's red arrow is on screen during the push (more than
+    100 red pixels) and not before it (fewer than 20). ``figures["failures"]``: what did not hold."""
+    fails = []
+    for k, img in enumerate(imgs):
+        if is_blank(img):
+            fails.append(f"the canvas looks blank at the time {k}")
+    masks = [plate_mask(i, p) for i, p in zip(imgs, plates)]
+    counts = [int(m.sum()) for m in masks]
+    figs = {"robot_pixels": counts}
+    if min(counts) < 300:
+        fails.append(f"too few robot pixels (differing from the plate): {counts}")
+    else:
+        moved_px, changed = motion(*masks)
+        figs.update(centroid_moved_px=round(moved_px, 1), pixels_changed=round(changed, 3))
+        if not (moved_px > 3.0 and changed > 0.2):
+            fails.append(f"the Go1 did not move on screen (centroid moved {moved_px:.1f} px, "
+                         f"{changed:.0%} of its pixels changed)")
+    red = [int(robot_mask(p, [0.0]).sum()) for p in (quiet_plate, push_plate)]
+    figs["push_arrow_pixels"] = {"before": red[0], "during": red[1]}
+    if not (red[1] > 100 and red[0] < 20):
+        fails.append(f"the push's red arrow is not drawn during the push only (red pixels {red})")
+    if is_blank(push_img):
+        fails.append("the canvas looks blank during the push")
+    figs["failures"] = fails
+    return figs
+
+
+def test_go1_checks_reject_still_and_empty_pictures():
+    """The Go1 checks fail on a still robot, on a picture without the robot, on a blank canvas and
+    without the push's arrow; they pass on a robot that moves and an arrow during the push only."""
+    h, w = 120, 160
+    plate = np.full((h, w, 3), 0.72)
+    plate[60:, :] = (0.58, 0.64, 0.58)  # ground
+    plate[5:15, ::7] = (0.3, 0.3, 0.3)  # grid lines
+    plate[20:30, ::3] *= np.linspace(0.4, 1.0, plate[20:30, ::3].shape[1])[None, :, None]
+    silver, dark = (0.70, 0.75, 0.84), (0.15, 0.15, 0.15)
+
+    def robot(dx):
+        img = plate.copy()
+        img[40:55, 30 + dx:70 + dx] = silver  # the trunk: close to the background's grey
+        img[55:75, 34 + dx:37 + dx] = dark
+        img[55:75, 64 + dx:67 + dx] = dark
+        return img
+
+    arrow = plate.copy()
+    arrow[45:50, 75:105] = (0.9, 0.1, 0.1)
+    push = robot(6).copy()
+    push[45:50, 80:110] = (0.9, 0.1, 0.1)
+    good = go1_picture_checks([robot(0), robot(10)], [plate, plate], push, arrow, plate)
+    assert not good["failures"], good
+    assert good["robot_pixels"] == [15 * 40 + 2 * 20 * 3] * 2
+    still = go1_picture_checks([robot(0), robot(0)], [plate, plate], push, arrow, plate)
+    assert any("did not move" in f for f in still["failures"])
+    empty = go1_picture_checks([plate, plate], [plate, plate], push, arrow, plate)
+    assert any("too few robot pixels" in f for f in empty["failures"])
+    white = np.ones((h, w, 3))
+    blank = go1_picture_checks([white, white], [white, white], white, white, white)
+    assert any("blank" in f for f in blank["failures"]) and len(blank["failures"]) >= 3
+    no_arrow = go1_picture_checks([robot(0), robot(10)], [plate, plate], robot(6), plate, plate)
+    assert any("red arrow" in f for f in no_arrow["failures"])
