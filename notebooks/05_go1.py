@@ -65,9 +65,9 @@ sc.diagram.set_name("Go1 CI-MPC")
 ctrl = sc.controller
 print(f"controller: update every {ctrl.period * 1e3:.0f} ms on the point-foot model (h = {sc.reference.h} s),"
       f" horizon {ctrl.config.horizon} knots")
-for s in sc.diagram.GetSystems():
+for s in sc.diagram.GetSystems():  # the loggers left out
     if "VectorLogSink" not in s.get_name():
-        print(f"  {s.get_name():28s} {type(s).__name__}")
+        print(f"  {s.get_name() if '@' not in s.get_name() else '(unnamed)':30s} {type(s).__name__}")
 
 # %% [markdown]
 # Its Graphviz picture (`GetGraphvizString`, rendered when Graphviz's `dot` is installed; the README shows the
