@@ -4,7 +4,9 @@ For each main scenario the test makes a short recording with ``run_scenario(...,
 path ``cimpc run --record`` takes), opens the HTML file offline, waits for Meshcat's scene and its
 animation, pauses the animation player and seeks it to two times, and checks on screenshots of the
 canvas that (1) the canvas is not blank and (2) pixels of the robot's own colours (read from its
-model file) are there and move between the two times.  Screenshots are saved as artefacts under
+model file) are there and move between the two times.  The Go1, whose silver and dark grey visuals
+the hue mask cannot tell from the background, is found against a plate instead (the same view with the
+robot hidden), and its push's red arrow is checked (``test_go1_recording_in_browser``).  Screenshots are saved as artefacts under
 ``$CIMPC_ARTIFACTS/screenshots`` (default ``<repo>/out/screenshots``).
 
 Needs Chromium (Debian's ``chromium``; ``.ci/run`` installs it) and the ``playwright`` package of the
@@ -298,6 +300,12 @@ def test_go1_recording_in_browser(browser, tmp_path):
         json.dump({"scenario": "go1-trot", "times_s": list(times), **figs}, fh)
         fh.write("\n")
     assert not figs["failures"], figs["failures"]
+    # negative controls on the real screenshots: a still page (one time twice) and the page without the
+    # robot (the plates) fail the checks
+    still = go1_picture_checks([imgs[0], imgs[0]], [plates[0], plates[0]], imgs[2], plates[2], plates[0])
+    assert any("did not move" in f for f in still["failures"]), still
+    empty = go1_picture_checks(plates[:2], plates[:2], imgs[2], plates[2], plates[0])
+    assert any("too few robot pixels" in f for f in empty["failures"]), empty
 
 
 def go1_picture_checks(imgs, plates, push_img, push_plate, quiet_plate) -> dict:
