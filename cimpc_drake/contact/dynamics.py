@@ -38,6 +38,7 @@ terms the rows are affine in θ = (q⁻, q, u): f = f₀ + D_f θ, h = h₀ + D_
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -221,17 +222,33 @@ def linearize_step(model, q_prev, q, q_next, u, gamma, beta, h: float, *, eps: f
     D_qp = np.empty((nq, nq))
     T_q = np.empty((nc * d, nq))  # ∂[P(q⁺)(q⁺ − q)/h]/∂q = −P(q⁺)/h (P depends on q⁺ only)
     T_qp = np.empty((nc * d, nq))
+    many, bias_many = getattr(model, "evaluate_many", None), getattr(model, "bias_many", None)
+    if many is not None and bias_many is not None:
+        # the same central differences with the plant evaluations batched (equal results):
+        # q⁺ ± e every term, q ± e only C(q⁺, v⁺) (M, J, B are those at q⁺)
+        Ie = np.eye(nq) * eps
+        Qp = np.concatenate([q_next + Ie, q_next - Ie])
+        tpm = many(Qp, (Qp - q) / h)
+        Cs = bias_many(q_next, np.concatenate([q_next - q - Ie, q_next - q + Ie]) / h)
+        ts = [SimpleNamespace(M=terms.M, C=c, Jn=terms.Jn, P=terms.P, B=terms.B) for c in Cs]
+        pert = [(tpm[i], tpm[nq + i], ts[i], ts[nq + i]) for i in range(nq)]
+    else:
+        pert = None
     for i in range(nq):
         e = np.zeros(nq)
         e[i] = eps
         # q⁺ ± e: terms at the perturbed q⁺
-        tp = model.evaluate(q_next + e, (q_next + e - q) / h)
-        tm = model.evaluate(q_next - e, (q_next - e - q) / h)
+        if pert is None:
+            tp = model.evaluate(q_next + e, (q_next + e - q) / h)
+            tm = model.evaluate(q_next - e, (q_next - e - q) / h)
+        else:
+            tp, tm, sp_, sm_ = pert[i]
         D_qp[:, i] = (momentum(tp, q_prev, q, q_next + e) - momentum(tm, q_prev, q, q_next - e)) / (2 * eps)
         T_qp[:, i] = (tp.P @ (q_next + e - q) - tm.P @ (q_next - e - q)) / (2 * eps * h)
         # q ± e: the velocity in C(q⁺, v⁺) changes, and the explicit −2 M q / h term
-        sp_ = model.evaluate(q_next, (q_next - q - e) / h)
-        sm_ = model.evaluate(q_next, (q_next - q + e) / h)
+        if pert is None:
+            sp_ = model.evaluate(q_next, (q_next - q - e) / h)
+            sm_ = model.evaluate(q_next, (q_next - q + e) / h)
         D_q[:, i] = (momentum(sp_, q_prev, q + e, q_next) - momentum(sm_, q_prev, q - e, q_next)) / (2 * eps)
     T_q[:] = -terms.P / h
     D_u = -terms.B
@@ -422,7 +439,7 @@ def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float 
     conv = False
     k = 0
     lay = ContactLayout(model.nc, model.friction_directions, getattr(model, "nl", 0))
-    y_lin = None
+    y_lin = z_lin = None
     for k in range(1, max_fixed_point + 1):
         if k <= picard_iterations or y_lin is None:
             # Picard: terms at q_lin, held constant (cheap, contracts for slowly varying terms)
@@ -433,14 +450,27 @@ def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float 
             lcp = linearize_step(model, q_prev, q, q_lin, h * u, y_lin[lay.gamma], y_lin[lay.beta], h,
                                  limit_impulse=y_lin[lay.limit])
         f, hv = lcp.vectors(q_prev, q, h * u, impulse=j)
-        fl = FactoredLcp(lcp.E, lcp.F, lcp.G, lcp.H, linear_solver="dense")
-        res = fl.solve(f, hv, options=opts, warm_start=ws)
-        total_it += res.iterations
-        status = res.status
-        if status != LcpStatus.CONVERGED:
-            break
-        x, y, z = res.x, res.y, res.z
-        if polish_active_set:
+        exact = None
+        if polish_active_set and y_lin is not None:
+            # the last iterate's active set first: the set rarely changes between fixed-point
+            # iterations, and when it gives a non-negative complementary solution of this LCP
+            # that solution is exact, with no interior-point solve
+            basic, fixed = _active_set(lcp.layout, y_lin, z_lin)
+            xp, yp, zp, ok = polish(lcp.E, lcp.F, lcp.G, lcp.H, f, hv, y_lin, z_lin, basic_y=basic, fixed_y=fixed)
+            if ok:
+                exact = (xp, yp, zp)
+                status = LcpStatus.CONVERGED
+        if exact is not None:
+            x, y, z = exact
+        else:
+            fl = FactoredLcp(lcp.E, lcp.F, lcp.G, lcp.H, linear_solver="dense")
+            res = fl.solve(f, hv, options=opts, warm_start=ws)
+            total_it += res.iterations
+            status = res.status
+            if status != LcpStatus.CONVERGED:
+                break
+            x, y, z = res.x, res.y, res.z
+        if polish_active_set and exact is None:
             basic, fixed = _active_set(lcp.layout, y, z)
             xp, yp, zp, ok = polish(lcp.E, lcp.F, lcp.G, lcp.H, f, hv, y, z, basic_y=basic, fixed_y=fixed)
             if ok:
@@ -453,7 +483,7 @@ def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float 
                 if tight.status == LcpStatus.CONVERGED:
                     x, y, z = tight.x, tight.y, tight.z
         dq = np.abs(x - q_lin).max()
-        q_lin, y_lin = x, y
+        q_lin, y_lin, z_lin = x, y, z
         ws = (x, np.maximum(y, 1e-6), np.maximum(z, 1e-6))
         if dq < tol:
             conv = True

@@ -459,3 +459,72 @@ class PlantContactModel:
             limit_phi=self._limit_N @ q + self._limit_off,
             limit_N=self._limit_N.copy(),
         )
+
+    def evaluate_many(self, qs, vs) -> list[ContactTerms]:
+        """:meth:`evaluate` at each row of ``qs`` (K, nq) with the velocities ``vs`` (K, nv),
+        as a list of K :class:`ContactTerms`, equal to K calls of :meth:`evaluate`.  The plant
+        calls run per configuration; the terrain and the direction products once for all
+        K·nc contact points (the finite-difference Jacobians of the simulator's Newton step
+        evaluate 2 nq configurations at a time)."""
+        qs = np.asarray(qs, dtype=float)
+        vs = np.asarray(vs, dtype=float)
+        nq, nc = self.nq, self.nc
+        if qs.ndim != 2 or qs.shape[1] != nq or vs.shape != (qs.shape[0], self.nv):
+            raise ValueError(f"qs and vs must have shapes (K, {nq}) and (K, {self.nv}), got {qs.shape}, {vs.shape}")
+        if not (np.isfinite(qs).all() and np.isfinite(vs).all()):
+            raise ValueError("qs and vs must be finite")
+        K = qs.shape[0]
+        plant, context = self.plant, self.context
+        M = []  # as the plant returns them (their memory order decides the rounding of products)
+        C = np.empty((K, nq))
+        B = np.broadcast_to(self._B_const, (K,) + self._B_const.shape).copy()
+        p = np.empty((K, nc, 3))
+        Jp = np.empty((K, nc, 3, nq))
+        for i in range(K):
+            plant.SetPositionsAndVelocities(context, np.concatenate((qs[i], vs[i])))
+            M.append(plant.CalcMassMatrix(context))
+            C[i] = plant.CalcBiasTerm(context) - plant.CalcGravityGeneralizedForces(context)
+            for k, frame, axis in self._torques:
+                Jw = plant.CalcJacobianAngularVelocity(context, self._kV, frame, self._world, self._world)
+                R = frame.CalcRotationMatrixInWorld(context).matrix()
+                B[i, :, k] = Jw.T @ (R @ axis)
+            for frame, idx, k, offsets in self._frame_groups:
+                p[i, idx] = plant.CalcPointsPositions(context, frame, offsets, self._world).T
+                Jp[i, idx] = plant.CalcJacobianTranslationalVelocity(
+                    context, self._kV, frame, offsets, self._world, self._world
+                ).reshape(k, 3, nq)
+        nt = 1 if self.planar else 2
+        W = np.empty((K, nc, 2 + nt, 3))
+        phi = np.empty((K, nc))
+        for surface, idx in self._surface_groups:
+            ps = p[:, idx]
+            phi[:, idx] = surface.phi(ps)
+            W[:, idx, 0] = surface.grad(ps)
+            W[:, idx, 1] = surface.normal(ps)
+            W[:, idx, 2:] = np.swapaxes(surface.tangents(ps)[..., :nt], -1, -2)
+        phi -= self._radii
+        R = W @ Jp  # (K, nc, 2 + nt, nq)
+        P = np.empty((K, nc, 2 * nt, nq))
+        P[:, :, 0::2] = R[:, :, 2:]
+        P[:, :, 1::2] = -R[:, :, 2:]
+        P = P.reshape(K, nc * 2 * nt, nq)
+        limit_phi = qs @ self._limit_N.T + self._limit_off
+        return [ContactTerms(M=M[i], C=C[i], B=B[i], phi=phi[i], N=R[i, :, 0].copy(), Jn=R[i, :, 1].copy(),
+                             P=P[i], Jp=Jp[i], p=p[i], limit_phi=limit_phi[i], limit_N=self._limit_N.copy())
+                for i in range(K)]
+
+    def bias_many(self, q, vs) -> np.ndarray:
+        """The bias C of :meth:`evaluate` at one configuration ``q`` for each velocity row of
+        ``vs`` (K, nv): (K, nq), equal to ``evaluate(q, vs[k]).C`` (gravity evaluated once)."""
+        q = _vector("q", q, self.nq)
+        vs = np.asarray(vs, dtype=float)
+        if vs.ndim != 2 or vs.shape[1] != self.nv or not np.isfinite(vs).all():
+            raise ValueError(f"vs must be finite with shape (K, {self.nv}), got {vs.shape}")
+        plant, context = self.plant, self.context
+        plant.SetPositionsAndVelocities(context, np.concatenate((q, vs[0] if len(vs) else self._v_zero)))
+        g = plant.CalcGravityGeneralizedForces(context)
+        out = np.empty((vs.shape[0], self.nq))
+        for i in range(vs.shape[0]):
+            plant.SetVelocities(context, vs[i])
+            out[i] = plant.CalcBiasTerm(context) - g
+        return out
