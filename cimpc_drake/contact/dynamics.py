@@ -300,6 +300,8 @@ class StepResult:
     lcp: object = field(default=None, repr=False)
     fallback: bool = False  # the nonlinear iteration failed; this is the eq. 12 step
     energy_scale: float = 1.0  # α < 1: the step q⁺ − q was shortened to α of it (see limit_energy)
+    y: np.ndarray | None = field(default=None, repr=False)  # the last LCP iterate's y = (γ, ψ, β, λ_lim)
+    z: np.ndarray | None = field(default=None, repr=False)  # and z: its active set warm-starts the next step
 
 
 #: energy (J) a step may gain beyond the work of its inputs before :func:`limit_energy` acts
@@ -358,6 +360,18 @@ def _active_set(lay: ContactLayout, y: np.ndarray, z: np.ndarray):
     return basic, fixed
 
 
+def _net_friction(lay: ContactLayout, y: np.ndarray) -> np.ndarray:
+    """y with each pair of opposite friction directions replaced by its net impulse on the
+    larger one (the other zero): the split :func:`polish` keeps when a redundant active set
+    leaves it free."""
+    out = y.copy()
+    b = y[lay.beta].reshape(lay.nc, lay.d // 2, 2)
+    net = b[..., 0] - b[..., 1]
+    nb = np.stack([np.maximum(net, 0.0), np.maximum(-net, 0.0)], axis=-1)
+    out[lay.beta] = nb.reshape(-1)
+    return out
+
+
 def _check_vec(name: str, v, n: int) -> np.ndarray:
     a = np.asarray(v, dtype=float)
     if a.shape != (n,):
@@ -412,12 +426,18 @@ def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float 
         h: time step.
         impulse: optional external generalised impulse (nq,).
         kappa: complementarity tolerance of the LCP solves.
-        warm: optional previous StepResult to warm-start from.
+        warm: optional previous StepResult to warm-start from: the fixed-point iteration
+            starts at its ``q_next``, and when it carries the last LCP iterate (``y``,
+            ``z``) of a converged step, that active set is tried first (see below).
         polish_active_set: after each converged LCP solve, solve the LCP exactly
             on the identified active set (:func:`cimpc_drake.lcp.polish`) when
             that gives a non-negative solution: exact complementarity, no
             penetration or stored barrier energy from the relaxation κ.  When it
-            does not, the interior point is continued to complementarity 1e-11.
+            does not, the interior point is continued to complementarity 1e-11.  Before
+            an interior-point solve, the active set of the last iterate (of the warm
+            start's step for the first one) is tried the same way: when it gives an exact
+            solution, that is the solution and no interior-point solve is needed (contact
+            modes persist over most steps and iterations).
         energy_guard: ``"fallback"`` (default): a step that did not converge (the
             eq. 12 fallback or the last iterate) is shortened by :func:`limit_energy`
             so that it creates no energy; ``"always"``: every step is; ``"off"``.
@@ -440,6 +460,10 @@ def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float 
     k = 0
     lay = ContactLayout(model.nc, model.friction_directions, getattr(model, "nl", 0))
     y_lin = z_lin = None
+    y_act, z_act = None, None  # the point whose active set is tried before an interior-point solve
+    wy, wz = getattr(warm, "y", None), getattr(warm, "z", None)
+    if wy is not None and wz is not None and np.shape(wy) == (lay.m,) and np.shape(wz) == (lay.m,):
+        y_act, z_act = np.asarray(wy, dtype=float), np.asarray(wz, dtype=float)
     for k in range(1, max_fixed_point + 1):
         if k <= picard_iterations or y_lin is None:
             # Picard: terms at q_lin, held constant (cheap, contracts for slowly varying terms)
@@ -451,12 +475,13 @@ def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float 
                                  limit_impulse=y_lin[lay.limit])
         f, hv = lcp.vectors(q_prev, q, h * u, impulse=j)
         exact = None
-        if polish_active_set and y_lin is not None:
+        if polish_active_set and y_act is not None:
             # the last iterate's active set first: the set rarely changes between fixed-point
             # iterations, and when it gives a non-negative complementary solution of this LCP
             # that solution is exact, with no interior-point solve
-            basic, fixed = _active_set(lcp.layout, y_lin, z_lin)
-            xp, yp, zp, ok = polish(lcp.E, lcp.F, lcp.G, lcp.H, f, hv, y_lin, z_lin, basic_y=basic, fixed_y=fixed)
+            basic, fixed = _active_set(lcp.layout, y_act, z_act)
+            xp, yp, zp, ok = polish(lcp.E, lcp.F, lcp.G, lcp.H, f, hv, y_act, z_act, basic_y=basic, fixed_y=fixed,
+                                    least_squares=True, y_ref=_net_friction(lcp.layout, y_act))
             if ok:
                 exact = (xp, yp, zp)
                 status = LcpStatus.CONVERGED
@@ -472,7 +497,8 @@ def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float 
             x, y, z = res.x, res.y, res.z
         if polish_active_set and exact is None:
             basic, fixed = _active_set(lcp.layout, y, z)
-            xp, yp, zp, ok = polish(lcp.E, lcp.F, lcp.G, lcp.H, f, hv, y, z, basic_y=basic, fixed_y=fixed)
+            xp, yp, zp, ok = polish(lcp.E, lcp.F, lcp.G, lcp.H, f, hv, y, z, basic_y=basic, fixed_y=fixed,
+                                    least_squares=True, y_ref=_net_friction(lcp.layout, y))
             if ok:
                 x, y, z = xp, yp, zp
             elif kappa > _TIGHT_KAPPA:
@@ -484,6 +510,7 @@ def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float 
                     x, y, z = tight.x, tight.y, tight.z
         dq = np.abs(x - q_lin).max()
         q_lin, y_lin, z_lin = x, y, z
+        y_act, z_act = y, z
         ws = (x, np.maximum(y, 1e-6), np.maximum(z, 1e-6))
         if dq < tol:
             conv = True
@@ -513,4 +540,5 @@ def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float 
         q_next=q_next, gamma=y[lay.gamma].copy(), beta=y[lay.beta].copy(), psi=y[lay.psi].copy(),
         status=status, lcp_iterations=total_it, fixed_point_iterations=k,
         converged=converged, lcp=res, energy_scale=alpha,
+        y=np.array(y, dtype=float) if converged else None, z=np.array(z, dtype=float) if converged else None,
     )

@@ -16,7 +16,8 @@ import numpy as np
 __all__ = ["polish"]
 
 
-def polish(E, F, G, H, f, h, y, z, *, basic_y=None, fixed_y=None, tol: float = 1e-12):
+def polish(E, F, G, H, f, h, y, z, *, basic_y=None, fixed_y=None, tol: float = 1e-12,
+           least_squares: bool = False, y_ref=None):
     """Solve eq. 13 on an active set.
 
     Args:
@@ -27,6 +28,13 @@ def polish(E, F, G, H, f, h, y, z, *, basic_y=None, fixed_y=None, tol: float = 1
         fixed_y: bool mask of pairs whose y_i stays at its given value with
             z_i solved for (overrides ``basic_y``).
         tol: largest negative entry accepted (then clipped to zero).
+        least_squares: when the LU solution is not acceptable, also try the least-squares
+            correction of the given point (y, z) (its split of a free null space kept),
+            accepted only when it solves the restricted system (relative residual below
+            1e-10): an active set with redundant constraints (e.g. two sticking contacts
+            of one rigid foot, whose friction split is free) makes the system singular
+            but consistent.
+        y_ref: the y whose split the least-squares correction keeps (default ``y``).
     Returns:
         (x, y, z, ok); ok is False (and x None) when the system is singular,
         its solution has negative entries, or a fixed pair is not complementary.
@@ -45,13 +53,44 @@ def polish(E, F, G, H, f, h, y, z, *, basic_y=None, fixed_y=None, tol: float = 1
     try:
         sol = np.linalg.solve(K, rhs)
     except np.linalg.LinAlgError:
-        return None, y, z, False
-    if not np.all(np.isfinite(sol)):
+        sol = None
+    ok = _acceptable(sol, n, fx, yfix, tol)
+    if not ok and least_squares:
+        sol = _least_squares(K, rhs, n, by, y if y_ref is None else np.asarray(y_ref, dtype=float))
+        ok = (sol is not None and _acceptable(sol, n, fx, yfix, tol)
+              and np.linalg.norm(K @ sol - rhs) <= 1e-10 * (1.0 + np.linalg.norm(rhs)))
+    if not ok:
         return None, y, z, False
     x, u = sol[:n], sol[n:]
-    if np.any(u < -tol) or np.any(np.abs(u[fx] * yfix[fx]) > tol):
-        return None, y, z, False
     u = np.maximum(u, 0.0)
     y_new = np.where(by, u, yfix)
     z_new = np.where(by, 0.0, u)
     return x, y_new, z_new, True
+
+
+def _acceptable(sol, n: int, fx, yfix, tol: float) -> bool:
+    """A finite solution whose y/z part is non-negative (to ``tol``) and whose fixed pairs are
+    complementary."""
+    if sol is None or not np.all(np.isfinite(sol)):
+        return False
+    u = sol[n:]
+    return not (np.any(u < -tol) or np.any(np.abs(u[fx] * yfix[fx]) > tol))
+
+
+def _least_squares(K, rhs, n: int, by, y_ref):
+    """A solution of the singular system K w = rhs: the minimum-norm one plus the null-space
+    component whose basic y are nearest to ``y_ref`` (the given point's split of a free
+    redundancy); None when K has no null space (then there is nothing to choose)."""
+    U, s, Vt = np.linalg.svd(K)
+    if not s.size or not np.isfinite(s[0]) or s[0] == 0.0:
+        return None
+    keep = s > 1e-12 * s[0]
+    if keep.all():
+        return None
+    sol = Vt[keep].T @ ((U[:, keep].T @ rhs) / s[keep])  # minimum norm
+    Nb = Vt[~keep].T  # null-space basis (columns)
+    sel = n + np.flatnonzero(by)
+    if sel.size:
+        t = np.linalg.lstsq(Nb[sel], y_ref[by] - sol[sel], rcond=None)[0]
+        sol = sol + Nb @ t
+    return sol

@@ -87,13 +87,17 @@ class LcpSimulator(LeafSystem):
         self._nf = nc * (1 + model.friction_directions)
         q0 = np.zeros(nq) if q0 is None else self._vec("q0", q0, nq)
         v0 = np.zeros(nq) if v0 is None else self._vec("v0", v0, nq)
-        # discrete state: [q_prev, q, contact impulses (γ, β), diagnostics (3), warm (0/1)]
+        # discrete state: [q_prev, q, contact impulses (γ, β), diagnostics (4), warm (0/1), y, z]
         nf, nd = self._nf, len(SIM_DIAGNOSTICS)
         self._q_prev, self._q = slice(0, nq), slice(nq, 2 * nq)
         self._lam = slice(2 * nq, 2 * nq + nf)
         self._dg = slice(2 * nq + nf, 2 * nq + nf + nd)
         self._warm = 2 * nq + nf + nd  # 1: the last step converged, warm-start the next from q
-        x0 = np.concatenate([q0 - self.h * v0, q0, np.zeros(nf + nd + 1)])
+        # the last step's LCP iterate (y, z) (full layout, m each): its active set is tried first
+        ml = ContactLayout(nc, model.friction_directions, getattr(model, "nl", 0)).m
+        self._y = slice(self._warm + 1, self._warm + 1 + ml)
+        self._z = slice(self._warm + 1 + ml, self._warm + 1 + 2 * ml)
+        x0 = np.concatenate([q0 - self.h * v0, q0, np.zeros(nf + nd + 1 + 2 * ml)])
         self._xd = self.DeclareDiscreteState(BasicVector(x0))
         self.u_port = self.DeclareVectorInputPort("u", nu)
         self.impulse_port = self.DeclareVectorInputPort("impulse", nq)
@@ -128,7 +132,8 @@ class LcpSimulator(LeafSystem):
         nq, nu = self.model.nq, self.model.nu
         x = context.get_discrete_state(self._xd).get_value()
         q_prev, q = x[self._q_prev], x[self._q]
-        warm = SimpleNamespace(q_next=q) if x[self._warm] > 0 else None  # the last step's result
+        warm = (SimpleNamespace(q_next=q, y=x[self._y], z=x[self._z])  # the last step's result
+                if x[self._warm] > 0 else None)
         u = self.u_port.Eval(context) if self.u_port.HasValue(context) else np.zeros(nu)
         j = self.impulse_port.Eval(context) if self.impulse_port.HasValue(context) else None
         out = x.copy()
@@ -145,6 +150,8 @@ class LcpSimulator(LeafSystem):
             code = 0 if r.converged else (-(int(r.status) or 1) if r.fallback else (int(r.status) or 1))
             out[self._dg] = (code, r.lcp_iterations, r.fixed_point_iterations, r.energy_scale)
             out[self._warm] = 1.0 if r.converged else 0.0
+            if r.converged and r.y is not None:
+                out[self._y], out[self._z] = r.y, r.z
         else:  # hold the configuration (zero velocity) and report the failure
             out[self._q_prev], out[self._q] = q, q
             out[self._lam] = 0.0
