@@ -481,7 +481,7 @@ def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float 
             # that solution is exact, with no interior-point solve
             basic, fixed = _active_set(lcp.layout, y_act, z_act)
             xp, yp, zp, ok = polish(lcp.E, lcp.F, lcp.G, lcp.H, f, hv, y_act, z_act, basic_y=basic, fixed_y=fixed,
-                                    least_squares=True, y_ref=_net_friction(lcp.layout, y_act))
+                                    least_squares=True, y_ref=_net_friction(lcp.layout, y_act), reduced=True)
             if ok:
                 exact = (xp, yp, zp)
                 status = LcpStatus.CONVERGED
@@ -498,7 +498,7 @@ def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float 
         if polish_active_set and exact is None:
             basic, fixed = _active_set(lcp.layout, y, z)
             xp, yp, zp, ok = polish(lcp.E, lcp.F, lcp.G, lcp.H, f, hv, y, z, basic_y=basic, fixed_y=fixed,
-                                    least_squares=True, y_ref=_net_friction(lcp.layout, y))
+                                    least_squares=True, y_ref=_net_friction(lcp.layout, y), reduced=True)
             if ok:
                 x, y, z = xp, yp, zp
             elif kappa > _TIGHT_KAPPA:

@@ -17,7 +17,7 @@ __all__ = ["polish"]
 
 
 def polish(E, F, G, H, f, h, y, z, *, basic_y=None, fixed_y=None, tol: float = 1e-12,
-           least_squares: bool = False, y_ref=None):
+           least_squares: bool = False, y_ref=None, reduced: bool = False):
     """Solve eq. 13 on an active set.
 
     Args:
@@ -35,6 +35,9 @@ def polish(E, F, G, H, f, h, y, z, *, basic_y=None, fixed_y=None, tol: float = 1
             of one rigid foot, whose friction split is free) makes the system singular
             but consistent.
         y_ref: the y whose split the least-squares correction keeps (default ``y``).
+        reduced: solve for (x, basic y) only, n + (number of basic pairs) unknowns, and
+            compute the other z from their rows afterwards (the same solution, cheaper
+            when few pairs are basic); False: the full (n + m) system.
     Returns:
         (x, y, z, ok); ok is False (and x None) when the system is singular,
         its solution has negative entries, or a fixed pair is not complementary.
@@ -44,6 +47,8 @@ def polish(E, F, G, H, f, h, y, z, *, basic_y=None, fixed_y=None, tol: float = 1
     fx = np.zeros(m, bool) if fixed_y is None else np.asarray(fixed_y, bool)
     by &= ~fx
     yfix = np.where(fx, y, 0.0)
+    if reduced:
+        return _polish_reduced(E, F, G, H, f, h, y, z, by, fx, yfix, tol, least_squares, y_ref)
     K = np.zeros((n + m, n + m))
     K[:n, :n] = E
     K[n:, :n] = G
@@ -94,3 +99,42 @@ def _least_squares(K, rhs, n: int, by, y_ref):
         t = np.linalg.lstsq(Nb[sel], y_ref[by] - sol[sel], rcond=None)[0]
         sol = sol + Nb @ t
     return sol
+
+
+def _polish_reduced(E, F, G, H, f, h, y, z, by, fx, yfix, tol, least_squares, y_ref):
+    """:func:`polish` on the unknowns (x, y_B) of the basic pairs B; z_N = −(G_N x + H_NB y_B
+    + h_N + H_N y_fix) afterwards."""
+    n, m = E.shape[0], H.shape[0]
+    b, nb = np.flatnonzero(by), np.flatnonzero(~by)
+    k = b.size
+    Fy, Hy = F @ yfix, H @ yfix
+    K = np.empty((n + k, n + k))
+    K[:n, :n] = E
+    K[:n, n:] = F[:, b]
+    K[n:, :n] = G[b]
+    K[n:, n:] = H[np.ix_(b, b)]
+    rhs = -np.concatenate([f + Fy, h[b] + Hy[b]])
+
+    def full(sol):
+        if sol is None or not np.all(np.isfinite(sol)):
+            return None
+        u = np.empty(m)
+        u[b] = sol[n:]
+        u[nb] = -(G[nb] @ sol[:n] + H[np.ix_(nb, b)] @ sol[n:] + h[nb] + Hy[nb])
+        return np.concatenate([sol[:n], u])
+
+    try:
+        sol = full(np.linalg.solve(K, rhs))
+    except np.linalg.LinAlgError:
+        sol = None
+    ok = _acceptable(sol, n, fx, yfix, tol)
+    if not ok and least_squares:
+        yr = (y if y_ref is None else np.asarray(y_ref, dtype=float))[b]
+        red = _least_squares(K, rhs, n, np.ones(k, bool), yr) if k else None
+        ok = (red is not None and np.linalg.norm(K @ red - rhs) <= 1e-10 * (1.0 + np.linalg.norm(rhs)))
+        sol = full(red) if ok else None
+        ok = ok and _acceptable(sol, n, fx, yfix, tol)
+    if not ok:
+        return None, y, z, False
+    x, u = sol[:n], np.maximum(sol[n:], 0.0)
+    return x, np.where(by, u, yfix), np.where(by, 0.0, u), True
