@@ -42,7 +42,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from cimpc_drake.contact.points import BodyTorqueInput, ContactPoint
-from cimpc_drake.contact.terrain import Terrain
+from cimpc_drake.contact.terrain import Surface, Terrain
 
 __all__ = ["ContactTerms", "ContactModel", "PlantContactModel"]
 
@@ -163,6 +163,27 @@ def _position_names(plant) -> tuple[str, ...]:
                 joint.name() if n == 1 else f"{joint.name()}_{joint.position_suffix(k)}"
             )
     return tuple(names.get(i, f"q{i}") for i in range(plant.num_positions()))
+
+
+def _surface_rows(surface, ps, phi, W, idx: tuple, nt: int) -> None:
+    """phi[idx] and the direction rows W[idx] = [grad, normal, t1(, t2)] of ``surface`` at the
+    points ``ps`` (``idx`` a tuple index of the leading axes).  For a surface with the default
+    normal and tangents (``Surface.normal``, ``Surface.tangents``) the gradient is evaluated
+    once and they are formed from it exactly as those methods do."""
+    phi[idx] = surface.phi(ps)
+    cls = type(surface)
+    if cls.normal is Surface.normal and cls.tangents is Surface.tangents:
+        g = surface.grad(ps)
+        n = g / np.linalg.norm(g, axis=-1, keepdims=True)
+        t = np.zeros(n.shape + (2,))
+        t[..., 0, 0] = n[..., 2]
+        t[..., 2, 0] = -n[..., 0]
+        t[..., 1, 1] = 1.0
+    else:
+        g, n, t = surface.grad(ps), surface.normal(ps), surface.tangents(ps)
+    W[idx + (0,)] = g
+    W[idx + (1,)] = n
+    W[idx + (slice(2, None),)] = np.swapaxes(t[..., :nt], -1, -2)
 
 
 # ----------------------------------------------------------------------------- plant model
@@ -436,11 +457,7 @@ class PlantContactModel:
         W = np.empty((nc, 2 + nt, 3))
         phi = np.empty(nc)
         for surface, idx in self._surface_groups:
-            ps = p[idx]
-            phi[idx] = surface.phi(ps)
-            W[idx, 0] = surface.grad(ps)
-            W[idx, 1] = surface.normal(ps)
-            W[idx, 2:] = np.swapaxes(surface.tangents(ps)[..., :nt], -1, -2)
+            _surface_rows(surface, p[idx], phi, W, (idx,), nt)
         phi -= self._radii
         R = W @ Jp  # (nc, 2 + nt, nq)
         P = np.empty((nc, 2 * nt, nq))
@@ -497,11 +514,7 @@ class PlantContactModel:
         W = np.empty((K, nc, 2 + nt, 3))
         phi = np.empty((K, nc))
         for surface, idx in self._surface_groups:
-            ps = p[:, idx]
-            phi[:, idx] = surface.phi(ps)
-            W[:, idx, 0] = surface.grad(ps)
-            W[:, idx, 1] = surface.normal(ps)
-            W[:, idx, 2:] = np.swapaxes(surface.tangents(ps)[..., :nt], -1, -2)
+            _surface_rows(surface, p[:, idx], phi, W, (slice(None), idx), nt)
         phi -= self._radii
         R = W @ Jp  # (K, nc, 2 + nt, nq)
         P = np.empty((K, nc, 2 * nt, nq))

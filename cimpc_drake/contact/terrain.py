@@ -350,11 +350,13 @@ class StepGround(HeightField):
         h = np.full(x.shape, self.z0)
         dh = np.zeros(x.shape)
         ddh = np.zeros(x.shape)
-        for e, j in zip(self.edges, self.jumps):
-            s, ds, dds = _smooth_step(x - e, self.smoothing)
-            h = h + j * s
-            dh = dh + j * ds
-            ddh = ddh + j * dds
+        # every edge's smoothed step in one call (elementwise: the same values as edge by
+        # edge), summed in edge order
+        s, ds, dds = _smooth_step(x[..., None] - np.asarray(self.edges), self.smoothing)
+        for i, j in enumerate(self.jumps):
+            h = h + j * s[..., i]
+            dh = dh + j * ds[..., i]
+            ddh = ddh + j * dds[..., i]
         return h, dh, ddh
 
     def height(self, x):
