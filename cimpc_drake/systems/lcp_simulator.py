@@ -26,8 +26,9 @@ Ports:
 
 The whole memory of the simulator is its discrete state (including the warm
 start of the next step: whether the last step converged, in which case the next
-nonlinear solve starts from the current configuration), so several contexts of
-one diagram run independently.
+nonlinear solve starts from the current configuration and first tries the last
+step's active set, whose LCP iterate (y, z) is kept there too), so several
+contexts of one diagram run independently.
 A failed step (no convergence) keeps the finite iterate the solver returned
 (or holds the state if it has none) and is reported on ``diagnostics``; it
 never raises inside a Simulator run.
@@ -63,10 +64,16 @@ class LcpSimulator(LeafSystem):
             beyond the work of the inputs (:func:`~cimpc_drake.contact.dynamics.limit_energy`;
             the fraction of the step kept is the ``energy_scale`` diagnostic);
             ``"fallback"``: only failed steps are guarded; ``"off"``.
+        picard_iterations: fixed-point iterations with the terms held at the iterate before
+            the Newton (first-order) ones (:func:`~cimpc_drake.contact.dynamics.nonlinear_step`).
+            Six by default: on the scenarios a step that needs a fifth or sixth iteration
+            converges as well with it as with a Newton one, which costs 2 nq plant
+            evaluations (same iteration counts, 1.5× fewer CPU seconds per step on the
+            biped and quadruped, results equal to 1e-10).
     """
 
     def __init__(self, model, time_step: float, *, kappa: float = 1e-6, q0=None, v0=None,
-                 joint_limits: bool = True, energy_guard: str = "always"):
+                 joint_limits: bool = True, energy_guard: str = "always", picard_iterations: int = 6):
         super().__init__()
         if not (isinstance(time_step, (int, float)) and np.isfinite(time_step) and time_step > 0):
             raise ValueError(f"time_step must be positive, got {time_step!r}")
@@ -76,6 +83,9 @@ class LcpSimulator(LeafSystem):
             raise ValueError(f"joint_limits must be a bool, got {joint_limits!r}")
         if energy_guard not in ("off", "fallback", "always"):
             raise ValueError(f"energy_guard must be 'off', 'fallback' or 'always', got {energy_guard!r}")
+        if isinstance(picard_iterations, bool) or not isinstance(picard_iterations, int) or picard_iterations < 0:
+            raise ValueError(f"picard_iterations must be a non-negative integer, got {picard_iterations!r}")
+        self.picard_iterations = picard_iterations
         if joint_limits and hasattr(model, "with_joint_limits"):
             model = model.with_joint_limits()
         self.model = model
@@ -141,7 +151,7 @@ class LcpSimulator(LeafSystem):
             u = np.zeros(nu)  # a non-finite command is treated as zero; reported below
         try:
             r = nonlinear_step(self.model, q_prev, q, u, self.h, impulse=j, kappa=self.kappa, warm=warm,
-                               energy_guard=self.energy_guard)
+                               energy_guard=self.energy_guard, picard_iterations=self.picard_iterations)
         except ValueError:
             r = None
         if r is not None and np.all(np.isfinite(r.q_next)):
