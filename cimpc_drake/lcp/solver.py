@@ -472,9 +472,19 @@ class FactoredLcp:
             if len(warm_start) != 3:
                 raise ValueError("warm_start must be a tuple (x, y, z)")
             xs, ys, zs = warm_start
-            w0[:, :n] = check_vector_batch("warm_start x", xs, B, n, bt)
-            w0[:, n : n + m] = np.maximum(check_vector_batch("warm_start y", ys, B, m, bt), options.warm_start_floor)
-            w0[:, n + m :] = np.maximum(check_vector_batch("warm_start z", zs, B, m, bt), options.warm_start_floor)
+            xk, yk, zk = (_as_kernel_vector(a, B, k, bt) for a, k in ((xs, n), (ys, m), (zs, m)))
+            if xk is not None and yk is not None and zk is not None and np.isfinite(
+                    xk.sum() + yk.sum() + zk.sum()):
+                # well-formed finite float64 arrays (the usual case): no copies, one check
+                w0[:, :n] = xk
+                np.maximum(yk, options.warm_start_floor, out=w0[:, n : n + m])
+                np.maximum(zk, options.warm_start_floor, out=w0[:, n + m :])
+            else:
+                w0[:, :n] = check_vector_batch("warm_start x", xs, B, n, bt)
+                w0[:, n : n + m] = np.maximum(check_vector_batch("warm_start y", ys, B, m, bt),
+                                              options.warm_start_floor)
+                w0[:, n + m :] = np.maximum(check_vector_batch("warm_start z", zs, B, m, bt),
+                                            options.warm_start_floor)
         if compiled:
             return self._run_compiled(f, h, options, w0)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
