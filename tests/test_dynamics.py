@@ -232,7 +232,7 @@ def test_joint_limits_hold_the_collapsing_hopper_leg():
     r_final, z_final = qs[-1, 3], qs[-1, 1]
     assert r_final == pytest.approx(0.1, abs=1e-6)
     assert z_final == pytest.approx(0.1 + 0.001, abs=1e-5)
-    lim = res[-1].lcp.y[res[-1].lcp.y.shape[0] - 2]  # lower-limit impulse carries the body
+    lim = res[-1].y[res[-1].y.shape[0] - 2]  # lower-limit impulse carries the body (the exact LCP solution)
     assert lim / 0.01 == pytest.approx(3.0 * G, rel=1e-3)
     free = PlantContactModel.from_spec(spec)
     assert free.nl == 0 and free.evaluate(q0).limit_phi.shape == (0,)

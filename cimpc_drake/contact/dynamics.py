@@ -297,7 +297,7 @@ class StepResult:
     lcp_iterations: int
     fixed_point_iterations: int
     converged: bool
-    lcp: object = field(default=None, repr=False)
+    lcp: object = field(default=None, repr=False)  # the last interior-point result (None: active sets alone)
     fallback: bool = False  # the nonlinear iteration failed; this is the eq. 12 step
     energy_scale: float = 1.0  # α < 1: the step q⁺ − q was shortened to α of it (see limit_energy)
     y: np.ndarray | None = field(default=None, repr=False)  # the last LCP iterate's y = (γ, ψ, β, λ_lim)
