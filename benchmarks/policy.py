@@ -52,7 +52,15 @@ def main(argv=None) -> int:
     ap.add_argument("--json", metavar="PATH")
     ap.add_argument("--robots", metavar="NAMES", help=f"comma-separated subset of {', '.join(CASES)}")
     ap.add_argument("--quiet", action="store_true", help="no progress bar (none either when stderr is not a terminal)")
+    ap.add_argument("--cpu-split", action="store_true",
+                    help="time the split (and solve_ms) in thread CPU time: the controller's and optimiser's "
+                         "time.perf_counter reads time.thread_time for the run (on a loaded machine wall-clock "
+                         "parts include preemption by other processes)")
     args = ap.parse_args(argv)
+    if args.cpu_split:
+        import time
+
+        time.perf_counter = time.thread_time
     robots = list(CASES) if not args.robots else args.robots.split(",")
     unknown = [r for r in robots if r not in CASES]
     if unknown:
