@@ -129,3 +129,13 @@ def test_the_last_steps_active_set_gives_the_same_steps(biped):
             out.append(np.concatenate([r.q_next, r.gamma]))
         states[carry] = np.array(out)
     np.testing.assert_allclose(states[True], states[False], rtol=0, atol=1e-9)
+
+
+def test_gaps_equal_the_evaluated_phi():
+    spec = get_robot("hopper")
+    model = PlantContactModel(PlantContactModel.from_spec(spec).plant, spec.contacts, terrain.stairs(0.1, 0.3, 3, 0.2),
+                              spec.friction, spec.inputs, planar=True)
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        q = np.array(spec.q_nominal) + 0.2 * rng.standard_normal(model.nq)
+        np.testing.assert_array_equal(model.gaps(q), model.evaluate(q).phi)

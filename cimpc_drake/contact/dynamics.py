@@ -37,6 +37,7 @@ terms the rows are affine in θ = (q⁻, q, u): f = f₀ + D_f θ, h = h₀ + D_
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from types import SimpleNamespace
 
@@ -48,6 +49,11 @@ from .model import ContactTerms
 
 __all__ = ["ContactLayout", "StepLcp", "build_step_lcp", "linearize_step", "step_lcp", "nonlinear_step",
            "StepResult", "limit_energy", "ENERGY_TOL"]
+
+
+@functools.lru_cache(maxsize=64)
+def _direction_map(nc: int, d: int) -> np.ndarray:
+    return np.kron(np.eye(nc), np.ones((d, 1)))
 
 
 @dataclass(frozen=True)
@@ -80,8 +86,8 @@ class ContactLayout:
         return slice(2 * self.nc, self.nc * (2 + self.d))
 
     def direction_map(self) -> np.ndarray:
-        """E: (nc·d, nc), 1 where friction direction i belongs to contact c."""
-        return np.kron(np.eye(self.nc), np.ones((self.d, 1)))
+        """E: (nc·d, nc), 1 where friction direction i belongs to contact c (a new array)."""
+        return _direction_map(self.nc, self.d).copy()
 
 
 @dataclass(frozen=True)

@@ -541,3 +541,13 @@ class PlantContactModel:
             plant.SetVelocities(context, vs[i])
             out[i] = plant.CalcBiasTerm(context) - g
         return out
+
+    def gaps(self, q) -> np.ndarray:
+        """φ of :meth:`evaluate` at ``q`` alone, (nc,): the contact positions and the surfaces'
+        gaps, none of the dynamics terms (equal to ``evaluate(q).phi``)."""
+        p = self.contact_positions(q)
+        phi = np.empty(self.nc)
+        for surface, idx in self._surface_groups:
+            phi[idx] = surface.phi(p[idx])
+        phi -= self._radii
+        return phi

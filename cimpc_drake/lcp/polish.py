@@ -112,15 +112,16 @@ def _polish_reduced(E, F, G, H, f, h, y, z, by, fx, yfix, tol, least_squares, y_
     K[:n, :n] = E
     K[:n, n:] = F[:, b]
     K[n:, :n] = G[b]
-    K[n:, n:] = H[np.ix_(b, b)]
+    K[n:, n:] = H[b][:, b]
     rhs = -np.concatenate([f + Fy, h[b] + Hy[b]])
 
     def full(sol):
-        if sol is None or not np.all(np.isfinite(sol)):
+        # a negative basic y rejects the point before the other rows are formed
+        if sol is None or not np.all(np.isfinite(sol)) or (k and sol[n:].min() < -tol):
             return None
         u = np.empty(m)
         u[b] = sol[n:]
-        u[nb] = -(G[nb] @ sol[:n] + H[np.ix_(nb, b)] @ sol[n:] + h[nb] + Hy[nb])
+        u[nb] = -(G[nb] @ sol[:n] + H[nb][:, b] @ sol[n:] + h[nb] + Hy[nb])
         return np.concatenate([sol[:n], u])
 
     try:

@@ -141,7 +141,7 @@ class CiMpcController(LeafSystem):
             impulse = self.contact_forces_port.Eval(context) * self.h
             hit = np.isfinite(impulse) & (impulse > self.config.impact_threshold)
             if hit.any():  # eq. 38: the planner's surface moves to where the contact is now
-                phi = self.model.evaluate(q).phi
+                phi = self.model.gaps(q) if hasattr(self.model, "gaps") else self.model.evaluate(q).phi
                 offsets[hit] = -phi[hit]
         plan = None
         if not fault:
