@@ -37,7 +37,9 @@ terms the rows are affine in θ = (q⁻, q, u): f = f₀ + D_f θ, h = h₀ + D_
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -47,6 +49,11 @@ from .model import ContactTerms
 
 __all__ = ["ContactLayout", "StepLcp", "build_step_lcp", "linearize_step", "step_lcp", "nonlinear_step",
            "StepResult", "limit_energy", "ENERGY_TOL"]
+
+
+@functools.lru_cache(maxsize=64)
+def _direction_map(nc: int, d: int) -> np.ndarray:
+    return np.kron(np.eye(nc), np.ones((d, 1)))
 
 
 @dataclass(frozen=True)
@@ -79,8 +86,8 @@ class ContactLayout:
         return slice(2 * self.nc, self.nc * (2 + self.d))
 
     def direction_map(self) -> np.ndarray:
-        """E: (nc·d, nc), 1 where friction direction i belongs to contact c."""
-        return np.kron(np.eye(self.nc), np.ones((self.d, 1)))
+        """E: (nc·d, nc), 1 where friction direction i belongs to contact c (a new array)."""
+        return _direction_map(self.nc, self.d).copy()
 
 
 @dataclass(frozen=True)
@@ -221,17 +228,33 @@ def linearize_step(model, q_prev, q, q_next, u, gamma, beta, h: float, *, eps: f
     D_qp = np.empty((nq, nq))
     T_q = np.empty((nc * d, nq))  # ∂[P(q⁺)(q⁺ − q)/h]/∂q = −P(q⁺)/h (P depends on q⁺ only)
     T_qp = np.empty((nc * d, nq))
+    many, bias_many = getattr(model, "evaluate_many", None), getattr(model, "bias_many", None)
+    if many is not None and bias_many is not None:
+        # the same central differences with the plant evaluations batched (equal results):
+        # q⁺ ± e every term, q ± e only C(q⁺, v⁺) (M, J, B are those at q⁺)
+        Ie = np.eye(nq) * eps
+        Qp = np.concatenate([q_next + Ie, q_next - Ie])
+        tpm = many(Qp, (Qp - q) / h)
+        Cs = bias_many(q_next, np.concatenate([q_next - q - Ie, q_next - q + Ie]) / h)
+        ts = [SimpleNamespace(M=terms.M, C=c, Jn=terms.Jn, P=terms.P, B=terms.B) for c in Cs]
+        pert = [(tpm[i], tpm[nq + i], ts[i], ts[nq + i]) for i in range(nq)]
+    else:
+        pert = None
     for i in range(nq):
         e = np.zeros(nq)
         e[i] = eps
         # q⁺ ± e: terms at the perturbed q⁺
-        tp = model.evaluate(q_next + e, (q_next + e - q) / h)
-        tm = model.evaluate(q_next - e, (q_next - e - q) / h)
+        if pert is None:
+            tp = model.evaluate(q_next + e, (q_next + e - q) / h)
+            tm = model.evaluate(q_next - e, (q_next - e - q) / h)
+        else:
+            tp, tm, sp_, sm_ = pert[i]
         D_qp[:, i] = (momentum(tp, q_prev, q, q_next + e) - momentum(tm, q_prev, q, q_next - e)) / (2 * eps)
         T_qp[:, i] = (tp.P @ (q_next + e - q) - tm.P @ (q_next - e - q)) / (2 * eps * h)
         # q ± e: the velocity in C(q⁺, v⁺) changes, and the explicit −2 M q / h term
-        sp_ = model.evaluate(q_next, (q_next - q - e) / h)
-        sm_ = model.evaluate(q_next, (q_next - q + e) / h)
+        if pert is None:
+            sp_ = model.evaluate(q_next, (q_next - q - e) / h)
+            sm_ = model.evaluate(q_next, (q_next - q + e) / h)
         D_q[:, i] = (momentum(sp_, q_prev, q + e, q_next) - momentum(sm_, q_prev, q - e, q_next)) / (2 * eps)
     T_q[:] = -terms.P / h
     D_u = -terms.B
@@ -280,9 +303,11 @@ class StepResult:
     lcp_iterations: int
     fixed_point_iterations: int
     converged: bool
-    lcp: object = field(default=None, repr=False)
+    lcp: object = field(default=None, repr=False)  # the last interior-point result (None: active sets alone)
     fallback: bool = False  # the nonlinear iteration failed; this is the eq. 12 step
     energy_scale: float = 1.0  # α < 1: the step q⁺ − q was shortened to α of it (see limit_energy)
+    y: np.ndarray | None = field(default=None, repr=False)  # the last LCP iterate's y = (γ, ψ, β, λ_lim)
+    z: np.ndarray | None = field(default=None, repr=False)  # and z: its active set warm-starts the next step
 
 
 #: energy (J) a step may gain beyond the work of its inputs before :func:`limit_energy` acts
@@ -341,6 +366,18 @@ def _active_set(lay: ContactLayout, y: np.ndarray, z: np.ndarray):
     return basic, fixed
 
 
+def _net_friction(lay: ContactLayout, y: np.ndarray) -> np.ndarray:
+    """y with each pair of opposite friction directions replaced by its net impulse on the
+    larger one (the other zero): the split :func:`polish` keeps when a redundant active set
+    leaves it free."""
+    out = y.copy()
+    b = y[lay.beta].reshape(lay.nc, lay.d // 2, 2)
+    net = b[..., 0] - b[..., 1]
+    nb = np.stack([np.maximum(net, 0.0), np.maximum(-net, 0.0)], axis=-1)
+    out[lay.beta] = nb.reshape(-1)
+    return out
+
+
 def _check_vec(name: str, v, n: int) -> np.ndarray:
     a = np.asarray(v, dtype=float)
     if a.shape != (n,):
@@ -395,12 +432,18 @@ def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float 
         h: time step.
         impulse: optional external generalised impulse (nq,).
         kappa: complementarity tolerance of the LCP solves.
-        warm: optional previous StepResult to warm-start from.
+        warm: optional previous StepResult to warm-start from: the fixed-point iteration
+            starts at its ``q_next``, and when it carries the last LCP iterate (``y``,
+            ``z``) of a converged step, that active set is tried first (see below).
         polish_active_set: after each converged LCP solve, solve the LCP exactly
             on the identified active set (:func:`cimpc_drake.lcp.polish`) when
             that gives a non-negative solution: exact complementarity, no
             penetration or stored barrier energy from the relaxation κ.  When it
-            does not, the interior point is continued to complementarity 1e-11.
+            does not, the interior point is continued to complementarity 1e-11.  Before
+            an interior-point solve, the active set of the last iterate (of the warm
+            start's step for the first one) is tried the same way: when it gives an exact
+            solution, that is the solution and no interior-point solve is needed (contact
+            modes persist over most steps and iterations).
         energy_guard: ``"fallback"`` (default): a step that did not converge (the
             eq. 12 fallback or the last iterate) is shortened by :func:`limit_energy`
             so that it creates no energy; ``"always"``: every step is; ``"off"``.
@@ -422,7 +465,11 @@ def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float 
     conv = False
     k = 0
     lay = ContactLayout(model.nc, model.friction_directions, getattr(model, "nl", 0))
-    y_lin = None
+    y_lin = z_lin = None
+    y_act, z_act = None, None  # the point whose active set is tried before an interior-point solve
+    wy, wz = getattr(warm, "y", None), getattr(warm, "z", None)
+    if wy is not None and wz is not None and np.shape(wy) == (lay.m,) and np.shape(wz) == (lay.m,):
+        y_act, z_act = np.asarray(wy, dtype=float), np.asarray(wz, dtype=float)
     for k in range(1, max_fixed_point + 1):
         if k <= picard_iterations or y_lin is None:
             # Picard: terms at q_lin, held constant (cheap, contracts for slowly varying terms)
@@ -433,16 +480,31 @@ def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float 
             lcp = linearize_step(model, q_prev, q, q_lin, h * u, y_lin[lay.gamma], y_lin[lay.beta], h,
                                  limit_impulse=y_lin[lay.limit])
         f, hv = lcp.vectors(q_prev, q, h * u, impulse=j)
-        fl = FactoredLcp(lcp.E, lcp.F, lcp.G, lcp.H, linear_solver="dense")
-        res = fl.solve(f, hv, options=opts, warm_start=ws)
-        total_it += res.iterations
-        status = res.status
-        if status != LcpStatus.CONVERGED:
-            break
-        x, y, z = res.x, res.y, res.z
-        if polish_active_set:
+        exact = None
+        if polish_active_set and y_act is not None:
+            # the last iterate's active set first: the set rarely changes between fixed-point
+            # iterations, and when it gives a non-negative complementary solution of this LCP
+            # that solution is exact, with no interior-point solve
+            basic, fixed = _active_set(lcp.layout, y_act, z_act)
+            xp, yp, zp, ok = polish(lcp.E, lcp.F, lcp.G, lcp.H, f, hv, y_act, z_act, basic_y=basic, fixed_y=fixed,
+                                    least_squares=True, y_ref=_net_friction(lcp.layout, y_act), reduced=True)
+            if ok:
+                exact = (xp, yp, zp)
+                status = LcpStatus.CONVERGED
+        if exact is not None:
+            x, y, z = exact
+        else:
+            fl = FactoredLcp(lcp.E, lcp.F, lcp.G, lcp.H, linear_solver="dense")
+            res = fl.solve(f, hv, options=opts, warm_start=ws)
+            total_it += res.iterations
+            status = res.status
+            if status != LcpStatus.CONVERGED:
+                break
+            x, y, z = res.x, res.y, res.z
+        if polish_active_set and exact is None:
             basic, fixed = _active_set(lcp.layout, y, z)
-            xp, yp, zp, ok = polish(lcp.E, lcp.F, lcp.G, lcp.H, f, hv, y, z, basic_y=basic, fixed_y=fixed)
+            xp, yp, zp, ok = polish(lcp.E, lcp.F, lcp.G, lcp.H, f, hv, y, z, basic_y=basic, fixed_y=fixed,
+                                    least_squares=True, y_ref=_net_friction(lcp.layout, y), reduced=True)
             if ok:
                 x, y, z = xp, yp, zp
             elif kappa > _TIGHT_KAPPA:
@@ -453,7 +515,8 @@ def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float 
                 if tight.status == LcpStatus.CONVERGED:
                     x, y, z = tight.x, tight.y, tight.z
         dq = np.abs(x - q_lin).max()
-        q_lin, y_lin = x, y
+        q_lin, y_lin, z_lin = x, y, z
+        y_act, z_act = y, z
         ws = (x, np.maximum(y, 1e-6), np.maximum(z, 1e-6))
         if dq < tol:
             conv = True
@@ -483,4 +546,5 @@ def nonlinear_step(model, q_prev, q, u, h: float, *, impulse=None, kappa: float 
         q_next=q_next, gamma=y[lay.gamma].copy(), beta=y[lay.beta].copy(), psi=y[lay.psi].copy(),
         status=status, lcp_iterations=total_it, fixed_point_iterations=k,
         converged=converged, lcp=res, energy_scale=alpha,
+        y=np.array(y, dtype=float) if converged else None, z=np.array(z, dtype=float) if converged else None,
     )

@@ -42,7 +42,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from cimpc_drake.contact.points import BodyTorqueInput, ContactPoint
-from cimpc_drake.contact.terrain import Terrain
+from cimpc_drake.contact.terrain import Surface, Terrain
 
 __all__ = ["ContactTerms", "ContactModel", "PlantContactModel"]
 
@@ -163,6 +163,27 @@ def _position_names(plant) -> tuple[str, ...]:
                 joint.name() if n == 1 else f"{joint.name()}_{joint.position_suffix(k)}"
             )
     return tuple(names.get(i, f"q{i}") for i in range(plant.num_positions()))
+
+
+def _surface_rows(surface, ps, phi, W, idx: tuple, nt: int) -> None:
+    """phi[idx] and the direction rows W[idx] = [grad, normal, t1(, t2)] of ``surface`` at the
+    points ``ps`` (``idx`` a tuple index of the leading axes).  For a surface with the default
+    normal and tangents (``Surface.normal``, ``Surface.tangents``) the gradient is evaluated
+    once and they are formed from it exactly as those methods do."""
+    phi[idx] = surface.phi(ps)
+    cls = type(surface)
+    if cls.normal is Surface.normal and cls.tangents is Surface.tangents:
+        g = surface.grad(ps)
+        n = g / np.linalg.norm(g, axis=-1, keepdims=True)
+        t = np.zeros(n.shape + (2,))
+        t[..., 0, 0] = n[..., 2]
+        t[..., 2, 0] = -n[..., 0]
+        t[..., 1, 1] = 1.0
+    else:
+        g, n, t = surface.grad(ps), surface.normal(ps), surface.tangents(ps)
+    W[idx + (0,)] = g
+    W[idx + (1,)] = n
+    W[idx + (slice(2, None),)] = np.swapaxes(t[..., :nt], -1, -2)
 
 
 # ----------------------------------------------------------------------------- plant model
@@ -436,11 +457,7 @@ class PlantContactModel:
         W = np.empty((nc, 2 + nt, 3))
         phi = np.empty(nc)
         for surface, idx in self._surface_groups:
-            ps = p[idx]
-            phi[idx] = surface.phi(ps)
-            W[idx, 0] = surface.grad(ps)
-            W[idx, 1] = surface.normal(ps)
-            W[idx, 2:] = np.swapaxes(surface.tangents(ps)[..., :nt], -1, -2)
+            _surface_rows(surface, p[idx], phi, W, (idx,), nt)
         phi -= self._radii
         R = W @ Jp  # (nc, 2 + nt, nq)
         P = np.empty((nc, 2 * nt, nq))
@@ -459,3 +476,78 @@ class PlantContactModel:
             limit_phi=self._limit_N @ q + self._limit_off,
             limit_N=self._limit_N.copy(),
         )
+
+    def evaluate_many(self, qs, vs) -> list[ContactTerms]:
+        """:meth:`evaluate` at each row of ``qs`` (K, nq) with the velocities ``vs`` (K, nv),
+        as a list of K :class:`ContactTerms`, equal to K calls of :meth:`evaluate`.  The plant
+        calls run per configuration; the terrain and the direction products once for all
+        K·nc contact points (the finite-difference Jacobians of the simulator's Newton step
+        evaluate 2 nq configurations at a time)."""
+        qs = np.asarray(qs, dtype=float)
+        vs = np.asarray(vs, dtype=float)
+        nq, nc = self.nq, self.nc
+        if qs.ndim != 2 or qs.shape[1] != nq or vs.shape != (qs.shape[0], self.nv):
+            raise ValueError(f"qs and vs must have shapes (K, {nq}) and (K, {self.nv}), got {qs.shape}, {vs.shape}")
+        if not (np.isfinite(qs).all() and np.isfinite(vs).all()):
+            raise ValueError("qs and vs must be finite")
+        K = qs.shape[0]
+        plant, context = self.plant, self.context
+        M = []  # as the plant returns them (their memory order decides the rounding of products)
+        C = np.empty((K, nq))
+        B = np.broadcast_to(self._B_const, (K,) + self._B_const.shape).copy()
+        p = np.empty((K, nc, 3))
+        Jp = np.empty((K, nc, 3, nq))
+        for i in range(K):
+            plant.SetPositionsAndVelocities(context, np.concatenate((qs[i], vs[i])))
+            M.append(plant.CalcMassMatrix(context))
+            C[i] = plant.CalcBiasTerm(context) - plant.CalcGravityGeneralizedForces(context)
+            for k, frame, axis in self._torques:
+                Jw = plant.CalcJacobianAngularVelocity(context, self._kV, frame, self._world, self._world)
+                R = frame.CalcRotationMatrixInWorld(context).matrix()
+                B[i, :, k] = Jw.T @ (R @ axis)
+            for frame, idx, k, offsets in self._frame_groups:
+                p[i, idx] = plant.CalcPointsPositions(context, frame, offsets, self._world).T
+                Jp[i, idx] = plant.CalcJacobianTranslationalVelocity(
+                    context, self._kV, frame, offsets, self._world, self._world
+                ).reshape(k, 3, nq)
+        nt = 1 if self.planar else 2
+        W = np.empty((K, nc, 2 + nt, 3))
+        phi = np.empty((K, nc))
+        for surface, idx in self._surface_groups:
+            _surface_rows(surface, p[:, idx], phi, W, (slice(None), idx), nt)
+        phi -= self._radii
+        R = W @ Jp  # (K, nc, 2 + nt, nq)
+        P = np.empty((K, nc, 2 * nt, nq))
+        P[:, :, 0::2] = R[:, :, 2:]
+        P[:, :, 1::2] = -R[:, :, 2:]
+        P = P.reshape(K, nc * 2 * nt, nq)
+        limit_phi = qs @ self._limit_N.T + self._limit_off
+        return [ContactTerms(M=M[i], C=C[i], B=B[i], phi=phi[i], N=R[i, :, 0].copy(), Jn=R[i, :, 1].copy(),
+                             P=P[i], Jp=Jp[i], p=p[i], limit_phi=limit_phi[i], limit_N=self._limit_N.copy())
+                for i in range(K)]
+
+    def bias_many(self, q, vs) -> np.ndarray:
+        """The bias C of :meth:`evaluate` at one configuration ``q`` for each velocity row of
+        ``vs`` (K, nv): (K, nq), equal to ``evaluate(q, vs[k]).C`` (gravity evaluated once)."""
+        q = _vector("q", q, self.nq)
+        vs = np.asarray(vs, dtype=float)
+        if vs.ndim != 2 or vs.shape[1] != self.nv or not np.isfinite(vs).all():
+            raise ValueError(f"vs must be finite with shape (K, {self.nv}), got {vs.shape}")
+        plant, context = self.plant, self.context
+        plant.SetPositionsAndVelocities(context, np.concatenate((q, vs[0] if len(vs) else self._v_zero)))
+        g = plant.CalcGravityGeneralizedForces(context)
+        out = np.empty((vs.shape[0], self.nq))
+        for i in range(vs.shape[0]):
+            plant.SetVelocities(context, vs[i])
+            out[i] = plant.CalcBiasTerm(context) - g
+        return out
+
+    def gaps(self, q) -> np.ndarray:
+        """φ of :meth:`evaluate` at ``q`` alone, (nc,): the contact positions and the surfaces'
+        gaps, none of the dynamics terms (equal to ``evaluate(q).phi``)."""
+        p = self.contact_positions(q)
+        phi = np.empty(self.nc)
+        for surface, idx in self._surface_groups:
+            phi[idx] = surface.phi(p[idx])
+        phi -= self._radii
+        return phi
