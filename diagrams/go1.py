@@ -257,7 +257,9 @@ class _Handles:
 def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, config=None, substeps=None,
               estimator: str | None = None, latency=None, pushes=None, push_duration: float = 0.1,
               sensor_config=None, estimator_config=None, force_controller_config=None,
-              duration: float = 10.0, feedforward_only: bool = False, knot_difference: bool = True) -> Scenario:
+              duration: float = 10.0, feedforward_only: bool = False, knot_difference: bool = True,
+              planner_model=None, plant_model=None, plant_terrain=None, plant_friction=None, plant_setup=None,
+              checks=None, contact_forces: bool = False) -> Scenario:
     """Build the Go1 closed loop tracking the shipped ``motion`` (``go1_stand`` / ``go1_trot``).
 
     Args:
@@ -278,6 +280,15 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
         duration: the scenario's default duration (s).
         feedforward_only: drive the force controller with the reference's own plan (no MPC in
             the loop; the controller still runs, its plan unused): the low-level loop alone.
+        planner_model: the planner's point-foot model (None: flat ground, the spec's μ).
+        plant_model: the lcp plant's point-foot model (None: ``planner_model``).
+        plant_terrain, plant_friction: the drake plant's terrain and μ (None: flat, the Go1's).
+        plant_setup: called as ``plant_setup(builder, plant, scene_graph, model_instance)`` after the
+            drake plant is built (extra collision filters, ...).
+        checks: ``checks(res, ref, non_foot_contacts) -> (ok, reason, figures)`` replacing
+            :func:`go1_checks`.
+        contact_forces: feed the measured normal foot forces to the controller's
+            ``contact_forces`` input (the contact-height heuristic, eq. 38).
     """
     from cimpc_drake.robots import get_robot
     from cimpc_drake.robots.go1_point_foot import go1_params
@@ -304,7 +315,7 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
     cfg = copy.deepcopy(defaults.controller) if config is None else config
     ref = load_reference(motion)
     h = ref.h
-    model = spec.contact_model()
+    model = spec.contact_model() if planner_model is None else planner_model
     com = np.array(go1_params().com_offset)
     x_pf0 = np.concatenate([ref.q[1], (ref.q[1] - ref.q[0]) / h])
     b = DiagramBuilder()
@@ -324,7 +335,7 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
         if not isinstance(n_sub, (int, np.integer)) or isinstance(n_sub, bool) or n_sub < 1:
             raise ValueError(f"substeps must be a positive integer, got {n_sub!r}")
         step = h / int(n_sub)
-        sim = AddLcpSimulator(b, model, step, q0=x_pf0[:18], v0=x_pf0[18:])
+        sim = AddLcpSimulator(b, model if plant_model is None else plant_model, step, q0=x_pf0[:18], v0=x_pf0[18:])
         b.Connect(sim.state_port, ctrl.state_port)
         b.Connect(ctrl.control_port, sim.u_port)
         if len(times):
@@ -339,7 +350,7 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
             full = AddStateMap(b, _full_positions, 36, 37, name="go1_full_state", input_name="point_foot_state",
                                output_name="plant_state")
             b.Connect(sim.state_port, full.GetInputPort("point_foot_state"))
-            vis, _ = AddStateVisualizer(b, get_robot("go1"), get_robot("go1").terrain(),
+            vis, _ = AddStateVisualizer(b, get_robot("go1"), plant_terrain or get_robot("go1").terrain(),
                                         full.GetOutputPort("plant_state"), meshcat, planar=False)
         log_h = step
     else:
@@ -349,7 +360,10 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
         from cimpc_drake.systems import AddContactForceReporter
 
         full_spec = get_robot("go1")
-        mbp, sg, mi = add_robot_plant(b, full_spec, time_step=DRAKE_TIME_STEP, discrete_contact_approximation="sap")
+        mbp, sg, mi = add_robot_plant(b, full_spec, time_step=DRAKE_TIME_STEP, discrete_contact_approximation="sap",
+                                      terrain=plant_terrain, friction=plant_friction)
+        if plant_setup is not None:
+            plant_setup(b, mbp, sg, mi)
         x_full0, _ = full_state(x_pf0, com)
         extra["initial_plant_state"] = (mbp, mi, x_full0[:19], x_full0[19:])
         forces = AddContactForceReporter(b, mbp, sg, full_spec.contact_names)
@@ -414,6 +428,8 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
     dlog = add_logger(b, ctrl.diagnostics_port, ctrl.period)
     flog = add_logger(b, forces_port, log_h)
     handles.planned_force_log = add_logger(b, ctrl.control_port, ctrl.period)
+    if contact_forces:
+        b.Connect(forces_port, ctrl.contact_forces_port)
     diagram = b.Build()
     fall_height = defaults.fall.height_min
     trot = motion == "go1_trot"
@@ -422,8 +438,11 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
         nfc = None
         if handles.non_foot_log is not None and "running_context" in extra:
             nfc = handles.non_foot_log.FindLog(extra["running_context"]).data()[0]
-        ok, why, figs = go1_checks(res, ref, trot=trot, push_times=times, fall_height=fall_height,
-                                   non_foot_contacts=nfc)
+        if checks is not None:
+            ok, why, figs = checks(res, ref, nfc)
+        else:
+            ok, why, figs = go1_checks(res, ref, trot=trot, push_times=times, fall_height=fall_height,
+                                       non_foot_contacts=nfc)
         extra["checks"] = figs
         return ok, why
 
