@@ -36,6 +36,27 @@ CASES["go1"] = ("go1-trot", 10.0)  # the Go1 point-foot policy at 100 Hz (Table 
 KWARGS = {"go1": {"plant": "lcp"}}
 
 
+def _go1_table_v(horizon: int):
+    """The Go1 defaults (100 Hz on h = 0.05 s) at a Table V horizon (knots)."""
+    import copy
+
+    from cimpc_drake.robots import get_robot
+
+    cfg = copy.deepcopy(get_robot("go1_point_foot").defaults.controller)
+    cfg.horizon = horizon
+    return cfg
+
+
+# the Go1 rows of Table V (issue 14): trot 0.10 s, wall stand 0.15 s, step 0.10 s horizons at 100 Hz, on
+# the point-foot plant (the policy's cost does not depend on the plant)
+CASES["go1_trot"] = ("go1-trot", 6.0)
+CASES["go1_wall_stand"] = ("go1-wall-stand", 4.8)
+CASES["go1_step"] = ("go1-step", 5.0)
+KWARGS["go1_trot"] = {"plant": "lcp", "config": _go1_table_v(2)}
+KWARGS["go1_wall_stand"] = {"plant": "lcp"}
+KWARGS["go1_step"] = {"plant": "lcp"}
+
+
 def _split_ms(res) -> dict:
     """Mean milliseconds per update by part: the batched LCP solves, the implicit
     derivatives, the Gauss-Newton KKT assembly and factorisation, and the rest of the

@@ -13,6 +13,7 @@ from .hopper3d import build_hopper3d_forward
 from .quadruped import build_quadruped_forward
 from .pushbot import build_pushbot_push
 from .go1 import build_go1_stand, build_go1_trot
+from .go1_terrain import build_go1_step, build_go1_wall_stand
 
 SCENARIOS = {
     "pushbot-push": build_pushbot_push,
@@ -24,6 +25,8 @@ SCENARIOS = {
     "biped-walk": build_biped_walk,
     "go1-stand": build_go1_stand,
     "go1-trot": build_go1_trot,
+    "go1-step": build_go1_step,
+    "go1-wall-stand": build_go1_wall_stand,
 }
 
 __all__ = ["SCENARIOS", "Scenario", "ScenarioResult", "build_biped_walk", "build_gait", "build_hopper_forward", "build_hopper_in_place",
@@ -32,3 +35,4 @@ __all__ = ["SCENARIOS", "Scenario", "ScenarioResult", "build_biped_walk", "build
            "build_pushbot_push", "build_quadruped_forward", "run_scenario"]
 __all__ += ["AddSimulatedRobot", "SimulatedRobot"]
 __all__ += ["build_go1_stand", "build_go1_trot"]
+__all__ += ["build_go1_step", "build_go1_wall_stand"]

@@ -237,6 +237,11 @@ def go1_step() -> MotionSpec:
         wps.append(Waypoint((a + 3, b - 3), "gap", f, lower=0.03))
     for f in (2, 3):
         wps.append(Waypoint((0, T + 1), "gap", f, upper=0.0))
+    # the front knees clear the box (found on the full Go1, issue 14): with a front foot on the box and
+    # the body crouched (below 0.30 m) or level, the knee-backward calf cuts through the box's front edge
+    k_fr = STEP_PHASES["swing_FR"][1] - 2
+    wps.append(Waypoint((k_fr, T + 1), "q", 2, lower=0.30))
+    wps.append(Waypoint((k_fr, T + 1), "q", 4, upper=-0.1))
     return MotionSpec(
         name="go1_step", robot=ROBOT, spec=get_robot(ROBOT), T=T, h=STEP_H, guess=step_guess,
         q_start=np.tile(q0, (2, 1)), q_goal=np.tile(q_end, (2, 1)), waypoints=tuple(wps),
