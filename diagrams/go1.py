@@ -259,7 +259,7 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
               sensor_config=None, estimator_config=None, force_controller_config=None,
               duration: float = 10.0, feedforward_only: bool = False, knot_difference: bool = True,
               planner_model=None, plant_model=None, plant_terrain=None, plant_friction=None, plant_setup=None,
-              checks=None, contact_forces: bool = False) -> Scenario:
+              checks=None, contact_forces: bool = False, force_plan_filter=None) -> Scenario:
     """Build the Go1 closed loop tracking the shipped ``motion`` (``go1_stand`` / ``go1_trot``).
 
     Args:
@@ -289,6 +289,8 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
             :func:`go1_checks`.
         contact_forces: feed the measured normal foot forces to the controller's
             ``contact_forces`` input (the contact-height heuristic, eq. 38).
+        force_plan_filter: ``force_plan_filter(builder, port) -> port`` between the (delayed) force
+            plan and the force controller (drake plant).
     """
     from cimpc_drake.robots import get_robot
     from cimpc_drake.robots.go1_point_foot import go1_params
@@ -407,6 +409,8 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
             from cimpc_drake.systems.force_plan import AddReferencePlanSource
 
             plan_port = AddReferencePlanSource(b, ref, model, period=ctrl.period, horizon=cfg.horizon).plan_port
+        if force_plan_filter is not None:
+            plan_port = force_plan_filter(b, plan_port)
         legs = LegData("trunk", tuple(f"{leg}_foot" for leg in go1.LEGS), go1.JOINTS, tuple(go1.STAND_JOINTS),
                        go1_params().params.foot_mass, tuple(com))
         low = AddGo1ForceController(b, mbp, legs, force_controller_config, model_instance=mi, state_port=state_full,
