@@ -7,6 +7,7 @@
       → Kalman filter at 1 kHz (:mod:`cimpc_drake.systems.legged_estimator`; ``estimator="off"``:
         the plant's true state instead)
       → state map (full state → point-foot state, :func:`AddGo1StateMap`)
+      → KnotDifference (the planner's configuration pair from measured configurations)
       → CI-MPC at 100 Hz on the point-foot model (h = 0.05 s)
       → plan (→ ``latency``: delayed by the measured solve time or a fixed delay)
       → low-level force controller at 1 kHz (planned foot forces → joint torques)
@@ -127,20 +128,25 @@ class Go1Pushes(LeafSystem):
             self.DeclarePeriodicPublishEvent(1.0 / 32.0, 0.0, self.Draw)
 
     def _active(self, t: float):
-        hit = (t >= self.times - 1e-9) & (t < self.times + self.width - 1e-9)
-        return hit
+        return (t >= self.times - 1e-9) & (t < self.times + self.width - 1e-9)
 
-    def CalcForces(self, context, output) -> None:
+    def _force(self, F):
         from pydrake.multibody.math import SpatialForce
 
-        t = context.get_time()
-        hit = self._active(t)
         f = self._cls()
         f.body_index = self._body.index()
         f.p_BoBq_B = self._c
-        F = self.impulses[hit].sum(axis=0) / self.width if hit.any() else np.zeros(3)
         f.F_Bq_W = SpatialForce(np.zeros(3), F)
-        output.set_value([f])
+        return [f]
+
+    def CalcForces(self, context, output) -> None:
+        hit = self._active(context.get_time())
+        if not hit.any():  # no push: the same zero force every step (built once)
+            if not hasattr(self, "_zero"):
+                self._zero = self._force(np.zeros(3))
+            output.set_value(self._zero)
+            return
+        output.set_value(self._force(self.impulses[hit].sum(axis=0) / self.width))
 
     def Draw(self, context) -> None:
         """The arrow: pointing along the push, its tip at the trunk (recorded at this time)."""
@@ -244,6 +250,33 @@ def go1_checks(res, ref, *, trot: bool, push_times=(), fall_height: float, end_f
     return not reason, reason, fig
 
 
+def estimation_errors(estimate, true, com_offset) -> dict:
+    """RMS errors of logged full-state estimates (rows of 37) against the plant's true states:
+    trunk position (m), trunk velocity (m/s), attitude (rad, the rotation angle between the
+    estimated and true trunk orientations), foot positions (m, the point-foot map's foot
+    centres), and the largest trunk position error (m)."""
+    from cimpc_drake.robots.go1_state import point_foot_state, quaternion_rotation
+
+    e, x = np.asarray(estimate, float), np.asarray(true, float)
+    n = min(len(e), len(x))
+    e, x = e[:n], x[:n]
+    dp = e[:, 4:7] - x[:, 4:7]
+    dv = e[:, 22:25] - x[:, 22:25]
+    ang = np.empty(n)
+    feet = np.empty((n, 12))
+    for i in range(n):
+        R = quaternion_rotation(e[i, :4]).T @ quaternion_rotation(x[i, :4])
+        ang[i] = math.acos(min(1.0, max(-1.0, 0.5 * (np.trace(R) - 1.0))))
+        feet[i] = point_foot_state(e[i], com_offset)[6:18] - point_foot_state(x[i], com_offset)[6:18]
+
+    def rms(a):
+        return float(np.sqrt(np.mean(np.sum(np.reshape(a, (n, -1, 3)) ** 2, axis=-1)))) if a.ndim > 1 else \
+            float(np.sqrt(np.mean(a ** 2)))
+
+    return {"samples": int(n), "trunk_position_rms_m": rms(dp), "trunk_position_max_m": float(np.abs(dp).max()),
+            "trunk_velocity_rms_mps": rms(dv), "attitude_rms_rad": rms(ang), "foot_position_rms_m": rms(feet)}
+
+
 # ----------------------------------------------------------------------------------- builder
 @dataclass
 class _Handles:
@@ -280,6 +313,10 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
         duration: the scenario's default duration (s).
         feedforward_only: drive the force controller with the reference's own plan (no MPC in
             the loop; the controller still runs, its plan unused): the low-level loop alone.
+        knot_difference: give the planner (q(t − h), q(t)) from measured configurations
+            (:class:`~cimpc_drake.systems.knot_difference.KnotDifference`) rather than
+            (q − h v, q) (drake plant, policy faster than h; measured with earlier weights, the
+            trot at 100 Hz fell after 2.0 s without it and after 2.6 s with it).
         planner_model: the planner's point-foot model (None: flat ground, the spec's μ).
         plant_model: the lcp plant's point-foot model (None: ``planner_model``).
         plant_terrain, plant_friction: the drake plant's terrain and μ (None: flat, the Go1's).
@@ -447,6 +484,10 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
         else:
             ok, why, figs = go1_checks(res, ref, trot=trot, push_times=times, fall_height=fall_height,
                                        non_foot_contacts=nfc)
+        if handles.estimate_log is not None and "running_context" in extra:
+            ctx = extra["running_context"]
+            figs["estimation"] = estimation_errors(handles.estimate_log.FindLog(ctx).data().T,
+                                                   handles.true_full_log.FindLog(ctx).data().T, com)
         extra["checks"] = figs
         return ok, why
 
