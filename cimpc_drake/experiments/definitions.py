@@ -84,12 +84,14 @@ def _mc_plan(opts: Options, records: dict) -> list[Job]:
     jobs = []
     refs = {"hopper": load_reference("hopper_in_place"), "quadruped": load_reference("quadruped_gait")}
     qmodel = PlantContactModel.from_spec(get_robot("quadruped"))
+    hplant = PlantContactModel.from_spec(get_robot("hopper")).plant
+    hlimits = (hplant.GetPositionLowerLimits(), hplant.GetPositionUpperLimits())  # starts inside the stops
     for r, robot in enumerate(("hopper", "quadruped")):
         for i in range(n):
             # one draw per (seed, robot, sample): both plants start from the same state
             rng = np.random.default_rng([opts.seed, r, i])
             if robot == "hopper":
-                q0, v0, off = hopper_start(refs[robot], rng, opts.scale)
+                q0, v0, off = hopper_start(refs[robot], rng, opts.scale, hlimits)
             else:
                 q0, v0, off = quadruped_start(refs[robot], qmodel, rng, opts.scale)
             pert = {"kind": "initial", "q0": q0.tolist(), "v0": v0.tolist(), "offsets": off,

@@ -29,13 +29,25 @@ def _check_scale(scale) -> float:
     return scale
 
 
-def hopper_start(reference, rng: np.random.Generator, scale: float = 1.0) -> tuple[np.ndarray, np.ndarray, dict]:
+def hopper_start(reference, rng: np.random.Generator, scale: float = 1.0,
+                 limits: tuple | None = None) -> tuple[np.ndarray, np.ndarray, dict]:
     """(q0, v0, offsets): the reference's first configuration plus uniform offsets of
-    :data:`HOPPER_RANGES` widened ``scale`` times; the reference's first velocity."""
+    :data:`HOPPER_RANGES` widened ``scale`` times; the reference's first velocity.
+
+    ``limits``: (lower, upper) joint position limits (nq each, ±inf where none), e.g. the
+    plant's: a configuration past one is clipped onto it (the robot cannot start there; at
+    1.5x the leg range reaches 0.05 m, below the hopper's 0.1 m stop), and ``offsets``
+    records the offset actually applied."""
     scale = _check_scale(scale)
     names = ("base_x", "base_z", "base_pitch", "leg_extension")
     off = {n: float(rng.uniform(*_scaled(*HOPPER_RANGES[n], scale))) for n in names}
     q0 = np.array(reference.q[1], dtype=float) + np.array([off[n] for n in names])
+    if limits is not None:
+        lo, hi = (np.broadcast_to(np.asarray(a, dtype=float), q0.shape) for a in limits)
+        clipped = np.clip(q0, lo, hi)
+        for i, n in enumerate(names):
+            off[n] += float(clipped[i] - q0[i])
+        q0 = clipped
     v0 = (np.asarray(reference.q[1]) - np.asarray(reference.q[0])) / reference.h
     return q0, v0, off
 

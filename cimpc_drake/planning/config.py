@@ -44,6 +44,10 @@ class CiMpcConfig:
         friction_scale: the planner's friction margin μ_plan / μ in (0, 1]: the
             time-varying LCP's friction cone (eq. 10) uses μ_plan = friction_scale · μ,
             so planned contact forces keep away from the plant's cone (1: none).
+        joint_limits: the planner's model also enforces the plant's finite joint
+            position limits (frictionless unilateral constraints in the LCP, after the
+            contacts): plans then never rely on a joint moving past its stop. Adds
+            one complementarity pair per finite limit to every knot's LCP.
     """
 
     horizon: int = 10
@@ -59,6 +63,7 @@ class CiMpcConfig:
     input_limits: Optional[list[float]] = None
     expansion: str = "reference"
     friction_scale: float = 1.0
+    joint_limits: bool = False
 
     @classmethod
     def from_yaml(cls, source: str) -> "CiMpcConfig":

@@ -101,6 +101,10 @@ class CiMpcController(LeafSystem):
         fs = config.friction_scale
         if isinstance(fs, bool) or not isinstance(fs, (int, float)) or not (0.0 < fs <= 1.0):
             raise ValueError(f"config.friction_scale must be in (0, 1], got {fs!r}")
+        if not isinstance(config.joint_limits, bool):
+            raise ValueError(f"config.joint_limits must be a bool, got {config.joint_limits!r}")
+        if config.joint_limits and hasattr(model, "with_joint_limits"):  # the plant's stops in the plan
+            model = model.with_joint_limits()
         self.model, self.reference, self.config = model, reference, config
         self.h = reference.h
         self.start_knot = int(start_knot)
