@@ -230,3 +230,28 @@ def test_config_round_trips_through_yaml(tmp_path):
     assert CiMpcConfig.from_yaml(str(path)) == cfg
     partial = CiMpcConfig.from_yaml("horizon: 12\nq_weights: [1.0, 2.0]\n")
     assert partial.horizon == 12 and partial.kappa == CiMpcConfig().kappa
+
+
+def test_planner_joint_limits_option():
+    """CiMpcConfig.joint_limits (issue 20): the planner's time-varying LCP then carries one
+    complementarity pair per finite joint limit of the plant; bad values are a ValueError."""
+    import dataclasses
+
+    from cimpc_drake.contact.model import PlantContactModel
+    from cimpc_drake.robots import get_robot
+    from cimpc_drake.systems.cimpc_controller import CiMpcController
+    from cimpc_drake.tasks import load_reference
+
+    spec = get_robot("hopper")
+    model = PlantContactModel.from_spec(spec)
+    ref = load_reference("hopper_in_place")
+    cfg = spec.defaults.controller
+    plain = CiMpcController(model, ref, cfg)
+    limited = CiMpcController(model, ref, dataclasses.replace(cfg, joint_limits=True))
+    assert plain.tvlcp.layout.nl == 0 and limited.tvlcp.layout.nl == 2  # the leg's 0.1 m and 1 m stops
+    q = ref.q[1].copy()
+    q[3] = 0.12  # leg compressed near its stop: the limited plan keeps it there or above
+    plan = limited.optimizer.solve(0, q, q)
+    assert np.all(np.isfinite(plan.u)) and plan.q[2:, 3].min() >= 0.1 - 1e-3
+    with pytest.raises(ValueError, match="joint_limits"):
+        CiMpcController(model, ref, dataclasses.replace(cfg, joint_limits="yes"))

@@ -288,3 +288,48 @@ def test_touchdowns_ignore_contact_chatter():
     assert touchdowns(res, spec) == 2
     assert touchdowns(res, spec, until=0.9) == 1
     assert touchdowns(res, spec, min_air=0.0) == 3
+
+
+def test_end_progress_tolerance():
+    """Monte Carlo recovery's forward-progress check (issue 20): within max(20 % of the
+    reference's, 0.02 m) of the reference's progress over the last window."""
+    from cimpc_drake.experiments.jobs import end_progress
+
+    t = np.linspace(0.0, 2.0, 201)
+    ref = np.zeros((201, 2))
+    ref[:, 0] = 0.2 * t  # 0.2 m/s: 0.2 m over the last second, tolerance 0.04 m
+    q = ref.copy()
+    q[:, 0] = 0.23 * t - 0.3  # offset, 15 % faster: within
+    pr = end_progress(t, q, ref, 1.0)
+    assert pr["ok"] and pr["reference_progress_m"] == pytest.approx(0.2) and pr["tolerance_m"] == pytest.approx(0.04)
+    q[:, 0] = 0.25 * t  # 25 % faster: outside
+    assert not end_progress(t, q, ref, 1.0)["ok"]
+    ref[:, 0] = 0.0  # in place: 0.02 m
+    q[:, 0] = 0.5 + 0.015 * t
+    assert end_progress(t, q, ref, 1.0)["ok"]
+    q[:, 0] = 0.5 - 0.03 * t  # still drifting back: 0.03 m > 0.02 m
+    assert not end_progress(t, q, ref, 1.0)["ok"]
+
+
+def test_hopper_start_clipped_onto_joint_limits():
+    """At 1.5x the drawn leg extension can pass the leg's 0.1 m stop: the start is clipped onto
+    it and the recorded offset is the one applied."""
+    from cimpc_drake.contact.model import PlantContactModel
+    from cimpc_drake.experiments.compat import load_reference
+    from cimpc_drake.experiments.perturb import hopper_start
+    from cimpc_drake.robots import get_robot
+
+    ref = load_reference("hopper_in_place")
+    plant = PlantContactModel.from_spec(get_robot("hopper")).plant
+    limits = (plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits())
+    rng = np.random.default_rng(1)
+    legs = []
+    for _ in range(60):
+        q, _, off = hopper_start(ref, rng, 1.5, limits)
+        assert limits[0][3] <= q[3] <= limits[1][3]
+        assert q[3] == pytest.approx(ref.q[1][3] + off["leg_extension"])
+        legs.append(q[3])
+    assert min(legs) == pytest.approx(limits[0][3])  # some draws were clipped
+    jobs = EXPERIMENTS["monte-carlo"].plan(Options(samples=30, scale=1.5, plants=("lcp",)), {})
+    hop = [np.asarray(j.perturbation["q0"]) for j in jobs if j.key.startswith("hopper")]
+    assert min(q[3] for q in hop) >= limits[0][3]

@@ -21,7 +21,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-__all__ = ["Job", "JobTimeout", "run_job", "scenario_hooks", "evaluate", "SCENARIO_ROBOT", "PLANTS"]
+__all__ = ["Job", "JobTimeout", "run_job", "scenario_hooks", "evaluate", "end_progress", "SCENARIO_ROBOT", "PLANTS"]
 
 PLANTS = ("lcp", "drake")
 #: the robot of each scenario the experiments use
@@ -34,6 +34,9 @@ IMPACT_THRESHOLD = 0.05
 TRAJECTORY_HZ = 50.0
 CONTACT_FORCE_MIN = 1.0  # N: a contact carrying more is "in contact" (touchdown counting)
 MIN_AIR_S = 0.05  # s: a foot must be off the ground this long before its next touchdown counts
+#: Monte Carlo recovery: forward progress over the last gait period within
+#: max(MC_PROGRESS_REL x |the reference's|, MC_PROGRESS_ABS) of the reference's progress
+MC_PROGRESS_REL, MC_PROGRESS_ABS = 0.2, 0.02
 
 
 class JobTimeout(Exception):
@@ -302,6 +305,19 @@ def end_tracking(res, reference, window: float) -> dict:
             "x_error_m": float(np.mean(err[:, 0]))}
 
 
+def end_progress(t, q, q_ref, window: float, forward: int = 0) -> dict:
+    """Forward progress (coordinate ``forward``) over the last ``window`` s of a run (times ``t``,
+    configurations ``q``) against the reference's (``q_ref`` at the same times), and whether it
+    is within max(:data:`MC_PROGRESS_REL` x |reference's|, :data:`MC_PROGRESS_ABS` m) of it."""
+    t, q, q_ref = np.asarray(t, float), np.asarray(q, float), np.asarray(q_ref, float)
+    sel = np.flatnonzero(t >= t[-1] - window)
+    prog = float(q[sel[-1], forward] - q[sel[0], forward])
+    ref = float(q_ref[sel[-1], forward] - q_ref[sel[0], forward])
+    tol = max(MC_PROGRESS_REL * abs(ref), MC_PROGRESS_ABS)
+    return {"window_s": window, "progress_m": prog, "reference_progress_m": ref, "tolerance_m": tol,
+            "ok": bool(np.isfinite(prog) and abs(prog - ref) <= tol)}
+
+
 def evaluate(job: Job, res, sc) -> dict:
     """The experiment's verdict on one run (``ok``, ``reason`` and the measured quantities)."""
     from cimpc_drake.robots import get_robot
@@ -316,9 +332,18 @@ def evaluate(job: Job, res, sc) -> dict:
     if kind == "initial":  # Monte Carlo: recovered = no fall and the reference gait tracked at the end
         tr = end_tracking(res, sc.reference, period)
         bound = float(p.get("q_rms_max", 0.05))
-        out["end_tracking"] = tr
-        ok = t_fall is None and tr["q_rms_without_x"] <= bound
-        reason = why if t_fall is not None else ("" if ok else f"end q_rms (without x) {tr['q_rms_without_x']:.3f} > {bound}")
+        nq = res.x.shape[1] // 2
+        pr = end_progress(res.t, res.x[:, :nq], sc.reference.q_at(np.round(res.t / sc.reference.h).astype(int) + 1),
+                          period)
+        out["end_tracking"], out["end_progress"] = tr, pr
+        ok = t_fall is None and tr["q_rms_without_x"] <= bound and pr["ok"]
+        if t_fall is not None:
+            reason = why
+        elif tr["q_rms_without_x"] > bound:
+            reason = f"end q_rms (without x) {tr['q_rms_without_x']:.3f} > {bound}"
+        else:
+            reason = "" if ok else (f"end progress {pr['progress_m']:.3f} m vs the reference's "
+                                    f"{pr['reference_progress_m']:.3f} m (> {pr['tolerance_m']:.3f} m off)")
     elif kind in ("terrain", "incline", "none"):
         prog = float(res.x[-1, 0] - res.x[0, 0])
         knots = np.round(res.t[[0, -1]] / sc.reference.h).astype(int)

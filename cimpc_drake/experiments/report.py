@@ -19,9 +19,11 @@ __all__ = ["write_report", "tables", "CRITERIA"]
 
 #: how each experiment judges a run (stated in the report)
 CRITERIA = {
-    "monte-carlo": "Recovered: no fall (the robot's fall limits: base height, |pitch - nominal|) and q rms against "
-                   "the reference over the last gait period within the scenario's tracking bound (hopper 0.05, "
-                   "quadruped 0.03). Both plants start from the same drawn states.",
+    "monte-carlo": "Recovered: no fall (the robot's fall limits: base height, |pitch - nominal|), the configuration "
+                   "without the forward position within an rms of the reference over the last gait period (hopper "
+                   "0.05 over 0.92 s, quadruped 0.03 over 0.94 s), and the forward progress over that period within "
+                   "max(20 % of the reference's, 0.02 m) of the reference's (quadruped 0.185 +- 0.037 m, hopper in "
+                   "place 0 +- 0.02 m). Both plants start from the same drawn states.",
     "terrains": "The planner plans on flat ground (contact-height heuristic, eq. 38, on); the simulated plant has "
                 "the terrain. Touchdowns: foot contacts (> 1 N, after at least 50 ms off the ground) made before the fall or the end of the run. "
                 "Success: no fall and at least half the reference's forward progress.",
@@ -66,6 +68,20 @@ def _ok(r) -> bool:
     return r.get("status") == "done" and bool(r["outcome"]["ok"])
 
 
+def _mc_ok(r) -> bool:
+    """A Monte Carlo run recovered: the job's verdict and the end-progress check (recomputed from
+    the stored trajectory for records made before the check was part of the verdict)."""
+    if not _ok(r):
+        return False
+    pr = r["outcome"].get("end_progress")
+    if pr is None:
+        from .jobs import end_progress
+
+        window = r["outcome"]["end_tracking"]["window_s"]
+        pr = end_progress(r["trajectory"]["t"], r["trajectory"]["q"], r["reference"], window)
+    return bool(pr["ok"])
+
+
 def _mc_table(records, plants, exp):
     rows = []
     g = _by(records, "robot", "plant")
@@ -74,12 +90,12 @@ def _mc_table(records, plants, exp):
         for p in plants:
             rs = g.get((robot, p), [])
             done = [r for r in rs if r.get("status") == "done"]
-            rec = sum(_ok(r) for r in done)
-            qr = [r["outcome"]["end_tracking"]["q_rms"] for r in done if _ok(r)]
+            rec = sum(_mc_ok(r) for r in done)
+            qr = [r["outcome"]["end_tracking"]["q_rms_without_x"] for r in done if _mc_ok(r)]
             falls = [r["outcome"]["fell_at_s"] for r in done if r["outcome"]["fell_at_s"] is not None]
             row[f"{p}: recovered"] = f"{rec} / {len(rs)}"
             row[f"{p}: job failures"] = len(rs) - len(done)
-            row[f"{p}: end q_rms median (recovered)"] = float(np.median(qr)) if qr else None
+            row[f"{p}: end q_rms w/o x median (recovered)"] = float(np.median(qr)) if qr else None
             row[f"{p}: falls (median time s)"] = f"{len(falls)} ({np.median(falls):.2f})" if falls else "0"
             row[f"{p}: wall s per job (median)"] = float(np.median([r["summary"]["wall_time_s"] for r in done])) if done else None
         row["paper (Fig. 7)"] = exp.paper.get(robot, "")
@@ -233,12 +249,12 @@ def _mc_figures(records, opts, out: Path) -> list[str]:
         fig, ax = plt.subplots(2, len(opts.plants), figsize=(5 * len(opts.plants), 6), squeeze=False, sharex=True)
         for c, plant in enumerate(opts.plants):
             sub = [r for r in rs if r["job"]["plant"] == plant]
-            for r in sorted(sub, key=_ok):  # recovered runs drawn last, on top
+            for r in sorted(sub, key=_mc_ok):  # recovered runs drawn last, on top
                 t = np.asarray(r["trajectory"]["t"])
                 q = np.asarray(r["trajectory"]["q"])
                 fell = r["outcome"].get("fell_at_s")
                 keep = t <= (fell + 0.3 if fell is not None else np.inf)  # a fallen run: until the fall
-                col = "tab:blue" if _ok(r) else "tab:red"
+                col = "tab:blue" if _mc_ok(r) else "tab:red"
                 ax[0, c].plot(t[keep], q[keep, 1], color=col, lw=0.6, alpha=0.6)
                 ax[1, c].plot(t[keep], q[keep, 2], color=col, lw=0.6, alpha=0.6)
             if sub:
@@ -248,7 +264,7 @@ def _mc_figures(records, opts, out: Path) -> list[str]:
                 ax[1, c].plot(t, ref[:, 2], "k--", lw=1.0)
                 ax[0, c].set_ylim(min(0.0, ref[:, 1].min() - 0.2), ref[:, 1].max() + 0.5)
                 ax[1, c].set_ylim(-0.8, 0.8)
-            n_ok = sum(_ok(r) for r in sub)
+            n_ok = sum(_mc_ok(r) for r in sub)
             ax[0, c].set_title(f"{robot}, {plant} plant: {n_ok} / {len(sub)} recovered")
             ax[0, c].set_ylabel("base height (m)")
             ax[1, c].set_ylabel("pitch (rad)")
