@@ -70,6 +70,13 @@ class Experiment:
 MC_SCENARIOS = {"hopper": "hopper-in-place", "quadruped": "quadruped-forward"}
 #: the tracking bounds of the scenarios' own success criteria (diagrams/hopper.py, quadruped.py)
 MC_Q_RMS_MAX = {"hopper": 0.05, "quadruped": 0.03}
+#: CiMpcConfig fields of the Monte Carlo runs that differ from the robots' defaults, as the
+#: reference implementation's Monte Carlo scripts do: its quadruped script weights the joints 3x
+#: its flat-ground example (here at the defaults' 10x scale). Issue 20: with the defaults' joint
+#: weights 3 of 20 starts fell on the MultibodyPlant (7 of 20 at 1.5x), a front knee held on its
+#: -0.3 rad stop while the base error was caught up; with these 0 of 20 (1 of 20). Not the
+#: default: the published quadruped gait's progress then lags 4 % (its test allows 3 %).
+MC_CONFIG = {"hopper": {}, "quadruped": {"q_weights": [1e-1, 2e-3, 2.5e-2] + [7.5e-2] * 8}}
 
 
 def _mc_plan(opts: Options, records: dict) -> list[Job]:
@@ -96,6 +103,8 @@ def _mc_plan(opts: Options, records: dict) -> list[Job]:
                 q0, v0, off = quadruped_start(refs[robot], qmodel, rng, opts.scale)
             pert = {"kind": "initial", "q0": q0.tolist(), "v0": v0.tolist(), "offsets": off,
                     "scale": opts.scale, "q_rms_max": MC_Q_RMS_MAX[robot]}
+            if MC_CONFIG[robot]:
+                pert["config"] = MC_CONFIG[robot]
             for plant in opts.plants:
                 jobs.append(Job(f"{robot}-{plant}-{i:04d}", "monte-carlo", MC_SCENARIOS[robot], plant,
                                 opts.seed, duration, pert, group=f"{robot}/{plant}"))

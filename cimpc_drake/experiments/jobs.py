@@ -201,7 +201,12 @@ def scenario_hooks(job: Job) -> dict:
     if kind == "none":
         return {}
     if kind == "initial":
-        return {"q0": np.asarray(p["q0"], dtype=float), "v0": np.asarray(p["v0"], dtype=float)}
+        hooks = {"q0": np.asarray(p["q0"], dtype=float), "v0": np.asarray(p["v0"], dtype=float)}
+        if p.get("config"):  # CiMpcConfig fields replacing the robot's defaults
+            from .compat import controller_config
+
+            hooks["config"] = controller_config(robot, **p["config"])
+        return hooks
     if kind in ("terrain", "incline"):
         q0, v0, x_feet = _reference_start(job.scenario)
         p = dict(p)

@@ -63,20 +63,16 @@ _Q_HIP = math.pi / 4
 
 # ---------------------------------------------------------------- scenario defaults
 #: the paper's quadruped setting (Table IV): h = 0.015625 s, H = 10, 5 simulator sub-steps.
-#: CI-MPC: the original implementation's quadruped Monte Carlo weight pattern
-#: (configuration only, inputs on impulses; its joint weights 3x those of its flat-ground
-#: example) with the configuration weights 10x larger (tuned on this model: with the
-#: original scale the policy falls within 2 s). Issue 20: with the flat-ground pattern
-#: (joints 2.5e-2) 3 of 20 perturbed starts fell on the MultibodyPlant at the paper's
-#: ranges and 7 of 20 at 1.5x (a front knee driven onto its -0.3 rad stop while the
-#: x error is caught up); with these 0 of 20 and 1 of 20, nominal tracking unchanged.
+#: CI-MPC: the original implementation's quadruped weight pattern (configuration only,
+#: inputs on impulses) with the configuration weights 10x larger (tuned on this model:
+#: with the original scale the policy falls within 2 s).
 #: A fall: torso below half its nominal height, or pitched 0.5 rad.
 DEFAULTS = RobotDefaults(
     time_step=0.015625,
     substeps=5,
     controller=CiMpcConfig(
         horizon=10, iterations=5, kappa=2e-4,
-        q_weights=[1e-1, 2e-3, 2.5e-2] + [7.5e-2] * 8,
+        q_weights=[1e-1, 2e-3, 2.5e-2] + [2.5e-2] * 8,
         v_weights=[0.0] * 11,
         u_weights=[3e-2] * 8,
         terminal=1.0,
