@@ -333,3 +333,14 @@ def test_hopper_start_clipped_onto_joint_limits():
     jobs = EXPERIMENTS["monte-carlo"].plan(Options(samples=30, scale=1.5, plants=("lcp",)), {})
     hop = [np.asarray(j.perturbation["q0"]) for j in jobs if j.key.startswith("hopper")]
     assert min(q[3] for q in hop) >= limits[0][3]
+
+
+def test_monte_carlo_quadruped_plans_with_joint_limits():
+    """The Monte Carlo's own controller settings (MC_CONFIG) reach the scenario: the quadruped's
+    planner knows the plant's joint stops, the hopper keeps its defaults."""
+    from cimpc_drake.experiments.jobs import scenario_hooks
+
+    jobs = EXPERIMENTS["monte-carlo"].plan(Options(samples=1, plants=("drake",)), {})
+    hooks = {j.key.split("-")[0]: scenario_hooks(j) for j in jobs}
+    assert hooks["quadruped"]["config"].joint_limits is True
+    assert "config" not in hooks["hopper"]

@@ -70,13 +70,15 @@ class Experiment:
 MC_SCENARIOS = {"hopper": "hopper-in-place", "quadruped": "quadruped-forward"}
 #: the tracking bounds of the scenarios' own success criteria (diagrams/hopper.py, quadruped.py)
 MC_Q_RMS_MAX = {"hopper": 0.05, "quadruped": 0.03}
-#: CiMpcConfig fields of the Monte Carlo runs that differ from the robots' defaults, as the
-#: reference implementation's Monte Carlo scripts do: its quadruped script weights the joints 3x
-#: its flat-ground example (here at the defaults' 10x scale). Issue 20: with the defaults' joint
-#: weights 3 of 20 starts fell on the MultibodyPlant (7 of 20 at 1.5x), a front knee held on its
-#: -0.3 rad stop while the base error was caught up; with these 0 of 20 (1 of 20). Not the
-#: default: the published quadruped gait's progress then lags 4 % (its test allows 3 %).
-MC_CONFIG = {"hopper": {}, "quadruped": {"q_weights": [1e-1, 2e-3, 2.5e-2] + [7.5e-2] * 8}}
+#: CiMpcConfig fields of the Monte Carlo runs that differ from the robots' defaults. Issue 20:
+#: with the defaults 3 of 20 quadruped starts fell on the MultibodyPlant (7 of 20 at 1.5x): a
+#: front knee driven onto its -0.3 rad stop while the base error is caught up, held there by
+#: plans that do not know the stop (line-search and LCP failures) until the robot nose-dives.
+#: With the plant's joint limits in the planner's model those 3 recover (16 of 20 at 1.5x); the
+#: solve time per update grows 1.8x (thread CPU p95 2.4 -> 4.3 ms at a 15.6 ms period), so it
+#: is not the default. The reference code's Monte Carlo joint weights (3x) did as well on the
+#: MultibodyPlant (0 and 1 of 20) but pitched the robot past 0.5 rad on the LcpSimulator (2 of 4).
+MC_CONFIG = {"hopper": {}, "quadruped": {"joint_limits": True}}
 
 
 def _mc_plan(opts: Options, records: dict) -> list[Job]:
