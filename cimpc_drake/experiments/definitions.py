@@ -73,6 +73,15 @@ class Experiment:
 MC_SCENARIOS = {"hopper": "hopper-in-place", "quadruped": "quadruped-forward"}
 #: the tracking bounds of the scenarios' own success criteria (diagrams/hopper.py, quadruped.py)
 MC_Q_RMS_MAX = {"hopper": 0.05, "quadruped": 0.03}
+#: CiMpcConfig fields of the Monte Carlo runs that differ from the robots' defaults. Issue 20:
+#: with the defaults 3 of 20 quadruped starts fell on the MultibodyPlant (7 of 20 at 1.5x): a
+#: front knee driven onto its -0.3 rad stop while the base error is caught up, held there by
+#: plans that do not know the stop (line-search and LCP failures) until the robot nose-dives.
+#: With the plant's joint limits in the planner's model those 3 recover (16 of 20 at 1.5x); the
+#: solve time per update grows 1.8x (thread CPU p95 2.4 -> 4.3 ms at a 15.6 ms period), so it
+#: is not the default. The reference code's Monte Carlo joint weights (3x) did as well on the
+#: MultibodyPlant (0 and 1 of 20) but pitched the robot past 0.5 rad on the LcpSimulator (2 of 4).
+MC_CONFIG = {"hopper": {}, "quadruped": {"joint_limits": True}}
 
 
 def _mc_plan(opts: Options, records: dict) -> list[Job]:
@@ -87,16 +96,20 @@ def _mc_plan(opts: Options, records: dict) -> list[Job]:
     jobs = []
     refs = {"hopper": load_reference("hopper_in_place"), "quadruped": load_reference("quadruped_gait")}
     qmodel = PlantContactModel.from_spec(get_robot("quadruped"))
+    hplant = PlantContactModel.from_spec(get_robot("hopper")).plant
+    hlimits = (hplant.GetPositionLowerLimits(), hplant.GetPositionUpperLimits())  # starts inside the stops
     for r, robot in enumerate(("hopper", "quadruped")):
         for i in range(n):
             # one draw per (seed, robot, sample): both plants start from the same state
             rng = np.random.default_rng([opts.seed, r, i])
             if robot == "hopper":
-                q0, v0, off = hopper_start(refs[robot], rng, opts.scale)
+                q0, v0, off = hopper_start(refs[robot], rng, opts.scale, hlimits)
             else:
                 q0, v0, off = quadruped_start(refs[robot], qmodel, rng, opts.scale)
             pert = {"kind": "initial", "q0": q0.tolist(), "v0": v0.tolist(), "offsets": off,
                     "scale": opts.scale, "q_rms_max": MC_Q_RMS_MAX[robot]}
+            if MC_CONFIG[robot]:
+                pert["config"] = MC_CONFIG[robot]
             for plant in opts.plants:
                 jobs.append(Job(f"{robot}-{plant}-{i:04d}", "monte-carlo", MC_SCENARIOS[robot], plant,
                                 opts.seed, duration, pert, group=f"{robot}/{plant}"))

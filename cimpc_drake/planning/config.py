@@ -48,6 +48,10 @@ class CiMpcConfig:
             per knot). A divisor h/n of h runs the policy n times per knot (Table V: 100 Hz on
             h = 0.05 s) on the reference resampled at the fractional time of each update
             (:mod:`cimpc_drake.planning.phases`).
+        joint_limits: the planner's model also enforces the plant's finite joint
+            position limits (frictionless unilateral constraints in the LCP, after the
+            contacts): plans then never rely on a joint moving past its stop. Adds
+            one complementarity pair per finite limit to every knot's LCP.
     """
 
     horizon: int = 10
@@ -64,6 +68,7 @@ class CiMpcConfig:
     expansion: str = "reference"
     friction_scale: float = 1.0
     update_period: Optional[float] = None
+    joint_limits: bool = False
 
     @classmethod
     def from_yaml(cls, source: str) -> "CiMpcConfig":
