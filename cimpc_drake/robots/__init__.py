@@ -20,7 +20,6 @@ ROBOTS: dict[str, RobotSpec] = {
     m.SPEC.name: m.SPEC for m in (pushbot, hopper, hopper3d, quadruped, biped)
 }
 ROBOTS.update({m.SPEC.name: m.SPEC for m in (go1, go1_point_foot)})
-ROBOTS.update({m.SPEC.name: m.SPEC for m in (go1, go1_point_foot)})
 
 
 def robot_names() -> tuple[str, ...]:
