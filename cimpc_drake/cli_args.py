@@ -31,6 +31,7 @@ class CliParser(argparse.ArgumentParser):
     """An ``ArgumentParser`` whose errors are a single stderr line (``prog: error: ...``), exit code 2."""
 
     def error(self, message: str):  # noqa: D401 - argparse's hook
+        """Exit with EXIT_USAGE and a one-line message pointing to ``--help``."""
         first = " ".join(str(message).split())
         self.exit(EXIT_USAGE, f"{self.prog}: error: {first} (see {self.prog} --help)\n")
 

@@ -79,10 +79,12 @@ class MiqpSolution:
 
     @property
     def has_plan(self) -> bool:
+        """Whether the solve returned a plan (``u`` is not None)."""
         return self.u is not None
 
     @property
     def gap(self) -> float:
+        """Relative optimality gap |cost − bound| / |cost| (inf without a plan)."""
         if not self.has_plan:
             return float("inf")
         return abs(self.cost - self.bound) / max(abs(self.cost), 1e-9)
@@ -186,13 +188,16 @@ class HybridMpcProblem:
 
     @property
     def n_binary(self) -> int:
+        """Number of binary (mode) variables."""
         return len(self.binary)
 
     @property
     def n_constraints(self) -> int:
+        """Number of equality plus inequality constraint rows."""
         return self.A_eq.shape[0] + self.A_in.shape[0]
 
     def b_eq(self, x0) -> np.ndarray:
+        """Right-hand side of the equality constraints for initial state ``x0``; ValueError if not finite (nx)."""
         x0 = np.asarray(x0, dtype=float)
         if x0.shape != (self.nx,) or not np.all(np.isfinite(x0)):
             raise ValueError(f"x0 must be a finite vector of {self.nx}, got {x0!r}")
@@ -232,6 +237,7 @@ class HybridMpcProblem:
         return v
 
     def cost(self, x, u) -> float:
+        """Objective of states ``x`` and inputs ``u``: stage, terminal and input quadratic weights."""
         qq, qf, r = self.weights
         x, u = np.asarray(x, float), np.asarray(u, float)
         return float(qq * np.sum(x[:-1] ** 2) + qf * np.sum(x[-1] ** 2) + r * np.sum(u ** 2))

@@ -80,6 +80,7 @@ class PwaPendulumSimulator(LeafSystem):
             prerequisites_of_calc={self.xd_ticket()})
 
     def Update(self, context, discrete_state):
+        """One step of the PWA map at dt with the command plus the disturbance (if connected)."""
         x = context.get_discrete_state(self._x).get_value()
         u = float(self.u_port.Eval(context)[0])
         if self.disturbance_port.HasValue(context):
@@ -87,6 +88,7 @@ class PwaPendulumSimulator(LeafSystem):
         discrete_state.get_mutable_vector(self._x).SetFromVector(self.pwa.step(x, u))
 
     def CalcForces(self, context, out):
+        """Wall contact forces (N) of the tip: (left wall, right wall), stiffness times penetration."""
         p = self.pwa.params
         tip = float(context.get_discrete_state(self._x).get_value()[0]) * p.length
         out.SetFromVector([p.stiffness * max(0.0, -tip - p.wall), p.stiffness * max(0.0, tip - p.wall)])
@@ -132,6 +134,7 @@ class MiqpController(LeafSystem):
             prerequisites_of_calc={self._plan.ticket()})
 
     def CalcPlan(self, context, value):
+        """Solve the MIQP from the measured state: (first input, diagnostics) of the plan."""
         x = np.asarray(self.state_port.Eval(context), dtype=float)
         step = int(round(context.get_time() / self.pwa.params.dt))
         diag = np.zeros(N_DIAGNOSTICS)

@@ -215,6 +215,7 @@ class PrattWalkingController(LeafSystem):
         return J.T @ f
 
     def Update(self, context, discrete_state):
+        """One step of the walking state machine: new torques (held), memory and diagnostics."""
         c0, w0 = time.thread_time(), time.perf_counter()
         cfg = self.config
         x = np.asarray(self.state_port.Eval(context), float)

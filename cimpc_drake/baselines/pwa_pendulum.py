@@ -110,5 +110,6 @@ class PwaPendulum:
         return self.A[i] @ x + self.B[i][:, 0] * float(u) + self.c[i]
 
     def in_domain(self, x, u, mode: int, tol: float = 1e-6) -> bool:
+        """Whether (x, u) lies in the domain of ``mode`` (H z <= h + tol, z = (x, u))."""
         z = np.concatenate([np.asarray(x, float).reshape(2), [float(u)]])
         return bool(np.all(self.H[mode] @ z <= self.h[mode] + tol))

@@ -112,6 +112,7 @@ class RaibertHopperController(LeafSystem):
         self.diagnostics_port = self.DeclareStateOutputPort("diagnostics", self._diag)
 
     def Update(self, context, discrete_state):
+        """One step of the hopping state machine: new inputs (held), memory and diagnostics."""
         c0, w0 = time.thread_time(), time.perf_counter()
         cfg = self.config
         x = np.asarray(self.state_port.Eval(context), float)

@@ -67,6 +67,7 @@ class Raibert3dHopperController(LeafSystem):
         self.diagnostics_port = self.DeclareStateOutputPort("diagnostics", self._diag)
 
     def Update(self, context, discrete_state):
+        """One step of the 3-D hopping state machine: new inputs (held), memory and diagnostics."""
         c0, w0 = time.thread_time(), time.perf_counter()
         cfg = self.config
         x = np.asarray(self.state_port.Eval(context), float)

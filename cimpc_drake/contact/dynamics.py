@@ -67,22 +67,27 @@ class ContactLayout:
 
     @property
     def m(self) -> int:
+        """Length of y (and z): nc (2 + d) + nl."""
         return self.nc * (2 + self.d) + self.nl
 
     @property
     def limit(self) -> slice:
+        """Slice of the joint-limit entries (λ_lim, s_lim)."""
         return slice(self.nc * (2 + self.d), self.m)
 
     @property
     def gamma(self) -> slice:
+        """Slice of the normal entries (γ, s_φ)."""
         return slice(0, self.nc)
 
     @property
     def psi(self) -> slice:
+        """Slice of the friction-cone entries (ψ, s_ψ)."""
         return slice(self.nc, 2 * self.nc)
 
     @property
     def beta(self) -> slice:
+        """Slice of the friction-direction entries (β, η)."""
         return slice(2 * self.nc, self.nc * (2 + self.d))
 
     def direction_map(self) -> np.ndarray:

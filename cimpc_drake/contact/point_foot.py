@@ -115,10 +115,12 @@ class PointFootParams:
 
     @property
     def inertia(self) -> np.ndarray:
+        """Body inertia as an array (kg m²)."""
         return np.array(self.body_inertia)
 
     @property
     def total_mass(self) -> float:
+        """Body plus four feet mass (kg)."""
         return self.body_mass + 4 * self.foot_mass
 
 
@@ -143,6 +145,7 @@ class FootContact:
 
     @property
     def name(self) -> str:
+        """Contact name: foot name and surface, ``<foot>_<surface>``."""
         return f"{FEET[self.foot]}_{self.surface}"
 
 

@@ -170,10 +170,12 @@ class HeightField(Surface):
         """(height, slope, curvature) = (h, h', h'') at x."""
 
     def phi(self, p):
+        """Signed distance-like gap z − h(x) of points ``p`` (..., 3)."""
         p = _points(p)
         return p[..., 2] - self.height(p[..., 0])
 
     def grad(self, p):
+        """Gradient of :meth:`phi` at points ``p``: (−h'(x), 0, 1)."""
         p = _points(p)
         _, dh, _ = self.height_derivatives(p[..., 0])
         g = np.zeros(p.shape)
@@ -182,6 +184,7 @@ class HeightField(Surface):
         return g
 
     def hessian(self, p):
+        """Hessian of :meth:`phi` at points ``p`` (..., 3, 3): only −h''(x) at (0, 0)."""
         p = _points(p)
         _, _, ddh = self.height_derivatives(p[..., 0])
         hess = np.zeros(p.shape + (3,))
@@ -199,9 +202,11 @@ class FlatGround(HeightField):
         object.__setattr__(self, "z0", _finite("z0", self.z0))
 
     def height(self, x):
+        """Height h(x) = z0."""
         return np.full(np.shape(x), self.z0)
 
     def height_derivatives(self, x):
+        """(h, h', h'') at ``x``: z0, 0, 0."""
         shape = np.shape(x)
         return np.full(shape, self.z0), np.zeros(shape), np.zeros(shape)
 
@@ -233,12 +238,14 @@ class SinusoidalGround(HeightField):
             raise ValueError(f"segments_per_wavelength must be an integer >= 4, got {n!r}")
 
     def height_derivatives(self, x):
+        """(h, h', h'') of the sinusoid at ``x``."""
         k = 2.0 * math.pi / self.wavelength
         a = k * np.asarray(x, dtype=float) + self.phase
         s, c = np.sin(a), np.cos(a)
         return (self.z0 + self.amplitude * s, self.amplitude * k * c, -self.amplitude * k * k * s)
 
     def height(self, x):
+        """Height h(x) of the sinusoid."""
         return self.height_derivatives(x)[0]
 
     def _register(self, add):
@@ -280,6 +287,7 @@ class PiecewiseLinearGround(HeightField):
         object.__setattr__(self, "smoothing", w)
 
     def height_derivatives(self, x):
+        """(h, h', h'') of the smoothed piecewise-linear profile at ``x``."""
         x = np.asarray(x, dtype=float)
         s0 = self.slopes[0]
         h = self.z0 + s0 * (x - self.breakpoints[0])
@@ -294,6 +302,7 @@ class PiecewiseLinearGround(HeightField):
         return h, dh, ddh
 
     def height(self, x):
+        """Height h(x) of the smoothed piecewise-linear profile."""
         return self.height_derivatives(x)[0]
 
     def vertices(self, x_range: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
@@ -346,6 +355,7 @@ class StepGround(HeightField):
         object.__setattr__(self, "smoothing", w)
 
     def height_derivatives(self, x):
+        """(h, h', h'') of the smoothed steps at ``x``."""
         x = np.asarray(x, dtype=float)
         h = np.full(x.shape, self.z0)
         dh = np.zeros(x.shape)
@@ -360,6 +370,7 @@ class StepGround(HeightField):
         return h, dh, ddh
 
     def height(self, x):
+        """Height h(x) of the smoothed steps."""
         return self.height_derivatives(x)[0]
 
     def levels(self) -> list[tuple[float, float, float]]:
@@ -414,16 +425,19 @@ class Wall(Surface):
         return 1.0 if self.facing == "+x" else -1.0
 
     def phi(self, p):
+        """Signed distance of points ``p`` (..., 3) to the wall, positive on the free side."""
         p = _points(p)
         return self._sign * (p[..., 0] - self.x)
 
     def grad(self, p):
+        """Gradient of :meth:`phi`: the wall's normal (±1, 0, 0)."""
         p = _points(p)
         g = np.zeros(p.shape)
         g[..., 0] = self._sign
         return g
 
     def hessian(self, p):
+        """Hessian of :meth:`phi`: zero (..., 3, 3)."""
         p = _points(p)
         return np.zeros(p.shape + (3,))
 

@@ -64,10 +64,12 @@ class Job:
             raise ValueError(f"duration must be positive, got {self.duration!r}")
 
     def to_dict(self) -> dict:
+        """The job's fields as a dict (``dataclasses.asdict``)."""
         return asdict(self)
 
     @classmethod
     def from_dict(cls, d: dict) -> "Job":
+        """A job from the dict of :meth:`to_dict`."""
         return cls(**d)
 
 

@@ -59,14 +59,17 @@ class LcpMatrices:
 
     @property
     def batch_size(self) -> int:
+        """Number B of LCPs in the batch."""
         return self.H.shape[0]
 
     @property
     def n(self) -> int:
+        """Size n of the free variable x (E is n × n)."""
         return self.E.shape[1]
 
     @property
     def m(self) -> int:
+        """Number m of complementarity pairs (H is m × m)."""
         return self.H.shape[1]
 
     @classmethod

@@ -128,6 +128,7 @@ class StructuredKkt:
         self.S0 = H - G @ self.EinvF  # (B, m, m)   eq. 28, the constant part
 
     def take(self, index: np.ndarray) -> "StructuredKkt":
+        """The KKT data of the batch entries ``index``."""
         out = StructuredKkt.__new__(StructuredKkt)
         out.n, out.m = self.n, self.m
         out.Einv, out.GEinv = self.Einv[index], self.GEinv[index]
@@ -239,6 +240,7 @@ class DenseKkt:
         self._yidx = rows * N + n + m + np.arange(m)  # flat indices of the diag(y) block
 
     def take(self, index: np.ndarray) -> "DenseKkt":
+        """The KKT data of the batch entries ``index``."""
         out = DenseKkt.__new__(DenseKkt)
         out.n, out.m, out._zidx, out._yidx = self.n, self.m, self._zidx, self._yidx
         out.J0 = self.J0[index]
@@ -253,6 +255,7 @@ class DenseKkt:
         return J
 
     def factor(self, y, z) -> "_DenseFactor":
+        """Factor the KKT matrix at the iterate (y, z)."""
         return _DenseFactor(self, y, z)
 
 

@@ -44,6 +44,7 @@ class LcpScaling:
 
     @property
     def vector(self) -> np.ndarray:
+        """[row, col, 1/row, 1/col, ω, 1/ω] (B, 4(n + m) + 2m), the compiled kernel's layout."""
         om = self.weights
         return np.ascontiguousarray(np.concatenate([self.row, self.col, 1.0 / self.row, 1.0 / self.col, om,
                                                     1.0 / om], axis=1))
@@ -54,6 +55,7 @@ class LcpScaling:
         return self.row[:, self.n:] / self.col[:, self.n:]
 
     def take(self, index) -> "LcpScaling":
+        """The scaling of the batch entries ``index``."""
         return LcpScaling(self.row[index], self.col[index], self.n)
 
     def apply(self, mats: LcpMatrices) -> LcpMatrices:

@@ -404,14 +404,17 @@ class FactoredLcp:
 
     @property
     def n(self) -> int:
+        """Size n of the free variable x."""
         return self._dims[1]
 
     @property
     def m(self) -> int:
+        """Number m of complementarity pairs."""
         return self._dims[2]
 
     @property
     def batch_size(self) -> int:
+        """Number B of LCPs in the batch."""
         return self._dims[0]
 
     def _cold_start(self, slack: float) -> np.ndarray:

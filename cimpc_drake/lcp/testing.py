@@ -106,6 +106,7 @@ class PlantedClass:
 
     @property
     def name(self) -> str:
+        """Label of the class: size, condition number and scaling."""
         return f"{self.n}x{self.m} cond={self.cond:.0e} {'scaled' if self.scaled else 'unscaled'}"
 
 

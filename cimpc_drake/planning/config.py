@@ -83,6 +83,7 @@ class CiMpcConfig:
         return yaml_load_typed(schema=cls, data=source)
 
     def cost(self, h: float) -> TrackingCost:
+        """The tracking cost for model step ``h`` (input limits as impulses, limit times h)."""
         u_max = None if self.input_limits is None else tuple(np.asarray(self.input_limits, float) * h)
         q = np.asarray(self.q_weights, float)
         if self.q_ramp_power:
@@ -92,5 +93,6 @@ class CiMpcConfig:
                             u=np.asarray(self.u_weights, float), terminal=self.terminal, u_max=u_max)
 
     def options(self) -> TrackingOptions:
+        """The tracking options (horizon, iterations, kappa, residual tolerance)."""
         return TrackingOptions(horizon=self.horizon, iterations=self.iterations, kappa=self.kappa,
                                residual_tol=self.residual_tol)

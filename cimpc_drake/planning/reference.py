@@ -74,10 +74,12 @@ class Reference:
 
     @property
     def T(self) -> int:
+        """Number of knot steps T (q has T + 2 rows)."""
         return self.q.shape[0] - 2
 
     @property
     def periodic(self) -> bool:
+        """Whether the reference repeats with a stride."""
         return self.stride is not None
 
     @classmethod

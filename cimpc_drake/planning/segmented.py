@@ -91,6 +91,7 @@ class SegmentedMotion:
 
     # --------------------------------------------------------------- per-segment data
     def spec_of(self, k: int) -> MotionSpec:
+        """The MotionSpec of segment ``k`` (a shifted segment's source)."""
         s = self.segments[k]
         return s if isinstance(s, MotionSpec) else self.segments[s.source]
 
@@ -100,12 +101,15 @@ class SegmentedMotion:
         return np.zeros(nq) if isinstance(s, MotionSpec) else np.asarray(s.offset, dtype=float).reshape(nq)
 
     def segment_start(self, k: int) -> np.ndarray:
+        """(2, nq) start configurations of segment ``k``, shifted by its offset."""
         return np.asarray(self.spec_of(k).q_start, dtype=float).reshape(2, -1) + self._offset(k)
 
     def segment_goal(self, k: int) -> np.ndarray:
+        """(2, nq) goal configurations of segment ``k``, shifted by its offset."""
         return np.asarray(self.spec_of(k).q_goal, dtype=float).reshape(2, -1) + self._offset(k)
 
     def segment_name(self, k: int) -> str:
+        """Name of segment ``k`` (a shifted one without a name: ``<source>+shift``)."""
         s = self.segments[k]
         return s.name if isinstance(s, MotionSpec) else (s.name or f"{self.spec_of(k).name}+shift")
 
@@ -119,30 +123,37 @@ class SegmentedMotion:
     # --------------------------------------------------------------- MotionSpec-like view
     @property
     def T(self) -> int:
+        """Number of knot steps of the stitched motion."""
         return self.segment_knots()[-1]
 
     @property
     def h(self) -> float:
+        """Model step h (s), the first segment's."""
         return self.segments[0].h
 
     @property
     def terrain(self):
+        """Terrain of the motion, the first segment's."""
         return self.segments[0].terrain
 
     @property
     def friction(self):
+        """Friction coefficient of the motion, the first segment's."""
         return self.segments[0].friction
 
     @property
     def terrain_name(self) -> str:
+        """Terrain name of the motion, the first segment's."""
         return self.segments[0].terrain_name
 
     @property
     def stride(self):
+        """None: a segmented motion is not periodic."""
         return None
 
     @property
     def q_start(self):
+        """(2, nq) start configurations of the first segment."""
         return self.segment_start(0)
 
     @property

@@ -163,6 +163,7 @@ class Plan:
 
     @property
     def horizon(self) -> int:
+        """Number of planned steps (rows of ``u``)."""
         return self.u.shape[0]
 
 

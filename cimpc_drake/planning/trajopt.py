@@ -135,6 +135,7 @@ class TrajOptOptions:
     print_level: int = 0
 
     def to_dict(self) -> dict:
+        """The options as a dict, stages included."""
         d = asdict(self)
         d["stages"] = [asdict(s) for s in self.stages]
         return d
@@ -165,6 +166,7 @@ class Mirror:
                 raise ValueError(f"mirror {name} must be a permutation that is its own inverse, got {getattr(self, name)}")
 
     def check(self, nq: int, nu: int, nc: int) -> None:
+        """ValueError unless the q, u and contacts maps have nq, nu and nc entries."""
         for name, n in (("q", nq), ("u", nu), ("contacts", nc)):
             if len(getattr(self, name)) != n:
                 raise ValueError(f"mirror {name} must have {n} entries, got {len(getattr(self, name))}")
@@ -726,6 +728,7 @@ class TrajectoryOptimizer:
         return TrajOptResult(ref, ok, statuses, iterations, wall, resid)
 
     def to_reference(self, x: dict, *, success: bool, status, iterations, wall_time: float) -> Reference:
+        """The Reference of solution ``x`` (the full cycle of a mirrored half), with its metadata."""
         m = self.full_motion
         if m.mirror is not None:  # the full cycle from the solved half
             x = m.mirror.full_cycle(x, _per(self.motion.stride, self.nq, "stride"), self.d)

@@ -176,6 +176,7 @@ class PointFootSpec:
 
     @property
     def model_path(self):
+        """Path of the model file."""
         return model_path(self.model_file)
 
     @property
@@ -189,17 +190,21 @@ class PointFootSpec:
 
     @property
     def nq(self) -> int:
+        """Configuration size: 18 (body CoM, Euler angles, four 3-D foot points)."""
         return 18
 
     @property
     def nu(self) -> int:
+        """Input size: 12 (a 3-D force per foot)."""
         return 12
 
     @property
     def nc(self) -> int:
+        """Number of contacts."""
         return len(self.contact_names)
 
     def terrain(self) -> _terrain.Terrain:
+        """The terrain of the spec: flat ground."""
         return make_terrain("flat")
 
     def contact_model(self, terrain=None, friction=None) -> PointFootModel:

@@ -106,6 +106,7 @@ class BodyTorqueApplier(LeafSystem):
         return self.u_port.Eval(context) if self.u_port.HasValue(context) else np.zeros(self.nu)
 
     def CalcSpatialForces(self, context, output) -> None:
+        """The externally applied spatial forces: each body torque's input about its axis, world frame."""
         forces = []
         if self._torques:
             u = self._u(context)
@@ -120,6 +121,7 @@ class BodyTorqueApplier(LeafSystem):
         output.set_value(forces)
 
     def CalcActuation(self, context, output) -> None:
+        """The plant's actuation vector: the inputs of the actuated joints."""
         a = np.zeros(self.na)
         if self.na:
             a[self._ja] = self._u(context)[self._ju]

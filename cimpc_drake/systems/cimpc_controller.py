@@ -157,6 +157,8 @@ class CiMpcController(LeafSystem):
         return self.start_knot * self.n_phases + int(round(t / self.period))
 
     def Update(self, context, state) -> None:
+        """The periodic update: warm-started Gauss-Newton iterations of the tracking problem
+        (eqs. 31-37) from the state estimate; stores the plan, command and diagnostics."""
         t0, c0 = time.perf_counter(), time.thread_time()
         x = self.state_port.Eval(context)
         n = self.n_phases
@@ -238,6 +240,7 @@ class CiMpcController(LeafSystem):
         return Plan(knot, q, u, g, b, _lcp_warm=warm)
 
     def CalcPlan(self, context, output) -> None:
+        """The last update's plan (``Plan``)."""
         output.set_value(context.get_abstract_state(self._plan).get_value())
 
 

@@ -35,6 +35,7 @@ class ContactForceReporter(LeafSystem):
         return self._cache[key]
 
     def Calc(self, context, output) -> None:
+        """Normal contact force (N) per contact, summed over its point pairs."""
         results = self.results_port.Eval(context)
         f = np.zeros(len(self._names))
         for i in range(results.num_point_pair_contacts()):

@@ -269,6 +269,7 @@ class ReferencePlanSource(LeafSystem):
         self.DeclarePeriodicUnrestrictedUpdateEvent(self._period, 0.0, self.Update)
 
     def Update(self, context, state) -> None:
+        """The periodic update: the ForcePlan of the reference at the current time."""
         reference, model, horizon, h = self._args
         plan = force_plan_from_reference(reference, model, self._start + context.get_time(), horizon, h=h)
         state.get_mutable_abstract_state(self._plan).set_value(plan)
@@ -306,6 +307,7 @@ class PlanToForcePlan(LeafSystem):
             prerequisites_of_calc={self.input_port_ticket(self.plan_port.get_index())})
 
     def CalcForcePlan(self, context, output) -> None:
+        """The ForcePlan of the input plan (None without one)."""
         plan = self.plan_port.Eval(context) if self.plan_port.HasValue(context) else None
         output.set_value(None if plan is None else
                          force_plan_from_plan(plan, self._time(plan), self._h, self._model, **self._kw))

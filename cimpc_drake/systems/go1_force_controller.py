@@ -530,6 +530,7 @@ class Go1ForceController(LeafSystem):
 
     # ------------------------------------------------------------------ update
     def Update(self, context, state) -> None:
+        """The 1 kHz update: joint torques from the active ForcePlan and the state, with diagnostics."""
         c0 = _time.thread_time()
         t = context.get_time()
         x = np.asarray(self.state_port.Eval(context), dtype=float)

@@ -115,6 +115,7 @@ class Go1SensorConfig:
         return cfg.validate()
 
     def as_dict(self) -> dict:
+        """The config's fields as a dict."""
         return asdict(self)
 
 
@@ -273,24 +274,30 @@ class Go1Sensors(LeafSystem):
 
     # -- outputs -----------------------------------------------------------------------------
     def CalcAcceleration(self, context, out):
+        """Accelerometer reading (m/s², trunk frame) plus its noise."""
         x = self._x(context)
         out.SetFromVector(self.accelerometer_port.Eval(context) + x[self._i_noise + 3:self._i_noise + 6])
 
     def CalcAngularVelocity(self, context, out):
+        """Gyroscope reading (rad/s, trunk frame) plus its noise."""
         x = self._x(context)
         out.SetFromVector(self.gyroscope_port.Eval(context) + x[self._i_noise:self._i_noise + 3])
 
     def CalcJointPositions(self, context, out):
+        """Joint encoder positions (rad)."""
         out.SetFromVector(self._encoder(context)[0])
 
     def CalcJointVelocities(self, context, out):
+        """Joint encoder velocities (rad/s)."""
         out.SetFromVector(self._encoder(context)[1])
 
     def CalcMocap(self, context, out):
+        """The motion-capture sample delivered last."""
         out.SetFromVector(self._x(context)[self._i_del:])
 
     # -- sampling ----------------------------------------------------------------------------
     def Update(self, context, state):
+        """The 1 kHz update: samples the encoders, captures and delivers mocap, draws new noise."""
         cfg = self.config
         x = self._x(context).copy()
         t = context.get_time()

@@ -54,6 +54,7 @@ class KnotDifference(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self.Update)
 
     def Update(self, context, discrete_state) -> None:
+        """The periodic update: pushes the measured q into the buffer of past configurations."""
         b = context.get_discrete_state(self._buf).get_value()
         q = self.input_port.Eval(context)[: self.nq]
         new = np.empty_like(b)
@@ -63,6 +64,7 @@ class KnotDifference(LeafSystem):
         discrete_state.get_mutable_vector(self._buf).SetFromVector(new)
 
     def CalcState(self, context, output) -> None:
+        """(q, v), v replaced by (q(t) − q(t − h)) / h once q(t − h) is sampled."""
         x = self.input_port.Eval(context)
         b = context.get_discrete_state(self._buf).get_value()
         nq = self.nq

@@ -82,6 +82,7 @@ class LatencyConfig:
         self.validate()
 
     def validate(self) -> None:
+        """Check every field; ValueError naming the field."""
         self.mode  # noqa: B018 - parses, raises naming the field
         p = self.period
         if isinstance(p, bool) or not isinstance(p, (int, float)) or not math.isfinite(p) or not 0 < p <= 0.1:
@@ -166,6 +167,7 @@ class PlanLatency(LeafSystem):
         return max(stamp + delay, q.last_release), stamp, plan, delay
 
     def Update(self, context, state) -> None:
+        """The periodic update: queues a newly arrived plan and releases those whose delay has passed."""
         t = context.get_time()
         q: _Queue = context.get_abstract_state(self._queue).get_value()
         pending = list(q.pending)

@@ -139,6 +139,7 @@ class LcpSimulator(LeafSystem):
         x[2 * nq :] = 0.0  # impulses, diagnostics, no warm start
 
     def Update(self, context, discrete_state) -> None:
+        """One step of the nonlinear contact dynamics (eq. 11) with the held inputs and impulse."""
         nq, nu = self.model.nq, self.model.nu
         x = context.get_discrete_state(self._xd).get_value()
         q_prev, q = x[self._q_prev], x[self._q]
@@ -170,18 +171,22 @@ class LcpSimulator(LeafSystem):
         discrete_state.get_mutable_vector(self._xd).SetFromVector(out)
 
     def CalcState(self, context, output) -> None:
+        """(q, v), v = (q − q_prev) / h."""
         x = context.get_discrete_state(self._xd).get_value()
         output.SetFromVector(np.concatenate([x[self._q], (x[self._q] - x[self._q_prev]) / self.h]))
 
     def CalcContactForces(self, context, output) -> None:
+        """Contact impulses of the last step divided by h (N)."""
         x = context.get_discrete_state(self._xd).get_value()
         output.SetFromVector(x[self._lam] / self.h)
 
     def CalcNormalForces(self, context, output) -> None:
+        """Normal contact forces of the last step (N): γ / h."""
         x = context.get_discrete_state(self._xd).get_value()
         output.SetFromVector(x[self._lam][: self.model.nc] / self.h)  # (γ, β): γ first
 
     def CalcDiagnostics(self, context, output) -> None:
+        """Diagnostics of the last step (:data:`SIM_DIAGNOSTICS`)."""
         output.SetFromVector(context.get_discrete_state(self._xd).get_value()[self._dg])
 
 

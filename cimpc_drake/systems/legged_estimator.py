@@ -188,6 +188,7 @@ class LeggedEstimatorConfig:
         return cfg.validate()
 
     def as_dict(self) -> dict:
+        """The config's fields as a dict."""
         return asdict(self)
 
 
@@ -504,18 +505,23 @@ class LeggedKalmanFilter(LeafSystem):
 
     # -- outputs and the update --------------------------------------------------------------
     def CalcEstimatedState(self, context, out):
+        """The estimated plant state (q, v)."""
         out.SetFromVector(self._step.Eval(context)[self._lay["out"]])
 
     def CalcContact(self, context, out):
+        """The contact pattern the filter uses."""
         out.SetFromVector(self._step.Eval(context)[self._lay["contact"]])
 
     def CalcFootPositions(self, context, out):
+        """The estimated foot positions (the filter's states after the trunk's six)."""
         out.SetFromVector(self._step.Eval(context)[self._lay["x"]][6:])
 
     def CalcStatus(self, context, out):
+        """The filter's status vector."""
         out.SetFromVector(self._step.Eval(context)[self._lay["status"]])
 
     def Update(self, context, state):
+        """The 1 kHz update: stores this tick's filter step (primed on the first tick)."""
         s = self._step.Eval(context).copy()
         L = self._lay
         if s[L["primed"].start] == 0.0:

@@ -59,6 +59,7 @@ class StateMap(LeafSystem):
             prerequisites_of_calc={self.input_port.ticket()})
 
     def CalcOutput(self, context, output) -> None:
+        """``fn`` of the input; ValueError if its shape is not (output_size,)."""
         y = np.asarray(self.fn(self.input_port.Eval(context)), dtype=float)
         if y.shape != (self.output_size,):
             raise ValueError(f"fn returned shape {y.shape}, expected ({self.output_size},)")
