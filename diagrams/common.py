@@ -35,6 +35,7 @@ class ImpulseSchedule(LeafSystem):
         self.DeclareVectorOutputPort("impulse", size, self.Calc, prerequisites_of_calc={self.time_ticket()})
 
     def Calc(self, context, out):
+        """The sum of the impulses whose window holds the current time (zero outside every window)."""
         t = context.get_time()
         hit = (t >= self.times - 1e-9) & (t < self.times + self.width - 1e-9)
         out.SetFromVector(self.impulses[hit].sum(axis=0) if hit.any() else np.zeros(self.impulses.shape[1]))
@@ -136,6 +137,7 @@ class ScenarioResult:
         return diagnostic(self.diagnostics, name) if len(self.diagnostics) else np.zeros(0)
 
     def summary(self, reference, period_ms: float) -> dict:
+        """Summary dict of the run (timing, success, tracking of ``reference``), policy period ``period_ms``."""
         s = self.solve_ms
         d = self.diagnostics
         nq = self.x.shape[1] // 2

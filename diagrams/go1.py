@@ -140,6 +140,7 @@ class Go1Pushes(LeafSystem):
         return [f]
 
     def CalcForces(self, context, output) -> None:
+        """The spatial forces of the pushes acting now: impulse / width at the body CoM (zero when none)."""
         hit = self._active(context.get_time())
         if not hit.any():  # no push: the same zero force every step (built once)
             if not hasattr(self, "_zero"):

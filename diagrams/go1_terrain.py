@@ -74,6 +74,7 @@ class FootSurfaceForces(LeafSystem):
         return self._cache[gid]
 
     def Calc(self, context, output) -> None:
+        """Normal force (N) of each foot on each surface, summed over its point pairs."""
         r = self.results_port.Eval(context)
         f = np.zeros(4 * len(self._surfaces))
         for i in range(r.num_point_pair_contacts()):
@@ -126,6 +127,7 @@ class WallFeetPressing(LeafSystem):
                                                         prerequisites_of_calc={self.plan_in_port.ticket()})
 
     def CalcPlan(self, context, output) -> None:
+        """The input plan with its wall feet handed over as swing feet pressing into the wall."""
         from cimpc_drake.systems.force_plan import ForcePlan
 
         plan = self.plan_in_port.Eval(context)

@@ -78,3 +78,46 @@ def test_the_check_finds_a_missing_docstring():
     for obj in (mod.documented, mod.bare, mod.Bare):
         obj.__module__ = "fake_module"
     assert undocumented(mod) == ["fake_module.bare", "fake_module.Bare"]
+
+
+def undocumented_members(module) -> list[str]:
+    """Public methods and properties (``fget``) of the public classes defined in ``module`` without a docstring.
+
+    The members defined in the class itself (``vars``, not inherited ones), staticmethods and
+    classmethods through their function; ``_`` names (dunders included) are private.
+    """
+    out = []
+    for n, cls in vars(module).items():
+        if n.startswith("_") or not inspect.isclass(cls) or getattr(cls, "__module__", None) != module.__name__:
+            continue
+        for mn, member in vars(cls).items():
+            if mn.startswith("_"):
+                continue
+            f = member.fget if isinstance(member, property) else getattr(member, "__func__", member)
+            if inspect.isfunction(f) and not (f.__doc__ or "").strip():
+                out.append(f"{module.__name__}.{n}.{mn}")
+    return out
+
+
+def test_public_methods_and_properties_are_documented():
+    missing = []
+    for name in public_modules():
+        try:
+            mod = importlib.import_module(name)
+        except ImportError:
+            continue  # reported by test_public_modules_import_and_are_documented
+        missing += undocumented_members(mod)
+    assert not missing, f"{len(missing)} without a docstring: " + ", ".join(missing)
+
+
+def test_the_member_check_finds_a_missing_docstring():
+    import types
+
+    mod = types.ModuleType("fake_module")
+    exec("class C:\n    'doc'\n    def ok(self):\n        'yes'\n    def bare(self):\n        pass\n"
+         "    def _private(self):\n        pass\n    @property\n    def prop(self):\n        return 1\n"
+         "    @staticmethod\n    def st():\n        pass\n    @classmethod\n    def cm(cls):\n        'yes'\n"
+         "\nclass _Hidden:\n    def bare(self):\n        pass\n", mod.__dict__)
+    for obj in (mod.C, mod._Hidden):
+        obj.__module__ = "fake_module"
+    assert undocumented_members(mod) == ["fake_module.C.bare", "fake_module.C.prop", "fake_module.C.st"]
