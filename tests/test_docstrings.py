@@ -100,8 +100,20 @@ def undocumented_members(module) -> list[str]:
 
 
 def test_public_methods_and_properties_are_documented():
+    try:
+        names = public_modules()
+    except ModuleNotFoundError as exc:
+        if exc.name not in MAPPED:
+            raise
+        # the source tree on sys.path, not installed: the mapped sub-packages are not importable
+        # (test_public_modules_import_and_are_documented fails on it); check the rest
+        names = [n for n in ["cimpc_drake"] + [m.name for m in pkgutil.walk_packages(cimpc_drake.__path__,
+                                                                                    "cimpc_drake.")]
+                 if not any(p.startswith("_") for p in n.split(".")[1:])
+                 and not any(n == d or n.startswith(d + ".") for d in DATA)]
+    assert "cimpc_drake.systems.cimpc_controller" in names
     missing = []
-    for name in public_modules():
+    for name in names:
         try:
             mod = importlib.import_module(name)
         except ImportError:
