@@ -523,16 +523,14 @@ def build_go1_trot(*, plant: str = "drake", meshcat=None, substeps=None, config=
 def plot_go1(res, sc, path: str) -> None:
     """Planned vs measured foot forces (vertical: planned leg force f_z, measured normal force)
     and the trunk trajectory (body position and attitude vs the reference), with the pushes."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: leaves a notebook's backend alone
 
     ref = sc.reference
     ctx = sc.extra.get("running_context")
     h = sc.extra["handles"]
     qref = ref.q_at(np.round(res.t / ref.h).astype(np.int64) + 1)
-    fig, ax = plt.subplots(4, 1, figsize=(10, 11), sharex=True)
+    fig = Figure(figsize=(10, 11))
+    ax = fig.subplots(4, 1, sharex=True)
     for i, nm in enumerate(("x", "y", "z")):
         line, = ax[0].plot(res.t, res.x[:, i], label=f"body {nm}")
         ax[0].plot(res.t, qref[:, i], "--", color=line.get_color(), lw=0.8)
@@ -560,10 +558,13 @@ def plot_go1(res, sc, path: str) -> None:
     ax[3].set_ylabel("foot height (m)")
     ax[3].set_xlabel("time (s)")
     ax[3].legend(fontsize=7, ncol=4)
+    t_end = float(res.t[-1]) if len(res.t) else 0.0
     for tpush in sc.extra.get("push_times", ()):
+        if tpush > t_end:  # a shortened run: later pushes never happened
+            continue
         for a in ax:
             a.axvline(tpush, color="r", lw=0.6, alpha=0.5)
     fig.suptitle(f"{sc.name} ({sc.plant_kind}): point-foot plan vs the robot; red lines: pushes")
     fig.tight_layout()
+    ax[3].set_xlim(float(res.t[0]) if len(res.t) else 0.0, t_end)
     fig.savefig(path, dpi=100)
-    plt.close(fig)
