@@ -205,6 +205,36 @@ def _forward_raibert():
 
 
 
+def _counting_scenario(b, name: str, plant: str, spec, sim, ctrl, period: float, sim_h: float, meshcat,
+                       reference: str, counter: int, what: str, minimum: int) -> Scenario:
+    """Log, build and return a baseline's Scenario (its ports already connected): success = no
+    fall (the robot's fall criterion) and diagnostics entry ``counter`` (``what``: steps, hops)
+    at least ``minimum``; ``reference`` is CI-MPC's motion its progress is compared with."""
+    from cimpc_drake.tasks import load_reference
+
+    from .gait import fall_check
+
+    log_h = sim_h if plant == "lcp" else 0.005
+    slog = add_logger(b, sim.state_port, log_h)
+    dlog = add_logger(b, ctrl.diagnostics_port, period)
+    flog = add_logger(b, sim.force_port, log_h)
+    diagram = b.Build()
+    ref = load_reference(reference)
+    fell = fall_check(spec)
+
+    def success(res):
+        why = fell(res.x[:, : spec.nq])
+        if why:
+            return False, why
+        count = int(res.diagnostics[-1, counter]) if len(res.diagnostics) else 0
+        if count < minimum:
+            return False, f"{count} {what} < {minimum}"
+        return True, ""
+
+    return Scenario(name, plant, diagram, ctrl, slog, dlog, flog, sim.visualizer, meshcat, ref, success,
+                    extra={"initial_plant_state": sim.initial_state}, spec=spec, forward_index=0)
+
+
 # ----------------------------------------------------------------------------- Pratt walking (Table III)
 BIPED_SUBSTEPS = 5  # LcpSimulator steps per 0.016 s (the biped scenario's setting): 3.2 ms
 
@@ -236,7 +266,6 @@ def build_biped_pratt(*, plant: str = "lcp", meshcat=None, config=None, substeps
     from cimpc_drake.robots import get_robot
 
     from .common import AddPushes, AddSimulatedRobot, simulator_step
-    from .gait import fall_check
 
     spec = get_robot("biped")
     if config is not None and not isinstance(config, PrattConfig):
@@ -258,27 +287,9 @@ def build_biped_pratt(*, plant: str = "lcp", meshcat=None, config=None, substeps
     b.Connect(sim.state_port, ctrl.state_port)
     b.Connect(sim.force_port, ctrl.contact_forces_port)
     b.Connect(ctrl.control_port, sim.command_port)
-    log_h = sim_h if plant == "lcp" else 0.005
-    slog = add_logger(b, sim.state_port, log_h)
-    dlog = add_logger(b, ctrl.diagnostics_port, cfg.period)
-    flog = add_logger(b, sim.force_port, log_h)
-    diagram = b.Build()
-    from cimpc_drake.tasks import load_reference
-
-    ref = load_reference("biped_walk")  # CI-MPC's walk: the experiments compare the progress with it
-    fell = fall_check(spec)
-
-    def success(res):
-        why = fell(res.x[:, : spec.nq])
-        if why:
-            return False, why
-        steps = int(res.diagnostics[-1, STEPS]) if len(res.diagnostics) else 0
-        if steps < min_steps:
-            return False, f"{steps} steps < {min_steps}"
-        return True, ""
-
-    return Scenario(name, plant, diagram, ctrl, slog, dlog, flog, sim.visualizer, meshcat, ref, success,
-                    extra={"initial_plant_state": sim.initial_state}, spec=spec, forward_index=0)
+    # CI-MPC's walk: the experiments compare the progress with it
+    return _counting_scenario(b, name, plant, spec, sim, ctrl, cfg.period, sim_h, meshcat, "biped_walk",
+                              STEPS, "steps", min_steps)
 
 
 BASELINES[("biped-walk", "pratt")] = build_biped_pratt
@@ -302,7 +313,6 @@ def build_hopper3d_raibert(*, plant: str = "lcp", meshcat=None, config=None, sub
     from cimpc_drake.robots import get_robot
 
     from .common import AddPushes, AddSimulatedRobot, simulator_step
-    from .gait import fall_check
 
     spec = get_robot("hopper3d")
     if config is not None and not isinstance(config, Raibert3dConfig):
@@ -327,27 +337,9 @@ def build_hopper3d_raibert(*, plant: str = "lcp", meshcat=None, config=None, sub
         AddPushes(b, sim, model.nq, *pushes)
     b.Connect(sim.state_port, ctrl.state_port)
     b.Connect(ctrl.control_port, sim.command_port)
-    log_h = sim_h if plant == "lcp" else 0.005
-    slog = add_logger(b, sim.state_port, log_h)
-    dlog = add_logger(b, ctrl.diagnostics_port, cfg.period)
-    flog = add_logger(b, sim.force_port, log_h)
-    diagram = b.Build()
-    from cimpc_drake.tasks import load_reference
-
-    ref = load_reference("hopper3d_forward")  # CI-MPC's hop: progress is compared with it
-    fell = fall_check(spec)
-
-    def success(res):
-        why = fell(res.x[:, : spec.nq])
-        if why:
-            return False, why
-        hops = int(res.diagnostics[-1, HOPS3D]) if len(res.diagnostics) else 0
-        if hops < min_hops:
-            return False, f"{hops} hops < {min_hops}"
-        return True, ""
-
-    return Scenario(name, plant, diagram, ctrl, slog, dlog, flog, sim.visualizer, meshcat, ref, success,
-                    extra={"initial_plant_state": sim.initial_state}, spec=spec, forward_index=0)
+    # CI-MPC's hop: progress is compared with it
+    return _counting_scenario(b, name, plant, spec, sim, ctrl, cfg.period, sim_h, meshcat, "hopper3d_forward",
+                              HOPS3D, "hops", min_hops)
 
 
 BASELINES[("hopper3d-forward", "raibert")] = build_hopper3d_raibert
