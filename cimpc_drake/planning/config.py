@@ -13,8 +13,20 @@ import numpy as np
 
 from cimpc_drake.planning.tracking import TrackingCost, TrackingOptions
 
-__all__ = ["CiMpcConfig"]
+__all__ = ["CiMpcConfig", "load_yaml"]
 
+
+
+def load_yaml(schema: type, source: str):
+    """An instance of the dataclass ``schema`` from a YAML file path or YAML text (pydrake's
+    ``yaml_load_typed``); fields left out keep their defaults."""
+    import os
+
+    from pydrake.common.yaml import yaml_load_typed
+
+    if "\n" not in source and os.path.isfile(source):
+        return yaml_load_typed(schema=schema, filename=source)
+    return yaml_load_typed(schema=schema, data=source)
 
 @dataclass
 class CiMpcConfig:
@@ -74,13 +86,7 @@ class CiMpcConfig:
     def from_yaml(cls, source: str) -> "CiMpcConfig":
         """Load from a YAML file path or YAML text (pydrake's ``yaml_load_typed``); fields
         left out keep their defaults."""
-        import os
-
-        from pydrake.common.yaml import yaml_load_typed
-
-        if os.path.isfile(source):
-            return yaml_load_typed(schema=cls, filename=source)
-        return yaml_load_typed(schema=cls, data=source)
+        return load_yaml(cls, source)
 
     def cost(self, h: float) -> TrackingCost:
         """The tracking cost for model step ``h`` (input limits as impulses, limit times h)."""

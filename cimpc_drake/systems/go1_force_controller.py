@@ -72,6 +72,7 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from cimpc_drake.contact.point_foot import GRAVITY, euler_rotation
+from cimpc_drake.planning.config import load_yaml
 from cimpc_drake.systems.force_plan import ForcePlan
 
 __all__ = ["Go1ForceControllerConfig", "LegData", "Go1ForceController", "AddGo1ForceController", "Reason",
@@ -189,14 +190,7 @@ class Go1ForceControllerConfig:
     @classmethod
     def from_yaml(cls, source: str) -> "Go1ForceControllerConfig":
         """Load from a YAML file path or YAML text (pydrake's ``yaml_load_typed``)."""
-        import os
-
-        from pydrake.common.yaml import yaml_load_typed
-
-        if "\n" not in source and os.path.exists(source):
-            cfg = yaml_load_typed(schema=cls, filename=source)
-        else:
-            cfg = yaml_load_typed(schema=cls, data=source)
+        cfg = load_yaml(cls, source)
         cfg.validate()  # yaml_load_typed fills the fields after construction
         return cfg
 

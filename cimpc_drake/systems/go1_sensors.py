@@ -29,13 +29,14 @@ noise and the quantisation off (exact samples).
 
 
 import math
-import os
 from dataclasses import asdict, dataclass
 
 import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import Accelerometer, Gyroscope
+
+from cimpc_drake.planning.config import load_yaml
 
 __all__ = ["Go1SensorConfig", "Go1Sensors", "AddGo1Sensors", "MOCAP_SIZE", "counter_normals", "floating_base_indices"]
 
@@ -108,11 +109,7 @@ class Go1SensorConfig:
     @classmethod
     def from_yaml(cls, source: str) -> "Go1SensorConfig":
         """Load from a YAML file path or YAML text; fields left out keep their defaults."""
-        from pydrake.common.yaml import yaml_load_typed
-
-        cfg = (yaml_load_typed(schema=cls, filename=source) if os.path.isfile(source)
-               else yaml_load_typed(schema=cls, data=source))
-        return cfg.validate()
+        return load_yaml(cls, source).validate()
 
     def as_dict(self) -> dict:
         """The config's fields as a dict."""

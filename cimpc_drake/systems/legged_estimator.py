@@ -50,7 +50,6 @@ describes the plant's current state, with no step of delay.
 
 
 import math
-import os
 from dataclasses import asdict, dataclass
 from enum import IntEnum
 from typing import Optional
@@ -59,6 +58,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
+from cimpc_drake.planning.config import load_yaml
 from cimpc_drake.systems.go1_sensors import MOCAP_SIZE, _number, _quat_exp, _quat_mul, floating_base_indices
 
 __all__ = ["EstimatorStatus", "LeggedEstimatorConfig", "LeggedKalmanFilter", "Go1StateEstimator",
@@ -181,11 +181,7 @@ class LeggedEstimatorConfig:
     @classmethod
     def from_yaml(cls, source: str) -> "LeggedEstimatorConfig":
         """Load from a YAML file path or YAML text; fields left out keep their defaults."""
-        from pydrake.common.yaml import yaml_load_typed
-
-        cfg = (yaml_load_typed(schema=cls, filename=source) if os.path.isfile(source)
-               else yaml_load_typed(schema=cls, data=source))
-        return cfg.validate()
+        return load_yaml(cls, source).validate()
 
     def as_dict(self) -> dict:
         """The config's fields as a dict."""
