@@ -411,3 +411,96 @@ def build_go1_point_foot_convex_mpc(*, plant: str = "lcp", meshcat=None, config=
         return True, ""
 
     return Scenario(name, "lcp", diagram, ctrl, slog, dlog, flog, None, None, ref, success, forward_index=0)
+
+
+# ----------------------------------------------------------------------------- convex MPC, full Go1
+def _convex_mpc_factory(config):
+    """A ``controller_factory`` for :func:`diagrams.go1.build_go1`: the convex MPC planner
+    (:class:`~cimpc_drake.baselines.convex_mpc_plan.ConvexMpcPlanner`) in CI-MPC's place."""
+    from cimpc_drake.baselines.convex_mpc_plan import AddConvexMpcPlanner
+    from cimpc_drake.robots.go1_point_foot import go1_params
+
+    def factory(builder, model, reference, _cfg):
+        return AddConvexMpcPlanner(builder, model, reference, go1_params().params, config)
+
+    return factory
+
+
+def _convex_mpc_config(config):
+    from cimpc_drake.baselines.convex_mpc import ConvexMpcConfig
+
+    if config is not None and not isinstance(config, ConvexMpcConfig):
+        raise TypeError(f"config must be ConvexMpcConfig for convex MPC, got {type(config).__name__}")
+    return ConvexMpcConfig(angular_model="rigid_body") if config is None else config
+
+
+def build_go1_convex_mpc(*, motion: str = "go1_trot", name: str = "go1-trot-convex-mpc", plant: str = "drake",
+                         meshcat=None, config=None, substeps=None, estimator: str | None = None, latency=None,
+                         pushes=None, duration: float = 20.0, **kw) -> Scenario:
+    """The Go1 closed loop of :func:`diagrams.go1.build_go1` (full Drake Go1, sensors, Kalman filter
+    at 1 kHz, ``estimator="off"``: the true state; the 1 kHz force controller) with convex MPC
+    (Di Carlo et al. 2018; ``ConvexMpcConfig``, default 40 Hz) planning in CI-MPC's place on the
+    fixed contact schedule of ``motion``. ``plant="lcp"``: the point-foot LcpSimulator, the plan's
+    forces applied directly (as CI-MPC's lcp plant). Success: :func:`diagrams.go1.go1_checks`."""
+    from .go1 import build_go1
+
+    cfg = _convex_mpc_config(config)
+    return build_go1(motion=motion, name=name, plant=plant, meshcat=meshcat, config=cfg, substeps=substeps,
+                     estimator=estimator, latency=latency, pushes=pushes, duration=duration,
+                     controller_factory=_convex_mpc_factory(cfg), **kw)
+
+
+def build_go1_trot_convex_mpc(*, plant: str = "drake", meshcat=None, substeps=None, config=None,
+                              estimator: str | None = None, latency=None, push_size: float = 3.0) -> Scenario:
+    """go1-trot (20 s, pushed sideways and forward in turn, 3 N·s each, every 2 s from 2 s on) under
+    convex MPC on go1_trot's contact schedule."""
+    from .go1 import push_schedule
+
+    return build_go1_convex_mpc(motion="go1_trot", name="go1-trot-convex-mpc", plant=plant, meshcat=meshcat,
+                                config=config, substeps=substeps, estimator=estimator, latency=latency,
+                                pushes=push_schedule("trot", size=push_size, duration=20.0), duration=20.0)
+
+
+def build_go1_stand_convex_mpc(*, plant: str = "drake", meshcat=None, substeps=None, config=None,
+                               estimator: str | None = None, latency=None, push_size: float = 3.0) -> Scenario:
+    """go1-stand (10 s, pushed forward, backward, left, right at 2, 4, 6, 8 s) under convex MPC."""
+    from .go1 import push_schedule
+
+    return build_go1_convex_mpc(motion="go1_stand", name="go1-stand-convex-mpc", plant=plant, meshcat=meshcat,
+                                config=config, substeps=substeps, estimator=estimator, latency=latency,
+                                pushes=push_schedule("stand", size=push_size, duration=10.0), duration=10.0)
+
+
+def build_go1_step_convex_mpc(*, plant: str = "drake", meshcat=None, substeps=None, config=None,
+                              estimator: str | None = None, latency=None, schedule: str = "go1_trot") -> Scenario:
+    """go1-step (the box 0.1 m high at the front feet; success: both front feet end on its top) under
+    convex MPC on the fixed contact schedule and swing profile of ``schedule``: ``"go1_trot"`` (the
+    default: the trot's footholds, which know no box) or ``"go1_step"`` (the step reference's own,
+    which were planned with the box)."""
+    from .go1_terrain import build_go1_terrain
+
+    if schedule not in ("go1_trot", "go1_step"):
+        raise ValueError(f"schedule must be 'go1_trot' or 'go1_step', got {schedule!r}")
+    cfg = _convex_mpc_config(config)
+    sc = build_go1_terrain("step", plant=plant, meshcat=meshcat, substeps=substeps, config=cfg,
+                           estimator=estimator, latency=latency, heuristic=False,
+                           controller_factory=_convex_mpc_step_factory(cfg, schedule))
+    sc.extra["schedule"] = schedule
+    return sc
+
+
+def _convex_mpc_step_factory(config, schedule: str):
+    """As :func:`_convex_mpc_factory` but planning on the reference ``schedule`` (not the scenario's)."""
+    from cimpc_drake.baselines.convex_mpc_plan import AddConvexMpcPlanner
+    from cimpc_drake.robots.go1_point_foot import go1_params
+    from cimpc_drake.tasks import load_reference
+
+    def factory(builder, model, reference, _cfg):
+        return AddConvexMpcPlanner(builder, model, load_reference(schedule), go1_params().params, config)
+
+    return factory
+
+
+BASELINES[("go1-trot", "convex-mpc")] = build_go1_trot_convex_mpc
+BASELINES[("go1-stand", "convex-mpc")] = build_go1_stand_convex_mpc
+BASELINES[("go1-step", "convex-mpc")] = build_go1_step_convex_mpc

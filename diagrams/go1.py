@@ -293,7 +293,8 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
               sensor_config=None, estimator_config=None, force_controller_config=None,
               duration: float = 10.0, feedforward_only: bool = False, knot_difference: bool = True,
               planner_model=None, plant_model=None, plant_terrain=None, plant_friction=None, plant_setup=None,
-              checks=None, contact_forces: bool = False, force_plan_filter=None) -> Scenario:
+              checks=None, contact_forces: bool = False, force_plan_filter=None,
+              controller_factory=None) -> Scenario:
     """Build the Go1 closed loop tracking the shipped ``motion`` (``go1_stand`` / ``go1_trot``).
 
     Args:
@@ -329,6 +330,9 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
             ``contact_forces`` input (the contact-height heuristic, eq. 38).
         force_plan_filter: ``force_plan_filter(builder, port) -> port`` between the (delayed) force
             plan and the force controller (drake plant).
+        controller_factory: ``controller_factory(builder, model, reference, config) -> system`` in
+            place of CI-MPC (a baseline with CiMpcController's ports: ``state``, ``plan``,
+            ``control``, ``diagnostics``, ``contact_forces``, and ``period``, ``n_phases``).
     """
     from cimpc_drake.robots import get_robot
     from cimpc_drake.robots.go1_point_foot import go1_params
@@ -359,7 +363,7 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
     com = np.array(go1_params().com_offset)
     x_pf0 = np.concatenate([ref.q[1], (ref.q[1] - ref.q[0]) / h])
     b = DiagramBuilder()
-    ctrl = AddCiMpcController(b, model, ref, cfg)
+    ctrl = AddCiMpcController(b, model, ref, cfg) if controller_factory is None else controller_factory(b, model, ref, cfg)
     handles = _Handles()
     times, imps = (np.zeros(0), np.zeros((0, 3))) if pushes is None else (np.asarray(pushes[0], float),
                                                                         np.asarray(pushes[1], float).reshape(-1, 3))

@@ -267,7 +267,7 @@ def wall_checks(res, ref, nfc, forces, ft, *, weight: float, fall_height: float,
 def build_go1_terrain(kind: str, *, plant: str = "drake", meshcat=None, substeps=None, config=None,
                       estimator: str | None = None, latency=None, offset: float = 0.0,
                       friction_scale: float = 1.0, duration: float | None = None, heuristic: bool | None = None,
-                      wall_preload: float = 0.02):
+                      wall_preload: float = 0.02, controller_factory=None):
     """The Go1 tracking ``go1_step`` (``kind="step"``) or ``go1_wall_stand`` (``"wall"``).
 
     Args:
@@ -281,6 +281,7 @@ def build_go1_terrain(kind: str, *, plant: str = "drake", meshcat=None, substeps
         heuristic: the contact-height heuristic of eq. 38 (None: on for the step, off for the wall).
         wall_preload: drake plant, wall stand: the feet on the wall are position-controlled this far
             into the wall (:class:`WallFeetPressing`; 0: left to the force controller's stance logic).
+        controller_factory: a baseline in place of CI-MPC (:func:`diagrams.go1.build_go1`).
     """
     from cimpc_drake.robots import get_robot
     from cimpc_drake.robots.go1_point_foot import go1_params
@@ -346,7 +347,8 @@ def build_go1_terrain(kind: str, *, plant: str = "drake", meshcat=None, substeps
                    plant_terrain=actual, plant_friction=mu, plant_setup=setup, checks=checks,
                    contact_forces=use_heuristic,
                    force_plan_filter=(_wall_pressing(task.WALL_X - r, wall_preload)
-                                      if kind == "wall" and wall_preload > 0 else None))
+                                      if kind == "wall" and wall_preload > 0 else None),
+                   controller_factory=controller_factory)
     holder["scenario"] = sc
     sc.extra.update(terrain_kind=kind, offset_m=float(offset), friction_scale=float(friction_scale),
                     plant_friction=mu, heuristic=use_heuristic, horizon=config.horizon)

@@ -37,7 +37,7 @@ from pydrake.systems.framework import LeafSystem
 from cimpc_drake.constants import GRAVITY
 from cimpc_drake.contact.point_foot import euler_rotation
 
-__all__ = ["ConvexMpcConfig", "ConvexMpcController", "AddConvexMpcController", "contact_schedule",
+__all__ = ["ConvexMpcConfig", "ConvexMpcController", "ConvexMpcQp", "QpSolution", "AddConvexMpcController", "contact_schedule",
            "condensed_dynamics", "sparse_dynamics", "friction_rows", "free_response"]
 
 
@@ -54,6 +54,10 @@ class ConvexMpcConfig:
         kp_swing, kd_swing: the swing feet's PD (1/s², 1/s, times the foot mass).
         raibert_gain: the foot placement term's factor on ½ T_stance (v − v̄).
         solver: "osqp" or "clarabel"; contact_threshold: reference impulse (N s) meaning contact.
+        angular_model: the body's rotation in the prediction: ``"point_foot"``, the point-foot
+        model's own θ̈ = I_b⁻¹ Rᵀ Σ r_i × f_i (its plant); ``"rigid_body"``, a rigid body's,
+        θ̈ = E(θ)⁻¹ R I_b⁻¹ Rᵀ Σ r_i × f_i with ω_W = E(θ) θ̇ (Di Carlo's world-frame inertia and
+        Euler-rate map, both frozen at the measured attitude; the full Go1).
     """
 
     period: float = 0.025
@@ -71,6 +75,7 @@ class ConvexMpcConfig:
     raibert_gain: float = 1.0
     solver: str = "clarabel"
     contact_threshold: float = 1e-4
+    angular_model: str = "point_foot"
 
     def __post_init__(self):
         for name in ("period", "servo_period", "dt", "r_weight", "friction", "fz_max", "kp_swing", "kd_swing", "contact_threshold"):
@@ -90,11 +95,19 @@ class ConvexMpcConfig:
             raise ValueError(f"fz_min must be in [0, fz_max), got {self.fz_min!r}")
         if self.solver not in ("osqp", "clarabel"):
             raise ValueError(f"solver must be 'osqp' or 'clarabel', got {self.solver!r}")
+        if self.angular_model not in ("point_foot", "rigid_body"):
+            raise ValueError(f"angular_model must be 'point_foot' or 'rigid_body', got {self.angular_model!r}")
 
 
 def contact_schedule(reference, threshold: float = 1e-4) -> np.ndarray:
     """(T, 4) booleans: foot i in contact during reference knot k (γ_k > ``threshold``)."""
     return np.asarray(reference.gamma, float)[:, :4] > threshold
+
+
+def euler_rate_matrix(theta) -> np.ndarray:
+    """E(θ), ω_W = E(θ) θ̇ for θ = (yaw, pitch, roll), R = R_z R_y R_x: columns e_z, R_z e_y, R_z R_y e_x."""
+    ca, sa, cb, sb = np.cos(theta[0]), np.sin(theta[0]), np.cos(theta[1]), np.sin(theta[1])
+    return np.array([[0.0, -sa, ca * cb], [0.0, ca, sa * cb], [1.0, 0.0, -sb]])
 
 
 def _skew(r):
@@ -153,22 +166,27 @@ def free_response(s0, n: int, dt: float):
     return out.reshape(-1)
 
 
-class ConvexMpcController(LeafSystem):
-    """Convex MPC for the Go1 point-foot model q = (p_b, θ, p_1..p_4) (18), u = the four leg forces (12).
+class QpSolution:
+    """One convex-MPC solve (:meth:`ConvexMpcQp.solve`): ``ok``; ``forces`` (N, 12) the leg forces
+    of each step (on the body, world); ``states`` (N, 12) s_1..s_N (θ, p, ω, v); ``feet`` (N + 1,
+    4, 3) the planned foot positions at t + k dt (the lever arms of steps 0..N−1); ``stance``
+    (N + 1, 4) the schedule at those times; ``shift`` (2) the foot targets' shift; ``diag`` (12)."""
 
-    Ports (as :class:`~cimpc_drake.systems.cimpc_controller.CiMpcController`): input ``state`` (36)
-    plant-style (q, v); output ``control`` (12, N); output ``diagnostics`` (12, CiMpcController's
-    layout): [update ms (wall), 0, plan status (0 solved, 1 not), 0, fallback (0/1: the last good
-    forces held), reference knot, 0, state fault, cpu ms (the whole update, thread CPU), QP solve
-    cpu ms, data build ms (wall), QP solve ms (wall)]; written at each QP. The command is held
-    between servo ticks.
-    """
+    __slots__ = ("ok", "forces", "states", "feet", "stance", "shift", "diag")
 
-    def __init__(self, reference, params, config: ConvexMpcConfig | None = None):
-        super().__init__()
-        cfg = ConvexMpcConfig() if config is None else config
-        if not isinstance(cfg, ConvexMpcConfig):
-            raise TypeError(f"config must be ConvexMpcConfig, got {type(cfg).__name__}")
+    def __init__(self, ok, forces, states, feet, stance, shift, diag):
+        self.ok, self.forces, self.states, self.feet = ok, forces, states, feet
+        self.stance, self.shift, self.diag = stance, shift, diag
+
+
+class ConvexMpcQp:
+    """The convex MPC's QP on a reference's contact schedule (module docstring), shared by
+    :class:`ConvexMpcController` (point-foot plant) and
+    :class:`~cimpc_drake.baselines.convex_mpc_plan.ConvexMpcPlanner` (full Go1 through the
+    force controller). Not a system: the solver workspace is rewritten by every solve."""
+
+    def __init__(self, reference, params, config: ConvexMpcConfig):
+        cfg = config
         if reference.q.shape[1] != 18 or reference.u.shape[1] != 12:
             raise ValueError(f"reference must be a point-foot reference (q 18, u 12), got q {reference.q.shape}")
         self.config = cfg
@@ -178,22 +196,12 @@ class ConvexMpcController(LeafSystem):
         self.I_inv = np.linalg.inv(self.I_b)
         self.schedule = contact_schedule(reference, cfg.contact_threshold)
         self.stance_time = float(np.mean(self.schedule) * reference.T * reference.h)
-        self.h = cfg.period
-        self._every = int(round(cfg.period / cfg.servo_period))
         self._solver = OsqpSolver() if cfg.solver == "osqp" else ClarabelSolver()
         self._options = SolverOptions()
         if cfg.solver == "osqp":
             for k, v in (("eps_abs", 1e-4), ("eps_rel", 1e-4), ("max_iter", 4000)):
                 self._options.SetOption(OsqpSolver.id(), k, v)
         self._qp = self._program()
-        self.state_port = self.DeclareVectorInputPort("state", 36)
-        self._u = self.DeclareDiscreteState(12)
-        self._diag = self.DeclareDiscreteState(12)
-        # the plan: [QP forces of its first step (12), foot-target shift (2), servo ticks, QP solves]
-        self._plan = self.DeclareDiscreteState(16)
-        self.DeclarePeriodicDiscreteUpdateEvent(cfg.servo_period, 0.0, self.Update)
-        self.control_port = self.DeclareStateOutputPort("control", self._u)
-        self.diagnostics_port = self.DeclareStateOutputPort("diagnostics", self._diag)
 
     def _program(self) -> dict:
         """The QP's structure, built once (a solver workspace, not state: every solve first writes
@@ -214,10 +222,10 @@ class ConvexMpcController(LeafSystem):
         G = friction_rows(np.ones((n, 4), bool), cfg.friction)
         prog.AddLinearConstraint(G, np.full(G.shape[0], -np.inf), np.zeros(G.shape[0]), U)
         bounds = prog.AddBoundingBoxConstraint(np.zeros(12 * n), np.zeros(12 * n), U)
-        return {"prog": prog, "U": U, "linear": linear, "dynamics": dynamics, "bounds": bounds}
+        return {"prog": prog, "S": S, "U": U, "linear": linear, "dynamics": dynamics, "bounds": bounds}
 
     # ------------------------------------------------------------------ reference
-    def _ref_at(self, t):
+    def ref_at(self, t):
         """Reference q (…, 18), velocity (…, 18) and force (…, 12) at times t (linear in the knots;
         knot k of the reference is q[k + 1] at t = k h, as the CI-MPC scenarios start)."""
         ref, h = self.reference, self.reference.h
@@ -230,15 +238,116 @@ class ConvexMpcController(LeafSystem):
         f = np.asarray(ref.u, float)[k % ref.T] / h  # impulses per knot -> forces
         return q, v, f
 
-    def _stance_at(self, t):
+    def stance_at(self, t):
+        """(…, 4) booleans: the schedule's stance feet at times t."""
         k = np.floor(np.asarray(t, float) / self.reference.h + 1e-9).astype(np.int64) % self.reference.T
         return self.schedule[k]
+
+    def shift(self, v, v_ref0, offset):
+        """Horizontal shift of the reference's foot targets: the body's drift plus Raibert's
+        ½ T_stance (v − v̄) (x, y)."""
+        return offset[:2] + self.config.raibert_gain * 0.5 * self.stance_time * (v[:2] - v_ref0[:2])
+
+    # ------------------------------------------------------------------ solve
+    def solve(self, q, v, t, f_prev) -> QpSolution:
+        """The QP from the point-foot state (q, v) at time t; on failure ``ok`` is False and the
+        forces are ``f_prev`` (12) held over the horizon."""
+        w0 = time.perf_counter()
+        cfg = self.config
+        diag = np.zeros(12)
+        n, dt = cfg.horizon, cfg.dt
+        times = t + dt * np.arange(n + 1)
+        q_ref, v_ref, f_ref = self.ref_at(times)
+        stance = self.stance_at(times)  # (n + 1, 4)
+        offset = np.zeros(3)
+        offset[:2] = q[:2] - q_ref[0, :2]  # the plan follows the body's horizontal drift
+        shift = self.shift(v, v_ref[0], offset)
+        feet_now = q[6:].reshape(4, 3)
+        # planned foot positions: stance feet where they are; feet that swing first, at their targets
+        target = q_ref[:, 6:].reshape(-1, 4, 3).copy()
+        target[..., :2] += shift
+        swung = np.cumsum(~np.vstack([stance[:1], stance[:n]]), axis=0) > 0  # (n + 1, 4)
+        feet = np.where(swung[..., None], target, feet_now[None])
+        body = q_ref[:n, :3] + offset
+        R = euler_rotation(q[3:6])
+        r = feet[:n] - body[:, None, :]
+        B = np.zeros((n, 12, 12))
+        rot = self.I_inv @ R.T
+        if cfg.angular_model == "rigid_body":
+            rot = np.linalg.solve(euler_rate_matrix(q[3:6]), R @ rot)
+        B[:, 6:9, :] = dt * np.einsum("ab,kibc->kaic", rot, _skew(r)).reshape(n, 3, 12)
+        B[:, 9:12, :] = dt * np.tile(np.eye(3), (1, 4)) / self.m_b
+        c = np.zeros((n, 12))
+        c[:, 11] = dt * (-GRAVITY - GRAVITY * self.m_f * np.sum(~stance[:n], axis=1) / self.m_b)
+        s0 = np.concatenate([q[3:6], q[:3], v[3:6], v[:3]])
+        s_ref = np.concatenate([q_ref[1:, 3:6], q_ref[1:, :3] + offset, v_ref[1:, 3:6], v_ref[1:, :3]], axis=1)
+        Aeq, beq = sparse_dynamics(B, c, s0, dt)
+        Qd = np.tile(np.asarray(cfg.q_weights, float), n)
+        lin = -np.concatenate([Qd * s_ref.reshape(-1), cfg.r_weight * f_ref[:n].reshape(-1)])
+        on = np.repeat(stance[:n].reshape(-1), 3)  # (12 n) per force component
+        lo = np.where(on, -np.inf, 0.0)
+        hi = np.where(on, np.inf, 0.0)
+        zi = np.arange(12 * n).reshape(n, 4, 3)[..., 2].reshape(-1)
+        lo[zi] = np.where(stance[:n].reshape(-1), cfg.fz_min, 0.0)
+        hi[zi] = np.where(stance[:n].reshape(-1), cfg.fz_max, 0.0)
+        b1, c1 = time.perf_counter(), time.thread_time()
+        qp = self._qp
+        qp["linear"].evaluator().UpdateCoefficients(lin, 0.0)
+        qp["dynamics"].evaluator().UpdateCoefficients(Aeq, beq)
+        qp["bounds"].evaluator().set_bounds(lo, hi)
+        res = self._solver.Solve(qp["prog"], None, self._options)
+        qp_cpu = 1e3 * (time.thread_time() - c1)
+        qp_ms = 1e3 * (time.perf_counter() - b1)
+        ok = bool(res.is_success())
+        forces = res.GetSolution(qp["U"]).reshape(n, 12) if ok else None
+        states = res.GetSolution(qp["S"]).reshape(n, 12) if ok else None
+        if ok and not (np.all(np.isfinite(forces)) and np.all(np.isfinite(states))):
+            ok = False
+        if not ok:
+            forces = np.tile(np.asarray(f_prev, float), (n, 1))
+            states = s_ref
+        diag[:] = [1e3 * (time.perf_counter() - w0), 0.0, 0.0 if ok else 1.0, 0.0, 0.0 if ok else 1.0,
+                   np.floor(t / self.reference.h + 1e-9) % self.reference.T, 0.0, 0.0, 0.0, qp_cpu,
+                   1e3 * (b1 - w0), qp_ms]
+        return QpSolution(ok, forces, states, feet, stance, shift, diag)
+
+
+class ConvexMpcController(LeafSystem):
+    """Convex MPC for the Go1 point-foot model q = (p_b, θ, p_1..p_4) (18), u = the four leg forces (12).
+
+    Ports (as :class:`~cimpc_drake.systems.cimpc_controller.CiMpcController`): input ``state`` (36)
+    plant-style (q, v); output ``control`` (12, N); output ``diagnostics`` (12, CiMpcController's
+    layout): [update ms (wall), 0, plan status (0 solved, 1 not), 0, fallback (0/1: the last good
+    forces held), reference knot, 0, state fault, cpu ms (the whole update, thread CPU), QP solve
+    cpu ms, data build ms (wall), QP solve ms (wall)]; written at each QP. The command is held
+    between servo ticks.
+    """
+
+    def __init__(self, reference, params, config: ConvexMpcConfig | None = None):
+        super().__init__()
+        cfg = ConvexMpcConfig() if config is None else config
+        if not isinstance(cfg, ConvexMpcConfig):
+            raise TypeError(f"config must be ConvexMpcConfig, got {type(cfg).__name__}")
+        self.qp = ConvexMpcQp(reference, params, cfg)
+        self.config = cfg
+        self.reference = reference
+        self.m_f = self.qp.m_f
+        self.h = cfg.period
+        self._every = int(round(cfg.period / cfg.servo_period))
+        self.state_port = self.DeclareVectorInputPort("state", 36)
+        self._u = self.DeclareDiscreteState(12)
+        self._diag = self.DeclareDiscreteState(12)
+        # the plan: [QP forces of its first step (12), foot-target shift (2), servo ticks, QP solves]
+        self._plan = self.DeclareDiscreteState(16)
+        self.DeclarePeriodicDiscreteUpdateEvent(cfg.servo_period, 0.0, self.Update)
+        self.control_port = self.DeclareStateOutputPort("control", self._u)
+        self.diagnostics_port = self.DeclareStateOutputPort("diagnostics", self._diag)
 
     # ------------------------------------------------------------------ update
     def Update(self, context, discrete_state):
         """Every servo tick: the output (stance: the plan's forces; swing: the feet's PD); every
         ``period``: a new QP."""
-        c0, w0 = time.thread_time(), time.perf_counter()
+        c0 = time.thread_time()
         x = np.asarray(self.state_port.Eval(context), float)
         t = context.get_time()
         plan = context.get_discrete_state(self._plan).get_value().copy()
@@ -249,92 +358,22 @@ class ConvexMpcController(LeafSystem):
             return
         q, v = x[:18], x[18:]
         if int(plan[14]) % self._every == 0:
-            diag, f, shift = self._solve(q, v, t, plan[:12])
-            plan[:12], plan[12:14] = f, shift
+            sol = self.qp.solve(q, v, t, plan[:12])
+            plan[:12], plan[12:14] = sol.forces[0], sol.shift
             plan[15] += 1
-            diag[8] = 1e3 * (time.thread_time() - c0)
-            discrete_state.get_mutable_vector(self._diag).SetFromVector(diag)
+            sol.diag[8] = 1e3 * (time.thread_time() - c0)
+            discrete_state.get_mutable_vector(self._diag).SetFromVector(sol.diag)
         plan[14] += 1
-        u = self._leg_forces(plan[:12].reshape(4, 3), self._stance_at(t), q, v, t, plan[12:14])
+        u = self._leg_forces(plan[:12].reshape(4, 3), self.qp.stance_at(t), q, v, t, plan[12:14])
         discrete_state.get_mutable_vector(self._plan).SetFromVector(plan)
         discrete_state.get_mutable_vector(self._u).SetFromVector(u)
-
-    def _solve(self, q, v, t, f_prev):
-        """The QP from (q, v) at t: (diagnostics, first-step forces (12), foot shift (2))."""
-        w0 = time.perf_counter()
-        cfg = self.config
-        diag = np.zeros(12)
-        n, dt = cfg.horizon, cfg.dt
-        times = t + dt * np.arange(n + 1)
-        q_ref, v_ref, f_ref = self._ref_at(times)
-        stance = self._stance_at(times[:n])  # (n, 4)
-        offset = np.zeros(3)
-        offset[:2] = q[:2] - q_ref[0, :2]  # the plan follows the body's horizontal drift
-        shift = self._shift(v, v_ref[0], offset)
-        feet_now = q[6:].reshape(4, 3)
-        # planned foot positions: stance feet where they are; feet that swing first, at their targets
-        target = q_ref[:, 6:].reshape(-1, 4, 3).copy()
-        target[..., :2] += shift
-        swung = np.cumsum(~np.vstack([self._stance_at(t)[None], stance]), axis=0)[:n] > 0
-        feet = np.where(swung[..., None], target[:n], feet_now[None])
-        body = q_ref[:n, :3] + offset
-        R = euler_rotation(q[3:6])
-        r = feet - body[:, None, :]
-        B = np.zeros((n, 12, 12))
-        B[:, 6:9, :] = dt * np.einsum("ab,kibc->kaic", self.I_inv @ R.T, _skew(r)).reshape(n, 3, 12)
-        B[:, 9:12, :] = dt * np.tile(np.eye(3), (1, 4)) / self.m_b
-        c = np.zeros((n, 12))
-        c[:, 11] = dt * (-GRAVITY - GRAVITY * self.m_f * np.sum(~stance, axis=1) / self.m_b)
-        s0 = np.concatenate([q[3:6], q[:3], v[3:6], v[:3]])
-        s_ref = np.concatenate([q_ref[1:, 3:6], q_ref[1:, :3] + offset, v_ref[1:, 3:6], v_ref[1:, :3]], axis=1)
-        Aeq, beq = sparse_dynamics(B, c, s0, dt)
-        Qd = np.tile(np.asarray(cfg.q_weights, float), n)
-        lin = -np.concatenate([Qd * s_ref.reshape(-1), cfg.r_weight * f_ref[:n].reshape(-1)])
-        on = np.repeat(stance.reshape(-1), 3)  # (12 n) per force component
-        lo = np.where(on, -np.inf, 0.0)
-        hi = np.where(on, np.inf, 0.0)
-        zi = np.arange(12 * n).reshape(n, 4, 3)[..., 2].reshape(-1)
-        lo[zi] = np.where(stance.reshape(-1), cfg.fz_min, 0.0)
-        hi[zi] = np.where(stance.reshape(-1), cfg.fz_max, 0.0)
-        b1, c1 = time.perf_counter(), time.thread_time()
-        qp = self._qp
-        qp["linear"].evaluator().UpdateCoefficients(lin, 0.0)
-        qp["dynamics"].evaluator().UpdateCoefficients(Aeq, beq)
-        qp["bounds"].evaluator().set_bounds(lo, hi)
-        res = self._solver.Solve(qp["prog"], None, self._options)
-        qp_cpu = 1e3 * (time.thread_time() - c1)
-        qp_ms = 1e3 * (time.perf_counter() - b1)
-        ok = bool(res.is_success())
-        f = res.GetSolution(qp["U"][:12]) if ok else np.asarray(f_prev, float)
-        if not np.all(np.isfinite(f)):
-            ok, f = False, np.asarray(f_prev, float)
-        diag[:] = [1e3 * (time.perf_counter() - w0), 0.0, 0.0 if ok else 1.0, 0.0, 0.0 if ok else 1.0,
-                   np.floor(t / self.reference.h + 1e-9) % self.reference.T, 0.0, 0.0, 0.0, qp_cpu,
-                   1e3 * (b1 - w0), qp_ms]
-        return diag, f, shift
-
-    def _shift(self, v, v_ref0, offset):
-        """Horizontal shift of the reference's foot targets: the body's drift plus Raibert's
-        ½ T_stance (v − v̄) (x, y)."""
-        return offset[:2] + self.config.raibert_gain * 0.5 * self.stance_time * (v[:2] - v_ref0[:2])
-
-    def _shift(self, v, v_ref0, offset):
-        """Horizontal shift of the reference's foot targets: the body's drift plus Raibert's
-        ½ T_stance (v − v̄) (x, y)."""
-        return offset[:2] + self.config.raibert_gain * 0.5 * self.stance_time * (v[:2] - v_ref0[:2])
-
-    @staticmethod
-    def _friction_rows(n: int, mu: float) -> np.ndarray:
-        """Rows ±f_x − μ f_z ≤ 0, ±f_y − μ f_z ≤ 0 for every foot and step (16 n x 12 n)."""
-        blk = np.array([[1, 0, -mu], [-1, 0, -mu], [0, 1, -mu], [0, -1, -mu]], float)
-        return np.kron(np.eye(4 * n), blk)
 
     def _leg_forces(self, f, stance_now, q, v, t, shift):
         """Stance legs: the plan's forces; swing legs: the force giving the point foot the PD
         acceleration towards its target at t (the foot receives −f_i: f_i = −m_f (a + g e_z))."""
         cfg = self.config
         p, pd = q[6:].reshape(4, 3), v[6:].reshape(4, 3)
-        q_ref, v_ref, _ = self._ref_at(np.array([t]))
+        q_ref, v_ref, _ = self.qp.ref_at(np.array([t]))
         goal = q_ref[0, 6:].reshape(4, 3).copy()
         goal[:, :2] += shift
         goal_v = v_ref[0, 6:].reshape(4, 3)
