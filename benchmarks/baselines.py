@@ -10,6 +10,9 @@ per step in thread CPU time (mean ± std, max) and success:
 Table II: Raibert hopping vs CI-MPC on the planar hopper (hops before failure).
 Table II, 3-D (``raibert3d``): Raibert hopping vs CI-MPC on the 3-D hopper, the terrains experiment's grounds.
 Convex MPC (``convex_mpc``): the Go1 point-foot trot, pushes survived, stepping onto the box.
+Convex MPC on the full Go1 (``convex_mpc_go1``): side by side with CI-MPC on the full Drake Go1
+(sensors, Kalman filter, force controller): the 10 s trot (update CPU time), the largest lateral and
+forward push survived (bisection as ``benchmarks/go1_push.py``), and go1-step.
 Table III (``pratt``): Pratt's walking state machine vs CI-MPC on the planar biped: steps before
 failure on flat ground and on inclines, and the largest incline walked (the incline experiment's jobs).
 
@@ -28,7 +31,7 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-PARTS = ("miqp", "miqp_optimal", "cimpc", "raibert", "pratt", "raibert3d", "convex_mpc")
+PARTS = ("miqp", "miqp_optimal", "cimpc", "raibert", "pratt", "raibert3d", "convex_mpc", "convex_mpc_go1")
 
 
 def _stats_ms(seconds) -> dict:
@@ -263,6 +266,82 @@ def convex_mpc_table(trot_s: float, push_steps: int, push_duration: float) -> di
     return out
 
 
+def _go1_builder(controller: str, **kw):
+    """The Go1 trot under ``controller`` ("cimpc" or "convex-mpc") with build_go1's keywords."""
+    from cimpc_drake.diagrams.go1 import build_go1
+
+    if controller == "cimpc":
+        return build_go1(motion="go1_trot", name="go1-trot", **kw)
+    from cimpc_drake.diagrams.baselines import build_go1_convex_mpc
+
+    return build_go1_convex_mpc(motion="go1_trot", **kw)
+
+
+def go1_side_by_side(controllers, estimator: str, trot_s: float, push_max: float, push_iterations: int,
+                     push_time: float, save) -> dict:
+    """CI-MPC and convex MPC on the full Drake Go1 (module docstring); ``save(out)`` after each run."""
+    from cimpc_drake.diagrams import run_scenario
+    from cimpc_drake.diagrams.baselines import build_go1_step_convex_mpc
+    from cimpc_drake.diagrams.go1_terrain import build_go1_step
+
+    out = {"settings": {"estimator": estimator, "trot_s": trot_s, "push_max_Ns": push_max,
+                        "push_iterations": push_iterations, "push_time_s": push_time, "push_duration_s": 0.1,
+                        "plant": "drake SAP 1 ms", "clock": "thread CPU"}}
+    for c in controllers:
+        sc = _go1_builder(c, plant="drake", estimator=estimator, duration=trot_s)
+        t0 = time.perf_counter()
+        res = run_scenario(sc, trot_s)
+        d = res.diagnostics
+        out[f"{c}_trot"] = {"success": bool(res.success), "reason": res.failure_reason,
+                            "period_ms": sc.controller.period * 1e3, "updates": int(len(d)),
+                            "update_cpu_ms": _stats_ms(d[:, 8] / 1e3), "failures": int(d[:, 4].sum()),
+                            "wall_s": round(time.perf_counter() - t0, 1)}
+        print(c, "trot", out[f"{c}_trot"], flush=True)
+        save(out)
+    for c in controllers:
+        for name, direction in (("lateral", (0.0, 1.0, 0.0)), ("forward", (1.0, 0.0, 0.0))):
+            cache = {}
+
+            def trial(imp):
+                if imp not in cache:
+                    sc = _go1_builder(c, plant="drake", estimator=estimator,
+                                      pushes=([push_time], [np.asarray(direction) * imp]))
+                    r = run_scenario(sc, push_time + 2.0)
+                    cache[imp] = {"impulse_Ns": float(imp), "survived": bool(r.success), "reason": r.failure_reason,
+                                  "end_foot_error_m": sc.extra.get("checks", {}).get("end_foot_error_m")}
+                    print(c, name, cache[imp], flush=True)
+                return cache[imp]
+
+            # strict: issue 13's criteria (no fall, trot resumed, feet within 0.15 m of the reference at
+            # the end); no_fall: the same without the end-position check (a drift allowed)
+            for crit, ok in (("strict", lambda r: r["survived"]),
+                             ("no_fall", lambda r: r["survived"] or r["reason"].startswith("a foot ends"))):
+                lo, hi = 0.0, push_max
+                if ok(trial(hi)):
+                    lo, hi = hi, None
+                else:
+                    for _ in range(push_iterations):
+                        mid = 0.5 * (lo + hi)
+                        lo, hi = (mid, hi) if ok(trial(mid)) else (lo, mid)
+                out[f"{c}_push_{name}_{crit}"] = {"survived_Ns": lo, "failed_Ns": hi}
+            out[f"{c}_push_{name}_trials"] = [cache[k] for k in sorted(cache)]
+            save(out)
+    for label, build in (("cimpc", build_go1_step), ("convex-mpc_trot_schedule", build_go1_step_convex_mpc),
+                         ("convex-mpc_step_schedule", lambda **kw: build_go1_step_convex_mpc(schedule="go1_step", **kw))):
+        if label.split("_")[0] not in controllers:
+            continue
+        sc = build(plant="drake", estimator=estimator)
+        res = run_scenario(sc, float(sc.extra.get("duration", 5.0)))
+        fig = sc.extra.get("checks", {})
+        out[f"{label}_step"] = {"success": bool(res.success), "reason": res.failure_reason,
+                                "final_feet_m": fig.get("final_feet_m"), "min_body_height_m": fig.get("min_body_height_m"),
+                                "max_pitch_error_rad": fig.get("max_pitch_error_rad"),
+                                "duration_s": float(res.sim_time_s)}
+        print(label, "step", out[f"{label}_step"], flush=True)
+        save(out)
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--json", metavar="PATH", help="write the results here (merged into the file when it exists)")
@@ -277,6 +356,10 @@ def main(argv=None) -> int:
     ap.add_argument("--flat-plants", default="drake,lcp", help="plants of the flat walking runs")
     ap.add_argument("--push-steps", type=int, default=6, help="bisection steps of each convex MPC push")
     ap.add_argument("--hop3d-plants", default="drake", help="plants of the 3-D hopping runs")
+    ap.add_argument("--go1-controllers", default="convex-mpc,cimpc", help="convex_mpc_go1: controllers compared")
+    ap.add_argument("--go1-estimator", default="on", help="convex_mpc_go1: the estimator (on/off)")
+    ap.add_argument("--go1-push-max", type=float, default=16.0, help="convex_mpc_go1: bisection's upper end (N s)")
+    ap.add_argument("--go1-push-iterations", type=int, default=5, help="convex_mpc_go1: bisection steps")
     args = ap.parse_args(argv)
     parts = args.parts.split(",")
     unknown = [p for p in parts if p not in PARTS]
@@ -306,6 +389,14 @@ def main(argv=None) -> int:
     if "convex_mpc" in parts:
         out["convex_mpc"] = convex_mpc_table(10.0, args.push_steps, 4.0)
         print("convex_mpc:", json.dumps(out["convex_mpc"]), flush=True)
+    if "convex_mpc_go1" in parts:
+        def save(part):
+            if args.json:
+                with open(args.json + ".partial", "w") as fh:
+                    json.dump(part, fh, indent=2)
+
+        out["convex_mpc_go1"] = go1_side_by_side(args.go1_controllers.split(","), args.go1_estimator, 10.0,
+                                                 args.go1_push_max, args.go1_push_iterations, 1.2, save)
     if args.json:
         if os.path.isfile(args.json):  # runs of other parts kept
             with open(args.json) as fh:

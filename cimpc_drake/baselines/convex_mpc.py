@@ -58,6 +58,9 @@ class ConvexMpcConfig:
         model's own θ̈ = I_b⁻¹ Rᵀ Σ r_i × f_i (its plant); ``"rigid_body"``, a rigid body's,
         θ̈ = E(θ)⁻¹ R I_b⁻¹ Rᵀ Σ r_i × f_i with ω_W = E(θ) θ̇ (Di Carlo's world-frame inertia and
         Euler-rate map, both frozen at the measured attitude; the full Go1).
+        follow_drift: the reference's body and foot targets move with the body's horizontal
+        drift (Di Carlo's in-place trot: a push moves the robot, it trots on where it is); False:
+        the absolute reference (the body is brought back, as CI-MPC tracks it).
     """
 
     period: float = 0.025
@@ -76,6 +79,7 @@ class ConvexMpcConfig:
     solver: str = "clarabel"
     contact_threshold: float = 1e-4
     angular_model: str = "point_foot"
+    follow_drift: bool = True
 
     def __post_init__(self):
         for name in ("period", "servo_period", "dt", "r_weight", "friction", "fz_max", "kp_swing", "kd_swing", "contact_threshold"):
@@ -95,6 +99,8 @@ class ConvexMpcConfig:
             raise ValueError(f"fz_min must be in [0, fz_max), got {self.fz_min!r}")
         if self.solver not in ("osqp", "clarabel"):
             raise ValueError(f"solver must be 'osqp' or 'clarabel', got {self.solver!r}")
+        if not isinstance(self.follow_drift, bool):
+            raise TypeError(f"follow_drift must be a bool, got {type(self.follow_drift).__name__}")
         if self.angular_model not in ("point_foot", "rigid_body"):
             raise ValueError(f"angular_model must be 'point_foot' or 'rigid_body', got {self.angular_model!r}")
 
@@ -260,7 +266,8 @@ class ConvexMpcQp:
         q_ref, v_ref, f_ref = self.ref_at(times)
         stance = self.stance_at(times)  # (n + 1, 4)
         offset = np.zeros(3)
-        offset[:2] = q[:2] - q_ref[0, :2]  # the plan follows the body's horizontal drift
+        if cfg.follow_drift:
+            offset[:2] = q[:2] - q_ref[0, :2]  # the plan follows the body's horizontal drift
         shift = self.shift(v, v_ref[0], offset)
         feet_now = q[6:].reshape(4, 3)
         # planned foot positions: stance feet where they are; feet that swing first, at their targets
