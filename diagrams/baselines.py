@@ -453,9 +453,14 @@ def build_go1_convex_mpc(*, motion: str = "go1_trot", name: str = "go1-trot-conv
 def build_go1_trot_convex_mpc(*, plant: str = "drake", meshcat=None, substeps=None, config=None,
                               estimator: str | None = None, latency=None, push_size: float = 3.0) -> Scenario:
     """go1-trot (20 s, pushed sideways and forward in turn, 3 N·s each, every 2 s from 2 s on) under
-    convex MPC on go1_trot's contact schedule."""
+    convex MPC on go1_trot's contact schedule. ``plant="lcp"``: the point-foot model under the
+    point-foot convex MPC (:func:`build_go1_point_foot_convex_mpc`, its swing feet by PD; the same
+    pushes at the body; success: no fall, the drift not limited)."""
     from .go1 import push_schedule
 
+    if plant == "lcp":
+        return _point_foot_go1(config, substeps, meshcat, estimator, latency,
+                               push_schedule("trot", size=push_size, duration=20.0), "go1_trot")
     return build_go1_convex_mpc(motion="go1_trot", name="go1-trot-convex-mpc", plant=plant, meshcat=meshcat,
                                 config=config, substeps=substeps, estimator=estimator, latency=latency,
                                 pushes=push_schedule("trot", size=push_size, duration=20.0), duration=20.0)
@@ -463,12 +468,33 @@ def build_go1_trot_convex_mpc(*, plant: str = "drake", meshcat=None, substeps=No
 
 def build_go1_stand_convex_mpc(*, plant: str = "drake", meshcat=None, substeps=None, config=None,
                                estimator: str | None = None, latency=None, push_size: float = 3.0) -> Scenario:
-    """go1-stand (10 s, pushed forward, backward, left, right at 2, 4, 6, 8 s) under convex MPC."""
+    """go1-stand (10 s, pushed forward, backward, left, right at 2, 4, 6, 8 s) under convex MPC
+    (``plant="lcp"``: as :func:`build_go1_trot_convex_mpc`)."""
     from .go1 import push_schedule
 
+    if plant == "lcp":
+        return _point_foot_go1(config, substeps, meshcat, estimator, latency,
+                               push_schedule("stand", size=push_size, duration=10.0), "go1_stand")
     return build_go1_convex_mpc(motion="go1_stand", name="go1-stand-convex-mpc", plant=plant, meshcat=meshcat,
                                 config=config, substeps=substeps, estimator=estimator, latency=latency,
                                 pushes=push_schedule("stand", size=push_size, duration=10.0), duration=10.0)
+
+
+def _point_foot_go1(config, substeps, meshcat, estimator, latency, pushes, reference) -> Scenario:
+    """The lcp plant of the Go1 convex-MPC scenarios: the point-foot model and controller."""
+    if estimator not in (None, "off"):
+        raise ValueError("estimator: the lcp plant is the planner's own point-foot model, without sensors "
+                         "or estimator; use --plant drake for --estimator on")
+    if latency not in (None, "off", False):
+        raise ValueError("latency: the lcp plant applies the planner's forces directly; latency needs --plant drake")
+    times, imps = pushes
+    J = np.zeros((len(times), 18))
+    J[:, :3] = imps  # at the body
+    sc = build_go1_point_foot_convex_mpc(plant="lcp", meshcat=meshcat, config=config, substeps=substeps,
+                                         reference=reference, pushes=(times, J), max_drift=None,
+                                         name=f"{reference.replace('_', '-')}-convex-mpc")
+    sc.extra["duration"] = 20.0 if reference == "go1_trot" else 10.0
+    return sc
 
 
 def build_go1_step_convex_mpc(*, plant: str = "drake", meshcat=None, substeps=None, config=None,

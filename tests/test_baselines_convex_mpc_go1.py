@@ -68,3 +68,20 @@ def test_convex_mpc_trots_on_the_full_go1_with_the_estimator():
     assert np.all(lift > 0.05)  # every foot swings
     status = sc.extra["handles"].force_status_log.FindLog(sc.extra["running_context"]).data().T
     assert np.all(status_entry(status, "mode")[1:] == 0)  # the force controller never fell back to safe mode
+
+
+def test_go1_convex_mpc_scenarios_on_the_lcp_plant_and_their_errors():
+    from cimpc_drake.diagrams import run_scenario
+    from cimpc_drake.diagrams.baselines import baseline_builder
+
+    build = baseline_builder("go1-trot", "convex-mpc")
+    with pytest.raises(ValueError, match="estimator"):
+        build(plant="lcp", estimator="on")
+    with pytest.raises(TypeError, match="ConvexMpcConfig"):
+        build(config=object())
+    with pytest.raises(ValueError, match="schedule"):
+        baseline_builder("go1-step", "convex-mpc")(schedule="go1_wall_stand")
+    sc = build(plant="lcp")  # the point-foot model under the point-foot convex MPC
+    res = run_scenario(sc, 1.0)
+    assert res.success, res.failure_reason
+    assert sc.controller.config.angular_model == "point_foot"

@@ -9,6 +9,9 @@ Scenarios using them: ``cimpc_drake.diagrams.baselines`` (``cimpc run SCENARIO -
 
 * :mod:`.pratt`: Pratt's virtual-model-control walking state machine for the planar biped (Table III).
 * :mod:`.registry`: the controller names (``--controller``), importable without pydrake.
+* :mod:`.convex_mpc`: convex MPC (Di Carlo et al. 2018) of the Go1's single rigid body on a fixed
+  contact schedule, the point-foot controller; :mod:`.convex_mpc_plan`: the same QP as a planner
+  whose Plan drives the full Go1 through the low-level force controller.
 
 The names below load their modules on first use (``cimpc --help`` does not import pydrake).
 """
@@ -21,6 +24,8 @@ _WHERE = {
     "PendulumWallsParams": "pwa_pendulum", "PwaPendulum": "pwa_pendulum",
     "RaibertConfig": "raibert", "RaibertHopperController": "raibert",
     "PrattConfig": "pratt", "PrattWalkingController": "pratt",
+    "ConvexMpcConfig": "convex_mpc", "ConvexMpcController": "convex_mpc", "ConvexMpcQp": "convex_mpc",
+    "ConvexMpcPlanner": "convex_mpc_plan",
 }
 
 __all__ = list(_WHERE)

@@ -339,7 +339,7 @@ class ConvexMpcController(LeafSystem):
         self.config = cfg
         self.reference = reference
         self.m_f = self.qp.m_f
-        self.h = cfg.period
+        self.h = self.period = cfg.period
         self._every = int(round(cfg.period / cfg.servo_period))
         self.state_port = self.DeclareVectorInputPort("state", 36)
         self._u = self.DeclareDiscreteState(12)

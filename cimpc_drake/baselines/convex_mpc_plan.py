@@ -76,7 +76,7 @@ class ConvexMpcPlanner(LeafSystem):
 
     Ports: input ``state`` (36, point-foot (q, v)); input ``contact_forces`` (nc, unused: the
     schedule is fixed); output ``plan`` (abstract :class:`Plan`, None before the first update);
-    output ``control`` (12: the first step's leg forces, N); output ``diagnostics`` (12,
+    output ``control`` (12: the plan's first-step leg forces, N, swing legs' included); output ``diagnostics`` (12,
     :class:`~.convex_mpc.ConvexMpcController`'s layout: [update ms (wall), 0, plan status (0
     solved, 1 not), 0, fallback, reference knot, 0, state fault, cpu ms, QP cpu ms, data ms, QP ms]).
     A failed QP gives the previous first-step forces held over the horizon and the reference's body
@@ -137,7 +137,7 @@ class ConvexMpcPlanner(LeafSystem):
         plan = plan_from_solution(sol, q, v, t, self.h, self._m, self.m_f, self.model,
                                   t0=int(np.floor(t / self.h + 1e-9)))
         state.get_mutable_abstract_state(self._plan).set_value(plan)
-        state.get_mutable_discrete_state(self._u).SetFromVector(sol.forces[0])
+        state.get_mutable_discrete_state(self._u).SetFromVector(plan.u[0] / self.h)
         sol.diag[8] = 1e3 * (time.thread_time() - c0)
         state.get_mutable_discrete_state(self._diag).SetFromVector(sol.diag)
 

@@ -9,7 +9,7 @@ CONTROLLERS = {
     "miqp": "hybrid MPC by MIQP on the PWA pendulum between walls (pushbot-push; Table I)",
     "raibert": "Raibert hopping (hopper-in-place, hopper-forward, hopper3d-forward; Table II)",
     "pratt": "Pratt's virtual-model-control walking state machine (biped-walk; Table III)",
-    "convex-mpc": "convex MPC of a single rigid body, fixed contact schedule (Go1 point-foot trot; Di Carlo 2018)",
+    "convex-mpc": "convex MPC of a single rigid body, fixed contact schedule (go1-trot, go1-stand, go1-step; Di Carlo 2018)",
 }
 
 __all__ = ["CONTROLLERS", "controller_help"]
