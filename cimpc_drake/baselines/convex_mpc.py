@@ -241,12 +241,14 @@ class ConvexMpcQp:
         q0, q1, q2 = ref.q_at(k + 1), ref.q_at(k + 2), ref.q_at(k + 3)
         q = (1 - a) * q0 + a * q1
         v = (1 - a) * (q1 - q0) / h + a * (q2 - q1) / h
-        f = np.asarray(ref.u, float)[k % ref.T] / h  # impulses per knot -> forces
+        f = ref.u_at(k) / h  # impulses per knot -> forces (a non-periodic reference holds its last)
         return q, v, f
 
     def stance_at(self, t):
         """(…, 4) booleans: the schedule's stance feet at times t."""
-        k = np.floor(np.asarray(t, float) / self.reference.h + 1e-9).astype(np.int64) % self.reference.T
+        ref = self.reference
+        k = np.floor(np.asarray(t, float) / ref.h + 1e-9).astype(np.int64)
+        k = k % ref.T if ref.periodic else np.minimum(k, ref.T - 1)  # a finite reference: its last knot held
         return self.schedule[k]
 
     def shift(self, v, v_ref0, offset):
