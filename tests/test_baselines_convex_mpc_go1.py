@@ -85,3 +85,15 @@ def test_go1_convex_mpc_scenarios_on_the_lcp_plant_and_their_errors():
     res = run_scenario(sc, 1.0)
     assert res.success, res.failure_reason
     assert sc.controller.config.angular_model == "point_foot"
+
+
+def test_a_finite_reference_holds_its_last_knot():
+    from cimpc_drake.robots.go1_point_foot import go1_params
+    from cimpc_drake.tasks import load_reference
+
+    ref = load_reference("go1_step")  # 3 s, not periodic: FR swings at knots 12-18 only
+    qp = ConvexMpcQp(ref, go1_params().params, ConvexMpcConfig())
+    t = ref.h * np.array([ref.T - 1, ref.T, ref.T + 14, 10 * ref.T])
+    assert np.all(qp.stance_at(t) == qp.schedule[-1])
+    _, _, f = qp.ref_at(t)
+    assert np.allclose(f, ref.u[-1] / ref.h)
