@@ -278,8 +278,10 @@ def _go1_builder(controller: str, **kw):
 
 
 def go1_side_by_side(controllers, estimator: str, trot_s: float, push_max: float, push_iterations: int,
-                     push_time: float, save) -> dict:
-    """CI-MPC and convex MPC on the full Drake Go1 (module docstring); ``save(out)`` after each run."""
+                     push_time: float, save, sections=("trot", "push", "step"), push_above=()) -> dict:
+    """CI-MPC and convex MPC on the full Drake Go1 (module docstring); ``save(out)`` after each run.
+    ``sections``: which of the trot, push and step runs; ``push_above``: impulses tried in
+    ascending order (until one fails) when a bisection's upper end ``push_max`` survives."""
     from cimpc_drake.diagrams import run_scenario
     from cimpc_drake.diagrams.baselines import build_go1_step_convex_mpc
     from cimpc_drake.diagrams.go1_terrain import build_go1_step
@@ -287,7 +289,7 @@ def go1_side_by_side(controllers, estimator: str, trot_s: float, push_max: float
     out = {"settings": {"estimator": estimator, "trot_s": trot_s, "push_max_Ns": push_max,
                         "push_iterations": push_iterations, "push_time_s": push_time, "push_duration_s": 0.1,
                         "plant": "drake SAP 1 ms", "clock": "thread CPU"}}
-    for c in controllers:
+    for c in (controllers if "trot" in sections else ()):
         sc = _go1_builder(c, plant="drake", estimator=estimator, duration=trot_s)
         t0 = time.perf_counter()
         res = run_scenario(sc, trot_s)
@@ -298,7 +300,7 @@ def go1_side_by_side(controllers, estimator: str, trot_s: float, push_max: float
                             "wall_s": round(time.perf_counter() - t0, 1)}
         print(c, "trot", out[f"{c}_trot"], flush=True)
         save(out)
-    for c in controllers:
+    for c in (controllers if "push" in sections else ()):
         for name, direction in (("lateral", (0.0, 1.0, 0.0)), ("forward", (1.0, 0.0, 0.0))):
             cache = {}
 
@@ -319,6 +321,11 @@ def go1_side_by_side(controllers, estimator: str, trot_s: float, push_max: float
                 lo, hi = 0.0, push_max
                 if ok(trial(hi)):
                     lo, hi = hi, None
+                    for above in sorted(a for a in push_above if a > push_max):
+                        if not ok(trial(above)):
+                            hi = above
+                            break
+                        lo = above
                 else:
                     for _ in range(push_iterations):
                         mid = 0.5 * (lo + hi)
@@ -328,7 +335,7 @@ def go1_side_by_side(controllers, estimator: str, trot_s: float, push_max: float
             save(out)
     for label, build in (("cimpc", build_go1_step), ("convex-mpc_trot_schedule", build_go1_step_convex_mpc),
                          ("convex-mpc_step_schedule", lambda **kw: build_go1_step_convex_mpc(schedule="go1_step", **kw))):
-        if label.split("_")[0] not in controllers:
+        if label.split("_")[0] not in controllers or "step" not in sections:
             continue
         sc = build(plant="drake", estimator=estimator)
         res = run_scenario(sc, float(sc.extra.get("duration", 5.0)))
@@ -360,6 +367,9 @@ def main(argv=None) -> int:
     ap.add_argument("--go1-estimator", default="on", help="convex_mpc_go1: the estimator (on/off)")
     ap.add_argument("--go1-push-max", type=float, default=16.0, help="convex_mpc_go1: bisection's upper end (N s)")
     ap.add_argument("--go1-push-iterations", type=int, default=5, help="convex_mpc_go1: bisection steps")
+    ap.add_argument("--go1-sections", default="trot,push,step", help="convex_mpc_go1: runs (trot,push,step)")
+    ap.add_argument("--go1-push-above", default="18,20,24,32",
+                    help="convex_mpc_go1: impulses (N s) tried upwards when the bisection's upper end survives")
     args = ap.parse_args(argv)
     parts = args.parts.split(",")
     unknown = [p for p in parts if p not in PARTS]
@@ -396,7 +406,9 @@ def main(argv=None) -> int:
                     json.dump(part, fh, indent=2)
 
         out["convex_mpc_go1"] = go1_side_by_side(args.go1_controllers.split(","), args.go1_estimator, 10.0,
-                                                 args.go1_push_max, args.go1_push_iterations, 1.2, save)
+                                                 args.go1_push_max, args.go1_push_iterations, 1.2, save,
+                                                 sections=args.go1_sections.split(","),
+                                                 push_above=[float(v) for v in args.go1_push_above.split(",") if v])
     if args.json:
         if os.path.isfile(args.json):  # runs of other parts kept
             with open(args.json) as fh:
