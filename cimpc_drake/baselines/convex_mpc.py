@@ -22,7 +22,13 @@ step's forces drive the stance legs. Swing feet track the reference's swing prof
 the body's horizontal error and a Raibert term ½ T_stance (v − v̄), by a PD on the point feet.
 
 Plant: the Go1 point-foot model (:mod:`cimpc_drake.robots.go1_point_foot`) whose inputs are the
-legs' forces on the body at the feet (the foot receives −f_i), so the QP's forces drive it directly.
+legs' forces on the body at the feet (the foot receives −f_i), so the QP's forces drive it directly
+(:class:`ConvexMpcController`). The rotation above is the point-foot model's own convention; for
+the full Go1 (``angular_model="rigid_body"``) ω̇ is replaced by the Euler-angle acceleration of a
+rigid body, θ̈ = E(θ)⁻¹ R I_b⁻¹ Rᵀ Σ r_i × f_i (ω_W = E(θ) θ̇), and the QP
+(:class:`ConvexMpcQp`) plans for the low-level force controller through
+:class:`~cimpc_drake.baselines.convex_mpc_plan.ConvexMpcPlanner`. A finite (non-periodic)
+reference holds its last knot's schedule after its end.
 """
 
 
