@@ -451,33 +451,36 @@ def build_go1_convex_mpc(*, motion: str = "go1_trot", name: str = "go1-trot-conv
 
 
 def build_go1_trot_convex_mpc(*, plant: str = "drake", meshcat=None, substeps=None, config=None,
-                              estimator: str | None = None, latency=None, push_size: float = 3.0) -> Scenario:
+                              estimator: str | None = None, latency=None, push_size: float = 3.0,
+                              pushes=None) -> Scenario:
     """go1-trot (20 s, pushed sideways and forward in turn, 3 N·s each, every 2 s from 2 s on) under
-    convex MPC on go1_trot's contact schedule. ``plant="lcp"``: the point-foot model under the
+    convex MPC on go1_trot's contact schedule (``pushes``: (times, impulses (k, 3) N·s) in place of
+    that schedule, as the experiments give them). ``plant="lcp"``: the point-foot model under the
     point-foot convex MPC (:func:`build_go1_point_foot_convex_mpc`, its swing feet by PD; the same
     pushes at the body; success: no fall, the drift not limited)."""
     from .go1 import push_schedule
 
+    pushes = push_schedule("trot", size=push_size, duration=20.0) if pushes is None else pushes
     if plant == "lcp":
-        return _point_foot_go1(config, substeps, meshcat, estimator, latency,
-                               push_schedule("trot", size=push_size, duration=20.0), "go1_trot")
+        return _point_foot_go1(config, substeps, meshcat, estimator, latency, pushes, "go1_trot")
     return build_go1_convex_mpc(motion="go1_trot", name="go1-trot-convex-mpc", plant=plant, meshcat=meshcat,
                                 config=config, substeps=substeps, estimator=estimator, latency=latency,
-                                pushes=push_schedule("trot", size=push_size, duration=20.0), duration=20.0)
+                                pushes=pushes, duration=20.0)
 
 
 def build_go1_stand_convex_mpc(*, plant: str = "drake", meshcat=None, substeps=None, config=None,
-                               estimator: str | None = None, latency=None, push_size: float = 3.0) -> Scenario:
+                               estimator: str | None = None, latency=None, push_size: float = 3.0,
+                               pushes=None) -> Scenario:
     """go1-stand (10 s, pushed forward, backward, left, right at 2, 4, 6, 8 s) under convex MPC
     (``plant="lcp"``: as :func:`build_go1_trot_convex_mpc`)."""
     from .go1 import push_schedule
 
+    pushes = push_schedule("stand", size=push_size, duration=10.0) if pushes is None else pushes
     if plant == "lcp":
-        return _point_foot_go1(config, substeps, meshcat, estimator, latency,
-                               push_schedule("stand", size=push_size, duration=10.0), "go1_stand")
+        return _point_foot_go1(config, substeps, meshcat, estimator, latency, pushes, "go1_stand")
     return build_go1_convex_mpc(motion="go1_stand", name="go1-stand-convex-mpc", plant=plant, meshcat=meshcat,
                                 config=config, substeps=substeps, estimator=estimator, latency=latency,
-                                pushes=push_schedule("stand", size=push_size, duration=10.0), duration=10.0)
+                                pushes=pushes, duration=10.0)
 
 
 def _point_foot_go1(config, substeps, meshcat, estimator, latency, pushes, reference) -> Scenario:
