@@ -32,6 +32,10 @@ HORIZONS = {"step": 2, "wall": 3}
 #: eq. 38: a contact whose normal impulse over one policy period (0.01 s) exceeds this (N·s) is
 #: taken as touching down; its planned surface moves to where the foot is (5 N sustained)
 IMPACT_THRESHOLD = 0.05
+#: the wall stand's force-controller gains: the defaults with a stiffer yaw (150 N·m/rad, 10 N·m·s/rad
+#: instead of 50, 5): with both front feet on the wall only the two hind feet carry the balance wrench
+#: (``wall_balance`` off) and at 50 the body yawed to -0.3 rad after FR reached the wall (true state)
+WALL_ATTITUDE_GAINS = {"attitude_kp": [150.0, 150.0, 150.0], "attitude_kd": [8.0, 12.0, 10.0]}
 HOLD = {"step": 2.0, "wall": 2.5}  # seconds simulated after the reference's end (default duration)
 FEET = ("FL", "FR", "RL", "RR")
 
@@ -267,7 +271,7 @@ def wall_checks(res, ref, nfc, forces, ft, *, weight: float, fall_height: float,
 def build_go1_terrain(kind: str, *, plant: str = "drake", meshcat=None, substeps=None, config=None,
                       estimator: str | None = None, latency=None, offset: float = 0.0,
                       friction_scale: float = 1.0, duration: float | None = None, heuristic: bool | None = None,
-                      wall_preload: float = 0.02):
+                      wall_preload: float = 0.0, force_controller_config=None):
     """The Go1 tracking ``go1_step`` (``kind="step"``) or ``go1_wall_stand`` (``"wall"``).
 
     Args:
@@ -281,6 +285,8 @@ def build_go1_terrain(kind: str, *, plant: str = "drake", meshcat=None, substeps
         heuristic: the contact-height heuristic of eq. 38 (None: on for the step, off for the wall).
         wall_preload: drake plant, wall stand: the feet on the wall are position-controlled this far
             into the wall (:class:`WallFeetPressing`; 0: left to the force controller's stance logic).
+        force_controller_config: the Go1 force controller's config (None: its defaults, for the wall stand
+            with :data:`WALL_ATTITUDE_GAINS`).
     """
     from cimpc_drake.robots import get_robot
     from cimpc_drake.robots.go1_point_foot import go1_params
@@ -317,6 +323,10 @@ def build_go1_terrain(kind: str, *, plant: str = "drake", meshcat=None, substeps
     r = params.params.foot_radius
     fall_height = spec.defaults.fall.height_min
     surfaces = ("ground", "wall") if kind == "wall" else ("ground",)
+    if force_controller_config is None and kind == "wall" and plant == "drake":
+        from cimpc_drake.systems.go1_force_controller import Go1ForceControllerConfig
+
+        force_controller_config = Go1ForceControllerConfig(**WALL_ATTITUDE_GAINS)
     holder: dict = {}
 
     def setup(builder, mbp, sg, mi):
@@ -344,10 +354,11 @@ def build_go1_terrain(kind: str, *, plant: str = "drake", meshcat=None, substeps
                    meshcat=meshcat, config=config, substeps=substeps, estimator=estimator, latency=latency,
                    duration=duration, planner_model=planner_model, plant_model=plant_model,
                    plant_terrain=actual, plant_friction=mu, plant_setup=setup, checks=checks,
-                   contact_forces=use_heuristic,
+                   contact_forces=use_heuristic, force_controller_config=force_controller_config,
                    force_plan_filter=(_wall_pressing(task.WALL_X - r, wall_preload)
                                       if kind == "wall" and wall_preload > 0 else None))
     holder["scenario"] = sc
+    sc.extra["surface_force_log"] = holder.get("log")  # drake plant: FootSurfaceForces, 200 Hz
     sc.extra.update(terrain_kind=kind, offset_m=float(offset), friction_scale=float(friction_scale),
                     plant_friction=mu, heuristic=use_heuristic, horizon=config.horizon)
     return sc

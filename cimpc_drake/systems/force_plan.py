@@ -67,6 +67,8 @@ class ForcePlan:
         q: (H + 1, 18) point-foot knots q_0 … q_H (H ≥ 1).
         forces: (H, 12) leg forces on the body (N, world), step k from q_k to q_{k+1}.
         stance: (H, 4) bool, foot i in stance during step k (legs FL, FR, RL, RR).
+        normals: (H, 4, 3) unit normal (world) of the surface each stance foot is on in step k
+            (None: +z, the ground, for every foot); a wall contact's points along the wall's normal.
 
     Values of ``q`` and ``forces`` may be non-finite (a failed solve): the controller
     checks :attr:`finite` and falls back to its safe mode; shapes, ``time`` and ``h``
@@ -74,9 +76,9 @@ class ForcePlan:
     read-only, a cheap ``__deepcopy__`` for Drake's abstract state).
     """
 
-    __slots__ = ("time", "h", "q", "forces", "stance", "finite")
+    __slots__ = ("time", "h", "q", "forces", "stance", "finite", "normals")
 
-    def __init__(self, time, h, q, forces, stance):
+    def __init__(self, time, h, q, forces, stance, normals=None):
         t = _finite_number("time", time)
         hh = _finite_number("h", h, positive=True)
         try:
@@ -98,6 +100,7 @@ class ForcePlan:
         for name, value in (("time", t), ("h", hh), ("q", qa), ("forces", f), ("stance", st),
                             ("finite", bool(np.isfinite(qa).all() and np.isfinite(f).all()))):
             object.__setattr__(self, name, value)
+        object.__setattr__(self, "normals", _normals(normals, H))
 
     def __setattr__(self, name, value):
         raise AttributeError("ForcePlan is immutable")
@@ -143,6 +146,16 @@ class ForcePlan:
         return q0 + a * (q1 - q0), v, self.forces[k], self.stance[k]
 
 
+def _normals(normals, H: int):
+    """``normals`` validated as (H, 4, 3) unit vectors (read-only), or None (all +z)."""
+    if normals is None:
+        return None
+    n = _array("normals", normals, (H, NFEET, 3))
+    if not np.isfinite(n).all() or np.any(np.abs(np.linalg.norm(n, axis=-1) - 1.0) > 1e-6):
+        raise ValueError("normals must be finite unit vectors")
+    return n
+
+
 # ---------------------------------------------------------------------- conversions
 def _check_model(model):
     for name, n in (("nq", NQ), ("nu", NU)):
@@ -170,6 +183,33 @@ def _stance(model, feet, q_next, normal_forces, force_threshold, gap_tolerance) 
                 for c, f in enumerate(feet):
                     st[k, f] |= bool(phi[c] <= gap_tolerance)
     return st
+
+
+def _stance_normals(model, feet, q_next, normal_forces, stance):
+    """(H, 4, 3) the surface normal of each stance foot (+z for the others), or None when the model's
+    contacts are all on horizontal ground. A foot with contacts on several surfaces takes the one with
+    the largest planned normal force (ties: the smaller gap at q_{k+1})."""
+    from cimpc_drake.contact.terrain import FlatGround
+
+    terrain = model.terrain
+    if all(isinstance(terrain.surface(c.surface), FlatGround) for c in model.contacts):
+        return None
+    H = normal_forces.shape[0]
+    out = np.zeros((H, NFEET, 3))
+    out[..., 2] = 1.0
+    for k in range(H):
+        if not np.isfinite(q_next[k]).all() or not stance[k].any():
+            continue
+        phi = model.evaluate(q_next[k]).phi
+        pts = np.asarray(q_next[k][6:18]).reshape(4, 3)
+        for f in np.nonzero(stance[k])[0]:
+            cs = [c for c in range(len(feet)) if feet[c] == f]
+            if not cs:
+                continue
+            best = max(cs, key=lambda c: (normal_forces[k, c], -phi[c]))
+            n = terrain.surface(model.contacts[best].surface).normal(pts[f][None])[0]
+            out[k, f] = n / np.linalg.norm(n)
+    return out
 
 
 def _check_thresholds(force_threshold, gap_tolerance):
@@ -207,7 +247,7 @@ def force_plan_from_plan(plan, time: float, h: float, model, *, force_threshold:
         raise ValueError(f"plan: gamma must be (H, nc) = {(u.shape[0], len(feet))}, got {gamma.shape}")
     knots = q[1:]
     stance = _stance(model, feet, knots[1:], gamma / hh, ft, gt)
-    return ForcePlan(time, hh, knots, u / hh, stance)
+    return ForcePlan(time, hh, knots, u / hh, stance, _stance_normals(model, feet, knots[1:], gamma / hh, stance))
 
 
 def _reference_window(reference, time: float, horizon: int, h: float):
@@ -244,7 +284,8 @@ def force_plan_from_reference(reference, model, time: float, horizon: int, *, h:
     if reference.gamma.shape[1] != len(feet):
         raise ValueError(f"reference: gamma has {reference.gamma.shape[1]} contacts, the model {len(feet)}")
     q, u, normal = _reference_window(reference, t, int(horizon), hh)
-    return ForcePlan(t, hh, q, u, _stance(model, feet, q[1:], normal, ft, gt))
+    stance = _stance(model, feet, q[1:], normal, ft, gt)
+    return ForcePlan(t, hh, q, u, stance, _stance_normals(model, feet, q[1:], normal, stance))
 
 
 # ---------------------------------------------------------------------- systems

@@ -29,6 +29,20 @@ force it asks for; swing: the plan's foot acceleration m_f p̈ = −f − m_f g 
 * swing legs: a Cartesian spring-damper in the world frame towards the planned
   foot position and velocity.
 
+Stance is per contact surface: the plan's ``normals`` give each stance foot's surface normal
+n_i (a foot on a wall is in stance on the wall, λ_i = f_i + m_f g e_z its wall force; the plan
+has no normals on flat ground: all +z). Every stance force is kept in the friction cone about its
+own n_i. A *wall* foot (n_i · e_z < ``wall_normal_z``) additionally (:meth:`_wall_forces`):
+
+* keeps a margin to the wall's friction cone by pressing harder, not by dropping its tangential
+  (weight-carrying) force: λ_n ≥ |λ_t| / ``wall_friction`` (the planner's minimum-effort forces
+  sit on its cone's edge: the wall stand's plan holds each front foot with 9.3 N up on 15.4 N);
+* gets the paper's hardware scheme, the planned force feed-forward plus a Cartesian PD on the
+  planned foot position in the contact frame (tangents and normal, ``wall_kp`` / ``wall_kd``),
+  its normal target ``wall_preload`` m into the surface, so the foot neither slides along the
+  wall nor loses it;
+* takes part in the balance distribution only with ``wall_balance``.
+
 The plan (:class:`~cimpc_drake.systems.force_plan.ForcePlan`) is sampled at the
 controller's time: positions linear between knots, forces and stance held over a
 model step. Torques are clipped to the actuators' effort limits.
@@ -150,6 +164,14 @@ class Go1ForceControllerConfig:
         effort_scale: torques are clipped to effort_scale × the actuators' effort limits (0, 1].
         max_speed: an estimate with any velocity entry above this (m/s, rad/s) is implausible (a
             diverged estimator): safe mode. The Go1's joints reach 30 rad/s.
+        wall_normal_z: a stance foot whose surface normal (the plan's ``normals``) has a z part below
+            this is on a wall (module docstring).
+        wall_friction: a wall foot's force is kept inside this friction cone by raising its normal part.
+        wall_kp, wall_kd: wall feet's Cartesian spring (N/m) and damper (N·s/m) on the world foot position
+            towards the plan's, in the contact frame (two tangents: horizontal along the wall, then up
+            the wall; the normal).
+        wall_preload: a wall foot's normal target is this far (m) into the surface.
+        wall_balance: wall feet share the balance wrench (otherwise the ground stance feet carry it).
     """
 
     period: float = 0.001
@@ -168,6 +190,12 @@ class Go1ForceControllerConfig:
     swing_feedforward: bool = True
     effort_scale: float = 1.0
     max_speed: float = 50.0
+    wall_normal_z: float = 0.5
+    wall_friction: float = 0.4
+    wall_kp: list[float] = field(default_factory=lambda: [400.0, 400.0, 400.0])
+    wall_kd: list[float] = field(default_factory=lambda: [10.0, 10.0, 10.0])
+    wall_preload: float = 0.01
+    wall_balance: bool = False
 
     def __post_init__(self):
         self.validate()
@@ -184,6 +212,13 @@ class Go1ForceControllerConfig:
         _number("effort_scale", self.effort_scale, high=1.0)
         _number("friction", self.friction, high=10.0)
         _number("max_speed", self.max_speed)
+        _gains("wall_kp", self.wall_kp)
+        _gains("wall_kd", self.wall_kd)
+        _number("wall_normal_z", self.wall_normal_z, low=-1.0, high=1.0)
+        _number("wall_friction", self.wall_friction, high=10.0)
+        _number("wall_preload", self.wall_preload, open_low=False, high=0.1)
+        if not isinstance(self.wall_balance, bool):
+            raise TypeError(f"wall_balance must be a bool, got {type(self.wall_balance).__name__}")
         if self.stale_after < self.period:
             raise ValueError(f"stale_after must be at least one period ({self.period} s), got {self.stale_after!r}")
 
@@ -318,6 +353,7 @@ class Go1ForceController(LeafSystem):
         self._stand = np.array(legs.stand_joints)
         self._com = np.array(legs.com_offset)
         self._mfg = np.array([0.0, 0.0, legs.foot_mass * GRAVITY])
+        self._kwall, self._dwall = np.asarray(cfg.wall_kp, float), np.asarray(cfg.wall_kd, float)
         self._ctx = plant.CreateDefaultContext()  # scratch for kinematics (never state)
         self._zero3 = np.zeros(3)
         self._tau_stand, self._lambda_stand = self._stand_feedforward(mi)
@@ -481,6 +517,53 @@ class Go1ForceController(LeafSystem):
         out[:, 2] = lz
         return out
 
+    def _cone_about(self, lam: np.ndarray, normals: np.ndarray) -> np.ndarray:
+        """(4, 3) forces projected into the friction cone about each foot's surface normal n_i
+        (pushing, |λ_t| ≤ μ λ·n_i), by scaling the tangential part; with n_i = e_z as :meth:`_cone`."""
+        ln = np.einsum("ij,ij->i", lam, normals)
+        lt = lam - ln[:, None] * normals
+        lnp = np.maximum(ln, 0.0)
+        t = np.linalg.norm(lt, axis=1)
+        cap = self.config.friction * lnp
+        scale = np.where(t > cap, cap / np.maximum(t, 1e-300), 1.0)
+        return lnp[:, None] * normals + scale[:, None] * lt
+
+    def _wall_feet(self, stance: np.ndarray, normals) -> np.ndarray:
+        """(4,) the stance feet on a wall (surface normal's z part below ``wall_normal_z``)."""
+        if normals is None:
+            return np.zeros(4, dtype=bool)
+        return stance & (normals[:, 2] < self.config.wall_normal_z)
+
+    @staticmethod
+    def _contact_frames(normals: np.ndarray) -> np.ndarray:
+        """(k, 3, 3) rows t_a, t_b, n per foot: t_a horizontal in the surface (n × e_z normalised;
+        e_x when n is vertical), t_b = t_a × n (up the surface)."""
+        ta = np.cross(normals, np.array([0.0, 0.0, 1.0]))
+        nrm = np.linalg.norm(ta, axis=1)
+        ta = np.where(nrm[:, None] > 1e-9, ta / np.maximum(nrm, 1e-300)[:, None], np.array([1.0, 0.0, 0.0]))
+        tb = np.cross(ta, normals)
+        return np.stack([ta, tb, normals], axis=1)
+
+    def _wall_forces(self, lam_st, normals, wall, p_des, v_des, feet_W, feet_v):
+        """(λ, F_pd): the wall feet's surface forces with the friction margin (λ_n ≥ |λ_t| / μ_wall) and
+        the leg's extra push on each wall foot, a Cartesian PD in its contact frame towards the planned
+        position (the normal target ``wall_preload`` m into the surface); other feet unchanged / zero."""
+        lam = lam_st.copy()
+        F = np.zeros((4, 3))
+        n = normals[wall]
+        lw = lam[wall]
+        ln = np.einsum("ij,ij->i", lw, n)
+        lt = lw - ln[:, None] * n
+        ln_min = np.linalg.norm(lt, axis=1) / self.config.wall_friction
+        lam[wall] = lw + np.maximum(ln_min - ln, 0.0)[:, None] * n
+        C = self._contact_frames(n)  # (k, 3, 3)
+        e = p_des[wall] - self.config.wall_preload * n - feet_W[wall]
+        de = v_des[wall] - feet_v[wall]
+        e_c = np.einsum("kij,kj->ki", C, e)
+        de_c = np.einsum("kij,kj->ki", C, de)
+        F[wall] = np.einsum("kji,kj->ki", C, self._kwall * e_c + self._dwall * de_c)
+        return lam, F
+
     def _normal(self, x, active: _Active, t: float):
         """Torques (leg order), commanded ground forces (12), stance legs (vectorised over the legs)."""
         p, ctx = self._plant, self._ctx
@@ -500,7 +583,15 @@ class Go1ForceController(LeafSystem):
         feet_W = np.array([p.CalcPointsPositions(ctx, fr, z3, W)[:, 0] for fr in self._feet])
         Jj = J[self._leg_rows, :, self._vj_leg].transpose(0, 2, 1)  # (4, 3, 3): joint columns per leg
         lam = f.reshape(4, 3) + self._mfg
-        lam_st = self._cone(lam + self._balance(q_pf, v_pf, R, p_trunk, omega, v_trunk, feet_W, stance))
+        normals = None if plan.normals is None else plan.normals[k]
+        wall = self._wall_feet(stance, normals)
+        on_ground = stance & ~wall
+        bal = stance if (self.config.wall_balance or not on_ground.any()) else on_ground
+        lam_bal = lam + self._balance(q_pf, v_pf, R, p_trunk, omega, v_trunk, feet_W, bal)
+        lam_st = self._cone(lam_bal) if normals is None else self._cone_about(lam_bal, normals)
+        if wall.any():
+            lam_st, F_wall = self._wall_forces(lam_st, normals, wall, q_pf[6:18].reshape(4, 3),
+                                               v_pf[6:18].reshape(4, 3), feet_W, J @ v)
         # force each leg applies to its foot (τ = Jᵀ F): stance −λ + trunk-frame spring; swing PD (− λ)
         qd_leg = v[self._vj_leg]  # (4, 3)
         foot_rel_v = (Jj @ qd_leg[:, :, None])[:, :, 0]  # foot velocity relative to the trunk, world
@@ -511,6 +602,8 @@ class Go1ForceController(LeafSystem):
             r_B = (feet_W - p_trunk) @ R
             F_B = self._kst * (r_des - r_B) + self._dst * (rd_des - foot_rel_v @ R)
             F[stance] = (F_B @ R.T - lam_st)[stance]
+            if wall.any():
+                F[wall] += F_wall[wall]
         swing = ~stance
         if swing.any():
             p_des, v_des = q_pf[6:18].reshape(4, 3), v_pf[6:18].reshape(4, 3)
