@@ -112,53 +112,6 @@ def _allow_feet_on(surface: str):
     return setup
 
 
-class WallFeetPressing(LeafSystem):
-    """Between the force plan and the Go1 force controller on the wall stand: a foot the plan puts on
-    the wall (its planned x within ``tol`` of the wall contact position ``x_contact``) is handed to the
-    force controller as a swing foot (world-frame spring-damper plus the plan's leg force as
-    feed-forward) with its target ``preload`` metres into the wall. The controller's stance logic
-    treats every stance force as a ground force (friction cone about +z, pushing up): a wall foot in
-    stance gets the body's vertical balance corrections, more vertical force than the wall's friction
-    can carry, and slides down the wall (measured: FL slid 0.28 m in 0.15 s after touching)."""
-
-    def __init__(self, x_contact: float, *, preload: float = 0.02, tol: float = 0.005):
-        from pydrake.common.value import AbstractValue
-
-        super().__init__()
-        self.x_contact, self.preload, self.tol = float(x_contact), float(preload), float(tol)
-        self.plan_in_port = self.DeclareAbstractInputPort("plan", AbstractValue.Make(None))
-        self.plan_port = self.DeclareAbstractOutputPort("plan", lambda: AbstractValue.Make(None), self.CalcPlan,
-                                                        prerequisites_of_calc={self.plan_in_port.ticket()})
-
-    def CalcPlan(self, context, output) -> None:
-        """The input plan with its wall feet handed over as swing feet pressing into the wall."""
-        from cimpc_drake.systems.force_plan import ForcePlan
-
-        plan = self.plan_in_port.Eval(context)
-        if plan is None or not plan.finite:
-            output.set_value(plan)
-            return
-        q = np.array(plan.q)
-        stance = np.array(plan.stance)
-        on = q[:, 6::3] >= self.x_contact - self.tol  # (H + 1, 4) foot at the wall
-        if not on.any():
-            output.set_value(plan)
-            return
-        q[:, 6::3] += self.preload * on
-        stance[on[1:]] = False
-        output.set_value(ForcePlan(plan.time, plan.h, q, plan.forces, stance))
-
-
-def _wall_pressing(x_contact: float, preload: float):
-    def add(builder, port):
-        s = builder.AddSystem(WallFeetPressing(x_contact, preload=preload))
-        s.set_name("go1_wall_feet_pressing")
-        builder.Connect(port, s.plan_in_port)
-        return s.plan_port
-
-    return add
-
-
 # ----------------------------------------------------------------------------------- checks
 def _tail_mask(t, seconds):
     return t >= t[-1] - seconds - 1e-9
@@ -271,7 +224,7 @@ def wall_checks(res, ref, nfc, forces, ft, *, weight: float, fall_height: float,
 def build_go1_terrain(kind: str, *, plant: str = "drake", meshcat=None, substeps=None, config=None,
                       estimator: str | None = None, latency=None, offset: float = 0.0,
                       friction_scale: float = 1.0, duration: float | None = None, heuristic: bool | None = None,
-                      wall_preload: float = 0.0, force_controller_config=None):
+                      force_controller_config=None):
     """The Go1 tracking ``go1_step`` (``kind="step"``) or ``go1_wall_stand`` (``"wall"``).
 
     Args:
@@ -283,8 +236,6 @@ def build_go1_terrain(kind: str, *, plant: str = "drake", meshcat=None, substeps
         friction_scale: the plant's μ over the planned μ, in (0, 2].
         duration: the default run length (None: the reference plus :data:`HOLD`).
         heuristic: the contact-height heuristic of eq. 38 (None: on for the step, off for the wall).
-        wall_preload: drake plant, wall stand: the feet on the wall are position-controlled this far
-            into the wall (:class:`WallFeetPressing`; 0: left to the force controller's stance logic).
         force_controller_config: the Go1 force controller's config (None: its defaults, for the wall stand
             with :data:`WALL_ATTITUDE_GAINS`).
     """
@@ -298,7 +249,7 @@ def build_go1_terrain(kind: str, *, plant: str = "drake", meshcat=None, substeps
     if kind not in MOTIONS:
         raise ValueError(f"kind must be 'step' or 'wall', got {kind!r}")
     for nm, val, lo, hi in (("offset", offset, -0.1, 0.1), ("friction_scale", friction_scale, 1e-6, 2.0),
-                            ("wall_preload", wall_preload, 0.0, 0.05)):
+                            ):
         if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val) or not lo <= val <= hi:
             raise ValueError(f"{nm} must be a number in [{lo:g}, {hi:g}], got {val!r}")
     spec = get_robot("go1_point_foot")
@@ -354,9 +305,7 @@ def build_go1_terrain(kind: str, *, plant: str = "drake", meshcat=None, substeps
                    meshcat=meshcat, config=config, substeps=substeps, estimator=estimator, latency=latency,
                    duration=duration, planner_model=planner_model, plant_model=plant_model,
                    plant_terrain=actual, plant_friction=mu, plant_setup=setup, checks=checks,
-                   contact_forces=use_heuristic, force_controller_config=force_controller_config,
-                   force_plan_filter=(_wall_pressing(task.WALL_X - r, wall_preload)
-                                      if kind == "wall" and wall_preload > 0 else None))
+                   contact_forces=use_heuristic, force_controller_config=force_controller_config)
     holder["scenario"] = sc
     sc.extra["surface_force_log"] = holder.get("log")  # drake plant: FootSurfaceForces, 200 Hz
     sc.extra.update(terrain_kind=kind, offset_m=float(offset), friction_scale=float(friction_scale),
