@@ -50,15 +50,28 @@ def test_wall_first_foot_on_the_wall_lcp():
     assert q[14] < 0.03 and q[17] < 0.03
 
 
-def test_wall_first_foot_on_the_wall_drake_true_state():
-    """2.0 s on the full Go1 (true state): FL held on the wall, pushing, no knee/trunk contact."""
-    sc, res = _run("wall", "drake", 2.0, estimator="off")
+def test_wall_both_front_feet_on_the_wall_drake_with_estimator():
+    """2.4 s on the full Go1 with sensors and the estimator (FR reaches the wall at 1.85 s): both front
+    feet held on the wall face in stance on the wall, each pushing above 10 % of the weight over the
+    last 0.25 s, the hind feet on the ground, no knee or trunk contact, the force controller in
+    normal mode throughout (after its first tick, before the first plan)."""
+    from cimpc_drake.systems.go1_force_controller import status_entry
+    from cimpc_drake.tasks import go1 as task
+
+    sc, res = _run("wall", "drake", 2.4)
+    assert sc.extra["estimator"] == "on" and sc.extra["horizon"] == 3
     q = res.x[-1, :18]
-    assert q[8] > 0.25 and q[2] > 0.2
+    for i in (0, 1):
+        assert q[6 + 3 * i] > task.WALL_X - 0.03 and q[8 + 3 * i] > 0.27  # up on the wall face
+    assert q[14] < 0.035 and q[17] < 0.035 and res.x[:, 2].min() > 0.2
     nf = sc.extra["handles"].non_foot_log.FindLog(sc.extra["running_context"]).data()[0]
     assert np.all(nf == 0)
     fig = sc.extra["checks"]  # the wall-stand checks ran on the plant's per-surface forces
-    assert fig["final_wall_force_n"]["FL"] > 10.0  # FL pressing on the wall (last 0.25 s)
+    weight = fig["wall_force_threshold_n"] / 0.1
+    assert fig["final_wall_force_n"]["FL"] > 0.1 * weight and fig["final_wall_force_n"]["FR"] > 0.1 * weight
+    assert min(fig["final_hind_ground_force_n"].values()) > 0.25 * weight
+    st = sc.extra["handles"].force_status_log.FindLog(sc.extra["running_context"]).data().T
+    assert np.all(status_entry(st, "mode")[1:] == 0)
 
 
 def test_checks_on_synthetic_logs():
