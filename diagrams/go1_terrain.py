@@ -33,8 +33,8 @@ HORIZONS = {"step": 2, "wall": 3}
 #: taken as touching down; its planned surface moves to where the foot is (5 N sustained)
 IMPACT_THRESHOLD = 0.05
 #: the wall stand's force-controller gains: the defaults with a stiffer yaw (150 N·m/rad, 10 N·m·s/rad
-#: instead of 50, 5): with both front feet on the wall only the two hind feet carry the balance wrench
-#: (``wall_balance`` off) and at 50 the body yawed to -0.3 rad after FR reached the wall (true state)
+#: instead of 50, 5): measured (true state), at 50 the body yawed to -0.38 rad after FR reached the wall
+#: and the feet lost it; with 150 |yaw| < 0.02 rad
 WALL_ATTITUDE_GAINS = {"attitude_kp": [150.0, 150.0, 150.0], "attitude_kd": [8.0, 12.0, 10.0]}
 HOLD = {"step": 2.0, "wall": 2.5}  # seconds simulated after the reference's end (default duration)
 FEET = ("FL", "FR", "RL", "RR")

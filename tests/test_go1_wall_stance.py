@@ -168,5 +168,5 @@ def test_wall_config_fields_name_the_field():
         Go1ForceControllerConfig(wall_normal_z=2.0)
     with pytest.raises(TypeError, match="wall_balance"):
         Go1ForceControllerConfig(wall_balance=1)
-    cfg = Go1ForceControllerConfig.from_yaml("wall_friction: 0.3\nwall_balance: true\n")
-    assert cfg.wall_friction == 0.3 and cfg.wall_balance
+    cfg = Go1ForceControllerConfig.from_yaml("wall_friction: 0.3\nwall_balance: false\n")
+    assert cfg.wall_friction == 0.3 and not cfg.wall_balance

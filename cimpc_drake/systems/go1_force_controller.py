@@ -41,7 +41,7 @@ own n_i. A *wall* foot (n_i · e_z < ``wall_normal_z``) additionally (:meth:`_wa
   planned foot position in the contact frame (tangents and normal, ``wall_kp`` / ``wall_kd``),
   its normal target ``wall_preload`` m into the surface, so the foot neither slides along the
   wall nor loses it;
-* takes part in the balance distribution only with ``wall_balance``.
+* shares the balance wrench as a ground foot does (``wall_balance``; off: the ground feet carry it).
 
 The plan (:class:`~cimpc_drake.systems.force_plan.ForcePlan`) is sampled at the
 controller's time: positions linear between knots, forces and stance held over a
@@ -171,7 +171,8 @@ class Go1ForceControllerConfig:
             towards the plan's, in the contact frame (two tangents: horizontal along the wall, then up
             the wall; the normal).
         wall_preload: a wall foot's normal target is this far (m) into the surface.
-        wall_balance: wall feet share the balance wrench (otherwise the ground stance feet carry it).
+        wall_balance: wall feet share the balance wrench, then kept in their cone with the margin (off:
+            the ground stance feet carry it alone).
     """
 
     period: float = 0.001
@@ -195,7 +196,7 @@ class Go1ForceControllerConfig:
     wall_kp: list[float] = field(default_factory=lambda: [400.0, 400.0, 400.0])
     wall_kd: list[float] = field(default_factory=lambda: [10.0, 10.0, 10.0])
     wall_preload: float = 0.01
-    wall_balance: bool = False
+    wall_balance: bool = True
 
     def __post_init__(self):
         self.validate()
