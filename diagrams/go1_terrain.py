@@ -32,10 +32,12 @@ HORIZONS = {"step": 2, "wall": 3}
 #: eq. 38: a contact whose normal impulse over one policy period (0.01 s) exceeds this (N·s) is
 #: taken as touching down; its planned surface moves to where the foot is (5 N sustained)
 IMPACT_THRESHOLD = 0.05
-#: the wall stand's force-controller gains: the defaults with a stiffer yaw (150 N·m/rad, 10 N·m·s/rad
-#: instead of 50, 5): measured (true state), at 50 the body yawed to -0.38 rad after FR reached the wall
-#: and the feet lost it; with 150 |yaw| < 0.02 rad
-WALL_ATTITUDE_GAINS = {"attitude_kp": [150.0, 150.0, 150.0], "attitude_kd": [8.0, 12.0, 10.0]}
+#: the wall stand's force-controller settings: the defaults with a stiffer yaw (150 N·m/rad, 10 N·m·s/rad
+#: instead of 50, 5; measured with the true state: at 50 the body yawed to -0.38 rad after FR reached the
+#: wall and the feet lost it, at 150 |yaw| < 0.02 rad) and the ground feet's forces kept in a cone of
+#: 0.45 (3/4 of the planned 0.6: a hind foot carries the wall push by friction; with 0.6 RL slid back
+#: and the robot fell at 0.8 of the planned μ)
+WALL_FORCE_CONTROLLER = {"attitude_kp": [150.0, 150.0, 150.0], "attitude_kd": [8.0, 12.0, 10.0], "friction": 0.45}
 HOLD = {"step": 2.0, "wall": 2.5}  # seconds simulated after the reference's end (default duration)
 FEET = ("FL", "FR", "RL", "RR")
 
@@ -237,7 +239,7 @@ def build_go1_terrain(kind: str, *, plant: str = "drake", meshcat=None, substeps
         duration: the default run length (None: the reference plus :data:`HOLD`).
         heuristic: the contact-height heuristic of eq. 38 (None: on for the step, off for the wall).
         force_controller_config: the Go1 force controller's config (None: its defaults, for the wall stand
-            with :data:`WALL_ATTITUDE_GAINS`).
+            with :data:`WALL_FORCE_CONTROLLER`).
     """
     from cimpc_drake.robots import get_robot
     from cimpc_drake.robots.go1_point_foot import go1_params
@@ -277,7 +279,7 @@ def build_go1_terrain(kind: str, *, plant: str = "drake", meshcat=None, substeps
     if force_controller_config is None and kind == "wall" and plant == "drake":
         from cimpc_drake.systems.go1_force_controller import Go1ForceControllerConfig
 
-        force_controller_config = Go1ForceControllerConfig(**WALL_ATTITUDE_GAINS)
+        force_controller_config = Go1ForceControllerConfig(**WALL_FORCE_CONTROLLER)
     holder: dict = {}
 
     def setup(builder, mbp, sg, mi):
