@@ -32,17 +32,20 @@ import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import LeafSystem, ValueProducer
 from pydrake.systems.sensors import Accelerometer, Gyroscope
 
 from cimpc_drake.planning.config import load_yaml
 
-__all__ = ["Go1SensorConfig", "Go1Sensors", "AddGo1Sensors", "MOCAP_SIZE", "counter_normals", "floating_base_indices"]
+__all__ = ["Go1SensorConfig", "Go1Sensors", "AddGo1Sensors", "MOCAP_SIZE", "counter_normals", "counter_normals_block",
+           "floating_base_indices"]
 
 #: size of the motion-capture output: (t_capture, quaternion wxyz, position)
 MOCAP_SIZE = 8
 _NOISE = 24  # gyro 3, accelerometer 3, encoders 12, mocap position 3 and rotation 3
+_NOISE_BLOCK = 1000  # noise samples generated at once (a pure function of the counter: memoised per block)
 
 
 @dataclass
@@ -140,14 +143,20 @@ def _mix(z: np.ndarray) -> np.ndarray:
 def counter_normals(seed: int, counter: int, n: int) -> np.ndarray:
     """``n`` standard normals, a pure function of (seed, counter): SplitMix64 of the sample
     index (seed-keyed), Box-Muller on pairs of 53-bit uniforms."""
+    return counter_normals_block(seed, counter, 1, n)[0]
+
+
+def counter_normals_block(seed: int, counter: int, count: int, n: int) -> np.ndarray:
+    """(count, n): row j is :func:`counter_normals` ``(seed, counter + j, n)``, generated at once
+    (the sample indices of consecutive counters are contiguous)."""
     m = 2 * ((n + 1) // 2)
     key = _mix(np.array([seed], dtype=_U64) * _GOLDEN + _U64(1))
-    idx = np.arange(m, dtype=_U64) + _U64(int(counter) * m)
+    idx = np.arange(m * int(count), dtype=_U64) + _U64(int(counter) * m)
     z = _mix(key + (idx + _U64(1)) * _GOLDEN)
-    u = (z >> _U64(11)).astype(np.float64) * (1.0 / 9007199254740992.0)
-    u1, u2 = 1.0 - u[0::2], u[1::2]
+    u = ((z >> _U64(11)).astype(np.float64) * (1.0 / 9007199254740992.0)).reshape(int(count), m)
+    u1, u2 = 1.0 - u[:, 0::2], u[:, 1::2]
     r = np.sqrt(-2.0 * np.log(u1))
-    return np.concatenate([r * np.cos(2 * math.pi * u2), r * np.sin(2 * math.pi * u2)])[:n]
+    return np.concatenate([r * np.cos(2 * math.pi * u2), r * np.sin(2 * math.pi * u2)], axis=1)[:, :n]
 
 
 def floating_base_indices(plant, base_body):
@@ -235,6 +244,11 @@ class Go1Sensors(LeafSystem):
         self.accelerometer_port = self.DeclareVectorInputPort("accelerometer", 3)
         self.gyroscope_port = self.DeclareVectorInputPort("gyroscope", 3)
         xd = {self.xd_ticket()}
+        # this tick's encoder sample (q, v), computed once for both outputs and the update
+        self._encoder_cache = self.DeclareCacheEntry(
+            "encoder sample", ValueProducer(allocate=lambda: AbstractValue.Make(np.zeros(2 * nj)),
+                                            calc=self._CalcEncoder),
+            xd | {self.input_port_ticket(self.plant_state_port.get_index())})
         self.imu_acceleration_port = self.DeclareVectorOutputPort(
             "imu_acceleration", 3, self.CalcAcceleration,
             prerequisites_of_calc=xd | {self.input_port_ticket(self.accelerometer_port.get_index())})
@@ -252,13 +266,17 @@ class Go1Sensors(LeafSystem):
     def _noise(self, counter: int) -> np.ndarray:
         if not self.config.noise:
             return np.zeros(self._nn)
-        return self._std * counter_normals(self.config.seed, counter, self._nn)
+        b = counter // _NOISE_BLOCK
+        if getattr(self, "_block_index", None) != b:  # memo of a pure function of (seed, counter)
+            self._block = self._std * counter_normals_block(self.config.seed, b * _NOISE_BLOCK, _NOISE_BLOCK, self._nn)
+            self._block_index = b
+        return self._block[counter - b * _NOISE_BLOCK]
 
     def _x(self, context) -> np.ndarray:
         return context.get_discrete_state(self._state).value()
 
-    def _encoder(self, context, x=None):
-        x = self._x(context) if x is None else x
+    def _CalcEncoder(self, context, value) -> None:  # noqa: N802 - pydrake style
+        x = self._x(context)
         q = self.plant_state_port.Eval(context)[self._qj] + x[self._i_noise + 6:self._i_noise + 6 + self._nj]
         if self._res > 0:
             q = self._res * np.round(q / self._res)
@@ -267,7 +285,11 @@ class Go1Sensors(LeafSystem):
             v = self._alpha * dq + (1.0 - self._alpha) * x[self._i_v:self._i_has]
         else:
             v = x[self._i_v:self._i_has]
-        return q, v
+        value.set_value(np.concatenate([q, v]))
+
+    def _encoder(self, context):
+        qv = self._encoder_cache.Eval(context)
+        return qv[:self._nj], qv[self._nj:]
 
     # -- outputs -----------------------------------------------------------------------------
     def CalcAcceleration(self, context, out):
@@ -298,7 +320,7 @@ class Go1Sensors(LeafSystem):
         cfg = self.config
         x = self._x(context).copy()
         t = context.get_time()
-        q, v = self._encoder(context, x)
+        q, v = self._encoder(context)
         if cfg.mocap:
             if t >= x[self._i_next] - 1e-9:
                 self._capture(context, x, t)

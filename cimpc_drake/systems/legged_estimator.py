@@ -61,7 +61,7 @@ from pydrake.systems.framework import LeafSystem, ValueProducer
 from cimpc_drake.planning.config import load_yaml
 from cimpc_drake.systems.go1_sensors import MOCAP_SIZE, _number, _quat_exp, _quat_mul, floating_base_indices
 
-__all__ = ["EstimatorStatus", "LeggedEstimatorConfig", "LeggedKalmanFilter", "Go1StateEstimator",
+__all__ = ["EstimatorStatus", "LeggedEstimatorConfig", "LeggedKalmanFilter", "PlantLegKinematics", "Go1StateEstimator",
            "AddGo1StateEstimator", "GO1_FEET"]
 
 GO1_FEET = ("FL_foot", "FR_foot", "RL_foot", "RR_foot")
@@ -204,6 +204,39 @@ def _quat_log(q) -> np.ndarray:
     return 2.0 * math.atan2(s, q[0]) / s * q[1:]
 
 
+class PlantLegKinematics:
+    """Foot kinematics relative to the floating base from a MultibodyPlant (a private Context:
+    the base at the world origin, so world = base frame): the default of
+    :class:`LeggedKalmanFilter`; a closed-form object with the same two methods can replace it
+    (:class:`~cimpc_drake.robots.go1_legs.Go1LegKinematics` for the Go1)."""
+
+    def __init__(self, plant, base_body: str, feet):
+        self._plant = plant
+        self._qb, self._vb, self._qj, self._vj = floating_base_indices(plant, plant.GetBodyByName(base_body))
+        self._ctx = plant.CreateDefaultContext()
+        self._q = plant.GetPositions(self._ctx).copy()
+        self._q[self._qb] = [1, 0, 0, 0, 0, 0, 0]
+        self._v = np.zeros(plant.num_velocities())
+        self._feet = [plant.GetFrameByName(f) for f in feet]
+
+    def foot_offsets(self, qj) -> np.ndarray:
+        """(nf, 3) foot centres in the base frame at joint angles ``qj``."""
+        self._q[self._qj] = qj
+        self._plant.SetPositions(self._ctx, self._q)
+        return np.array([f.CalcPoseInWorld(self._ctx).translation() for f in self._feet])
+
+    def foot_spin(self, qj, vj, w_b) -> np.ndarray:
+        """(nf, 3) angular velocities of the foot bodies in the base frame (base turning at
+        ``w_b``, base frame; joints at ``qj`` moving at ``vj``)."""
+        self._q[self._qj] = qj
+        self._plant.SetPositions(self._ctx, self._q)
+        self._v[self._vb[:3]] = w_b
+        self._v[self._vj] = vj
+        self._plant.SetVelocities(self._ctx, self._v)
+        return np.array([self._plant.EvalBodySpatialVelocityInWorld(self._ctx, f.body()).rotational()
+                         for f in self._feet])
+
+
 class LeggedKalmanFilter(LeafSystem):
     """The estimator (see the module docstring).
 
@@ -220,10 +253,13 @@ class LeggedKalmanFilter(LeafSystem):
         base_body: the floating base (the IMU sits at its origin).
         feet: frames of the foot centres.
         initial_state: the plant state of the initial estimate (None: the plant's default).
+        kinematics: the feet relative to the base, an object with ``foot_offsets(qj)`` and
+            ``foot_spin(qj, vj, w_b)`` (base frame, see :class:`PlantLegKinematics`); None:
+            the plant's.
     """
 
     def __init__(self, plant, config: LeggedEstimatorConfig | None = None, *, base_body: str = "trunk",
-                 feet=GO1_FEET, initial_state=None):
+                 feet=GO1_FEET, initial_state=None, kinematics=None):
         super().__init__()
         cfg = LeggedEstimatorConfig() if config is None else config
         if not isinstance(cfg, LeggedEstimatorConfig):
@@ -243,41 +279,40 @@ class LeggedKalmanFilter(LeafSystem):
         self._qb, self._vb, self._qj, self._vj = floating_base_indices(plant, plant.GetBodyByName(base_body))
         self._nq, self._nv = plant.num_positions(), plant.num_velocities()
         self._nj, self._nf = len(self._qj), len(feet)
-        self._kin = plant.CreateDefaultContext()
-        self._q_kin = plant.GetPositions(self._kin).copy()
-        self._q_kin[self._qb] = [1, 0, 0, 0, 0, 0, 0]
-        self._v_kin = np.zeros(plant.num_velocities())
+        self._kinematics = PlantLegKinematics(plant, base_body, feet) if kinematics is None else kinematics
+        for name in ("foot_offsets", "foot_spin"):
+            if not callable(getattr(self._kinematics, name, None)):
+                raise TypeError(f"kinematics must have foot_offsets(qj) and foot_spin(qj, vj, w_b) methods, "
+                                f"got {type(self._kinematics).__name__}")
         self._gravity = np.array(plant.gravity_field().gravity_vector())
         self._patterns = {}  # contact pattern -> (H, z tail, R diagonal, Q) of the tick
         self._base = plant.GetBodyByName(base_body).body_frame()
         self._feet = [plant.GetFrameByName(f) for f in feet]
         nf, n = self._nf, 6 + 3 * len(feet)
         self._n = n
-        # constant matrices: relative foot measurement H (3 nf × n), transition F
-        self._H = np.zeros((3 * nf, n))
-        for i in range(nf):
-            self._H[3 * i:3 * i + 3, 0:3] = -np.eye(3)
-            self._H[3 * i:3 * i + 3, 6 + 3 * i:9 + 3 * i] = np.eye(3)
+        m = self._m = 2 + nf  # states per axis: position, velocity, the feet
+        # per axis (every noise is isotropic, so the covariance is block diagonal by axis and
+        # the x and y blocks are equal): relative foot measurement H (nf × m), trunk Q
+        self._H = np.zeros((nf, m))
+        self._H[:, 0] = -1.0
+        self._H[:, 2:] = np.eye(nf)
         dt = cfg.period
-        self._F = np.eye(n)
-        self._F[0:3, 3:6] = dt * np.eye(3)
         sa2 = cfg.accelerometer_std ** 2 + cfg.acceleration_model_std ** 2
-        self._Qtrunk = np.zeros((n, n))
-        G = np.vstack([dt * dt * np.eye(3), dt * np.eye(3)])
-        self._Qtrunk[0:6, 0:6] = sa2 * G @ G.T
-        self._Qtrunk[0:3, 0:3] += cfg.position_drift ** 2 * dt * np.eye(3)
+        self._Qtrunk = np.zeros((m, m))  # G = (dt², dt): sa2 G Gᵀ, plus the position drift
+        self._Qtrunk[0:2, 0:2] = sa2 * np.outer([dt * dt, dt], [dt * dt, dt])
+        self._Qtrunk[0, 0] += cfg.position_drift ** 2 * dt
         self._q_stance, self._q_swing = cfg.stance_foot_drift ** 2 * dt, cfg.swing_foot_drift ** 2 * dt
         self._nhist = int(math.ceil(cfg.mocap_max_delay / dt)) + 2
         # discrete state layout
         lay, k = {}, 0
         for name, size in (("primed", 1), ("stamp", 1), ("status", 1), ("bad", 1), ("mocap_t", 1), ("Pth", 1),
-                           ("quat", 4), ("x", n), ("P", n * n), ("contact", nf), ("out", self._nq + self._nv),
+                           ("quat", 4), ("x", n), ("P", 2 * m * m), ("contact", nf), ("out", self._nq + self._nv),
                            ("hist", 8 * self._nhist)):
             lay[name] = slice(k, k + size)
             k += size
         self._lay, self._size = lay, k
-        self._default = self._initial_vector(plant.GetPositionsAndVelocities(self._kin) if initial_state is None
-                                             else initial_state)
+        self._default = self._initial_vector(plant.GetPositionsAndVelocities(plant.CreateDefaultContext())
+                                             if initial_state is None else initial_state)
         self._state = self.DeclareDiscreteState(self._default)
         self.DeclarePeriodicUnrestrictedUpdateEvent(dt, 0.0, self.Update)
 
@@ -299,22 +334,10 @@ class LeggedKalmanFilter(LeafSystem):
         self.status_port = self.DeclareVectorOutputPort("status", 1, self.CalcStatus, prerequisites_of_calc=pre)
 
     # -- initial estimate --------------------------------------------------------------------
-    def _foot_offsets(self, qj) -> np.ndarray:
-        """(nf, 3) foot centres in the base frame at joint angles ``qj``."""
-        self._q_kin[self._qj] = qj
-        self._plant.SetPositions(self._kin, self._q_kin)
-        # the base is at the world origin in the private context: world = base frame, and the
-        # body poses are computed once per call and cached by the plant
-        return np.array([f.CalcPoseInWorld(self._kin).translation() for f in self._feet])
-
-    def _foot_spin(self, vj, w_b) -> np.ndarray:
-        """(nf, 3) angular velocities of the foot bodies in the base frame (base turning at
-        ``w_b``, joints at ``vj``; positions as last set by :meth:`_foot_offsets`)."""
-        self._v_kin[self._vb[:3]] = w_b
-        self._v_kin[self._vj] = vj
-        self._plant.SetVelocities(self._kin, self._v_kin)
-        return np.array([self._plant.EvalBodySpatialVelocityInWorld(self._kin, f.body()).rotational()
-                         for f in self._feet])
+    @property
+    def kinematics(self):
+        """The leg kinematics in use (:class:`PlantLegKinematics` or the one given)."""
+        return self._kinematics
 
     def _initial_vector(self, x0) -> np.ndarray:
         x0 = np.asarray(x0, dtype=float)
@@ -326,12 +349,12 @@ class LeggedKalmanFilter(LeafSystem):
         quat = x0[self._qb[:4]] / np.linalg.norm(x0[self._qb[:4]])
         R = _rotation(quat)
         p, v = x0[self._qb[4:]], x0[self._nq + self._vb[3:]]
-        feet = p + self._foot_offsets(x0[self._qj]) @ R.T
+        feet = p + self._kinematics.foot_offsets(x0[self._qj]) @ R.T
         s[L["quat"]] = quat
         s[L["x"]] = np.concatenate([p, v, feet.ravel()])
-        s[L["P"]] = np.diag(np.concatenate([np.full(3, cfg.initial_position_std ** 2),
-                                            np.full(3, cfg.initial_velocity_std ** 2),
-                                            np.full(3 * nf, cfg.initial_foot_std ** 2)])).ravel()
+        P0 = np.diag(np.concatenate([[cfg.initial_position_std ** 2, cfg.initial_velocity_std ** 2],
+                                     np.full(nf, cfg.initial_foot_std ** 2)])).ravel()
+        s[L["P"]] = np.concatenate([P0, P0])
         s[L["Pth"]] = cfg.initial_attitude_std ** 2
         s[L["mocap_t"]] = -1.0
         s[L["contact"]] = 1.0
@@ -359,7 +382,7 @@ class LeggedKalmanFilter(LeafSystem):
         return acc, gyr, qj, vj
 
     def _step_vector(self, context, s) -> np.ndarray:
-        cfg, L, nf, n = self.config, self._lay, self._nf, self._n
+        cfg, L, nf, m = self.config, self._lay, self._nf, self._m
         acc, gyr, qj, vj = self._inputs(context)
         good = math.isfinite(float(acc.sum() + gyr.sum() + qj.sum() + vj.sum()))  # inf − inf is NaN
         if s[L["primed"].start] == 0.0:  # the initial estimate describes this sample
@@ -371,31 +394,42 @@ class LeggedKalmanFilter(LeafSystem):
             return s
         if not good:
             return self._hold(s)
-        quat = _quat_mul(s[L["quat"]], np.concatenate([[1.0], 0.5 * cfg.period * gyr]))
-        quat /= np.linalg.norm(quat)
-        R = _rotation(quat)
-        Pth = s[L["Pth"].start] + (cfg.gyro_std * cfg.period) ** 2
-        x = s[L["x"]].copy()
-        P = s[L["P"]].reshape(n, n)
         dt = cfg.period
+        quat = _quat_mul(s[L["quat"]], np.array([1.0, 0.5 * dt * gyr[0], 0.5 * dt * gyr[1], 0.5 * dt * gyr[2]]))
+        quat /= math.sqrt(float(quat @ quat))
+        R = _rotation(quat)
+        Pth = s[L["Pth"].start] + (cfg.gyro_std * dt) ** 2
+        X = s[L["x"]].reshape(m, 3).copy()  # rows: p, v, feet; columns: world x, y, z
+        x = X.reshape(-1)  # the same numbers in the (p, v, f_1 … f_nf) layout
+        P = s[L["P"]].reshape(2, m, m).copy()  # covariances of an axis' (p, v, f): x and y (equal), z
         # prediction: a_W = R a_B + g, integrated as the plant does
-        a_w = R @ acc + self._gravity
-        x[3:6] += dt * a_w
-        x[0:3] += dt * x[3:6]
-        r = self._foot_offsets(qj) @ R.T  # (nf, 3) feet relative to the trunk, world frame
+        X[1] += dt * (R @ acc + self._gravity)
+        X[0] += dt * X[1]
+        r = self._kinematics.foot_offsets(qj) @ R.T  # (nf, 3) feet relative to the trunk, world frame
         contact = self._contact(context, s, x, r)
         if cfg.rolling_feet and cfg.foot_radius > 0:  # a stance sphere rolls: ṗ_centre = ω × r e_z
-            w = self._foot_spin(vj, gyr) @ R.T
-            roll = dt * cfg.foot_radius * np.column_stack([w[:, 1], -w[:, 0], np.zeros(nf)])
-            x[6:] += (roll * (contact > 0.5)[:, None]).ravel()
-        H, z_tail, Rm, Q = self._pattern(contact)
-        P = self._F @ P @ self._F.T + Q
-        # leg kinematics f_i − p = R fk_i(q) (+ stance foot heights on the ground)
-        z = np.concatenate([r.ravel(), z_tail]) if len(z_tail) else r.ravel()
-        y = z - H @ x
-        if not np.all(np.isfinite(y)) or np.max(np.abs(y[:3 * nf])) > cfg.max_innovation:
+            w = self._kinematics.foot_spin(qj, vj, gyr) @ R.T
+            st = (contact > 0.5) * (dt * cfg.foot_radius)
+            X[2:, 0] += st * w[:, 1]
+            X[2:, 1] -= st * w[:, 0]
+        Q, H, Rm, z_tail, st_idx = self._pattern(contact)
+        # P ← F P Fᵀ + Q, F = I + dt e_p e_vᵀ (in place: rows, then columns)
+        P[:, 0] += dt * P[:, 1]
+        P[:, :, 0] += dt * P[:, :, 1]
+        P += Q
+        # leg kinematics f_i − p = R fk_i(q) (+ stance foot heights on the ground, z)
+        y = r - (X[2:] - X[0])  # (nf, 3) innovations of the relative foot positions
+        y_tail = z_tail - X[2 + st_idx, 2]
+        if not (np.isfinite(y).all() and np.isfinite(y_tail).all()) or np.abs(y).max() > cfg.max_innovation:
             return self._diverged(s)
-        x, P = self._update(x, P, H, y, Rm)
+        # one batched update of the two blocks (H, R padded to 2 nf rows: a zero row with R = 1
+        # changes nothing); x and y share one gain (the same H, R and covariance)
+        PHt = P @ H.transpose(0, 2, 1)
+        K = np.linalg.solve(H @ PHt + Rm, PHt.transpose(0, 2, 1)).transpose(0, 2, 1)  # (2, m, 2 nf)
+        X[:, :2] += K[0, :, :nf] @ y[:, :2]
+        X[:, 2] += K[1, :, :nf] @ y[:, 2] + K[1][:, nf + st_idx] @ y_tail
+        P -= K @ PHt.transpose(0, 2, 1)
+        P = 0.5 * (P + P.transpose(0, 2, 1))
         bad = False
         # motion capture
         frame = self.mocap_port.Eval(context) if cfg.use_mocap and self.mocap_port.HasValue(context) else None
@@ -409,54 +443,53 @@ class LeggedKalmanFilter(LeafSystem):
                     ym = frame[5:8] - past[1:4]
                     if np.max(np.abs(ym)) > cfg.max_innovation:
                         return self._diverged(s)
-                    Hm = np.zeros((3, n))
-                    Hm[:, 0:3] = np.eye(3)
-                    x, P = self._update(x, P, Hm, ym, np.full(3, cfg.mocap_position_std ** 2))
+                    rm = cfg.mocap_position_std ** 2  # per axis: H = e_p
+                    k = P[:, :, 0] / (P[:, :1, 0] + rm)  # (2, m)
+                    X[:, :2] += np.outer(k[0], ym[:2])
+                    X[:, 2] += k[1] * ym[2]
+                    P -= k[:, :, None] * P[:, None, 0, :]
                     qz = frame[1:5] / np.linalg.norm(frame[1:5])
                     dth = _quat_log(_quat_mul(past[4:8] * np.array([1, -1, -1, -1]), qz))
                     K = Pth / (Pth + cfg.mocap_rotation_std ** 2) if Pth > 0 else 0.0
                     quat = _quat_mul(quat, _quat_exp(K * dth))
                     quat /= np.linalg.norm(quat)
                     Pth = (1.0 - K) * Pth
-        if (not np.all(np.isfinite(x)) or not np.all(np.isfinite(P))
-                or np.max(np.diag(P)[0:3]) > cfg.max_position_std ** 2):
+                    R = None  # the attitude moved: the output's rotation is recomputed
+        if (not (np.isfinite(x).all() and np.isfinite(P).all())
+                or max(P[0, 0, 0], P[1, 0, 0]) > cfg.max_position_std ** 2):
             return self._diverged(s)
         s[L["quat"]], s[L["x"]], s[L["P"]], s[L["Pth"]] = quat, x, P.ravel(), Pth
         s[L["contact"]] = contact
         s[L["status"]] = EstimatorStatus.HOLDING if bad else EstimatorStatus.OK
         s[L["bad"]] = 0.0
-        self._write_output(s, quat, x, qj, vj, gyr)
+        self._write_output(s, quat, x, qj, vj, gyr, R)
         self._push_history(s, quat, x)
         return s
 
     def _pattern(self, contact):
-        """(H, z tail, R diagonal, Q) for a contact pattern (cached: 2^nf patterns)."""
+        """(Q, H, R, z tail, stance feet) of the per-axis filter for a contact pattern (cached:
+        2^nf patterns): Q of every axis; H (2, 2 nf, m) and R (2, 2 nf, 2 nf) of the x/y block
+        (the relative feet) and of the z block (the relative feet, then the stance foot heights),
+        padded with zero rows of unit noise; the heights of the stance feet."""
         key = tuple(contact > 0.5)
         got = self._patterns.get(key)
         if got is None:
-            cfg, n, nf = self.config, self._n, self._nf
+            cfg, m, nf = self.config, self._m, self._nf
             stance = np.array(key)
             Q = self._Qtrunk.copy()
-            idx = 6 + np.arange(3 * nf)
-            Q[idx, idx] += np.repeat(np.where(stance, self._q_stance, self._q_swing), 3)
-            H, Rm, z_tail = self._H, np.full(3 * nf, cfg.foot_kinematics_std ** 2), np.zeros(0)
+            Q[2:, 2:] += np.diag(np.where(stance, self._q_stance, self._q_swing))
+            H = np.zeros((2, 2 * nf, m))
+            H[:, :nf] = self._H
+            Rm = np.tile(np.eye(2 * nf), (2, 1, 1))
+            Rm[:, :nf, :nf] *= cfg.foot_kinematics_std ** 2
+            z_tail, st = np.zeros(0), np.zeros(0, int)
             if cfg.stance_height_std is not None and stance.any():
                 st = np.flatnonzero(stance)
-                Hh = np.zeros((len(st), n))
-                Hh[np.arange(len(st)), 8 + 3 * st] = 1.0
-                H = np.vstack([H, Hh])
+                H[1, nf + st, 2 + st] = 1.0
+                Rm[1, nf + st, nf + st] = cfg.stance_height_std ** 2
                 z_tail = np.full(len(st), cfg.ground_height + cfg.foot_radius)
-                Rm = np.concatenate([Rm, np.full(len(st), cfg.stance_height_std ** 2)])
-            got = self._patterns[key] = (H, z_tail, np.diag(Rm), Q)
+            got = self._patterns[key] = (Q, H, Rm, z_tail, st)
         return got
-
-    def _update(self, x, P, H, y, Rm):
-        PHt = P @ H.T
-        S = H @ PHt + (Rm if Rm.ndim == 2 else np.diag(Rm))
-        K = np.linalg.solve(S, PHt.T).T
-        x = x + K @ y
-        P = P - K @ S @ K.T
-        return x, 0.5 * (P + P.T)
 
     def _contact(self, context, s, x, r) -> np.ndarray:
         cfg = self.config
@@ -469,12 +502,12 @@ class LeggedKalmanFilter(LeafSystem):
         return np.where(prev > 0.5, clearance < cfg.contact_height + cfg.contact_hysteresis,
                         clearance < cfg.contact_height).astype(float)
 
-    def _write_output(self, s, quat, x, qj, vj, gyr):
+    def _write_output(self, s, quat, x, qj, vj, gyr, R=None):
         out = s[self._lay["out"]]  # a view
         out[self._qb[:4]] = quat
         out[self._qb[4:]] = x[0:3]
         out[self._qj] = qj
-        out[self._nq + self._vb[:3]] = _rotation(quat) @ gyr
+        out[self._nq + self._vb[:3]] = (_rotation(quat) if R is None else R) @ gyr
         out[self._nq + self._vb[3:]] = x[3:6]
         out[self._nq + self._vj] = vj
 
@@ -528,8 +561,19 @@ class LeggedKalmanFilter(LeafSystem):
 
 
 def Go1StateEstimator(plant, config: LeggedEstimatorConfig | None = None, *, initial_state=None) -> LeggedKalmanFilter:
-    """The :class:`LeggedKalmanFilter` of the Go1 (base ``trunk``, feet FL FR RL RR)."""
-    return LeggedKalmanFilter(plant, config, base_body="trunk", feet=GO1_FEET, initial_state=initial_state)
+    """The :class:`LeggedKalmanFilter` of the Go1 (base ``trunk``, feet FL FR RL RR), with the
+    closed-form leg kinematics (:class:`~cimpc_drake.robots.go1_legs.Go1LegKinematics`) when they
+    agree with the plant's to 1e-9 (else the plant's)."""
+    from cimpc_drake.robots.go1_legs import Go1LegKinematics
+
+    kin = None
+    if plant.HasBodyNamed("trunk") and all(plant.HasFrameNamed(f) for f in GO1_FEET):
+        qb, _, qj, _ = floating_base_indices(plant, plant.GetBodyByName("trunk"))
+        if len(qj) == 12:
+            fast = Go1LegKinematics()
+            kin = fast if fast.matches(PlantLegKinematics(plant, "trunk", GO1_FEET)) else None
+    return LeggedKalmanFilter(plant, config, base_body="trunk", feet=GO1_FEET, initial_state=initial_state,
+                              kinematics=kin)
 
 
 def AddGo1StateEstimator(builder, plant, sensors, config: LeggedEstimatorConfig | None = None, *,
