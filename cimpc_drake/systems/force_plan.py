@@ -164,12 +164,23 @@ def _stance(model, feet, q_next, normal_forces, force_threshold, gap_tolerance) 
     for c, f in enumerate(feet):
         st[:, f] |= loaded[:, c]
     if gap_tolerance is not None:
-        for k in range(H):
-            if np.isfinite(q_next[k]).all():
-                phi = model.evaluate(q_next[k]).phi
-                for c, f in enumerate(feet):
-                    st[k, f] |= bool(phi[c] <= gap_tolerance)
+        q_next = np.asarray(q_next, dtype=float)
+        ok = np.flatnonzero(np.isfinite(q_next).all(axis=1))
+        if len(ok):
+            near = _gaps(model, feet, q_next[ok]) <= gap_tolerance  # (k, nc)
+            for c, f in enumerate(feet):
+                st[ok, f] |= near[:, c]
     return st
+
+
+def _gaps(model, feet, q) -> np.ndarray:
+    """(K, nc) gaps φ of every contact at K point-foot configurations at once (as
+    ``model.evaluate(q_k).phi``: the surface's φ at the foot point minus the foot radius)."""
+    p = q[:, 6:18].reshape(-1, NFEET, 3)[:, feet]  # (K, nc, 3)
+    phi = np.empty(p.shape[:2])
+    for c, contact in enumerate(model.contacts):
+        phi[:, c] = model.terrain.surface(contact.surface).phi(p[:, c])
+    return phi - model.params.foot_radius
 
 
 def _check_thresholds(force_threshold, gap_tolerance):

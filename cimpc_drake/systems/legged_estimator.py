@@ -189,7 +189,7 @@ class LeggedEstimatorConfig:
 
 
 def _rotation(q) -> np.ndarray:
-    w, x, y, z = q
+    w, x, y, z = np.asarray(q, dtype=float).tolist()
     return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
                      [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
@@ -389,14 +389,19 @@ class LeggedKalmanFilter(LeafSystem):
             if good:
                 self._write_output(s, s[L["quat"]], s[L["x"]], qj, vj, gyr)
             return s
-        s[L["stamp"]] += cfg.period
+        i_stamp = L["stamp"].start
+        s[i_stamp] += cfg.period
         if s[L["status"].start] == EstimatorStatus.DIVERGED:
             return s
         if not good:
             return self._hold(s)
         dt = cfg.period
-        quat = _quat_mul(s[L["quat"]], np.array([1.0, 0.5 * dt * gyr[0], 0.5 * dt * gyr[1], 0.5 * dt * gyr[2]]))
-        quat /= math.sqrt(float(quat @ quat))
+        w, a, b, c = s[L["quat"]].tolist()  # q ⊗ (1, ½ dt ω), in Python floats
+        gx, gy, gz = (0.5 * dt * gyr).tolist()
+        qw, qx, qy, qz = (w - a * gx - b * gy - c * gz, w * gx + a + b * gz - c * gy,
+                          w * gy - a * gz + b + c * gx, w * gz + a * gy - b * gx + c)
+        nrm = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+        quat = np.array([qw * nrm, qx * nrm, qy * nrm, qz * nrm])
         R = _rotation(quat)
         Pth = s[L["Pth"].start] + (cfg.gyro_std * dt) ** 2
         X = s[L["x"]].reshape(m, 3).copy()  # rows: p, v, feet; columns: world x, y, z
@@ -420,7 +425,7 @@ class LeggedKalmanFilter(LeafSystem):
         # leg kinematics f_i − p = R fk_i(q) (+ stance foot heights on the ground, z)
         y = r - (X[2:] - X[0])  # (nf, 3) innovations of the relative foot positions
         y_tail = z_tail - X[2 + st_idx, 2]
-        if not (np.isfinite(y).all() and np.isfinite(y_tail).all()) or np.abs(y).max() > cfg.max_innovation:
+        if not np.abs(y).max() <= cfg.max_innovation:  # also NaN (a non-finite y_tail: caught below)
             return self._diverged(s)
         # one batched update of the two blocks (H, R padded to 2 nf rows: a zero row with R = 1
         # changes nothing); x and y share one gain (the same H, R and covariance)
@@ -455,7 +460,7 @@ class LeggedKalmanFilter(LeafSystem):
                     quat /= np.linalg.norm(quat)
                     Pth = (1.0 - K) * Pth
                     R = None  # the attitude moved: the output's rotation is recomputed
-        if (not (np.isfinite(x).all() and np.isfinite(P).all())
+        if (not math.isfinite(float(x.sum() + P.sum()))  # inf − inf is NaN
                 or max(P[0, 0, 0], P[1, 0, 0]) > cfg.max_position_std ** 2):
             return self._diverged(s)
         s[L["quat"]], s[L["x"]], s[L["P"]], s[L["Pth"]] = quat, x, P.ravel(), Pth
@@ -503,13 +508,17 @@ class LeggedKalmanFilter(LeafSystem):
                         clearance < cfg.contact_height).astype(float)
 
     def _write_output(self, s, quat, x, qj, vj, gyr, R=None):
-        out = s[self._lay["out"]]  # a view
-        out[self._qb[:4]] = quat
-        out[self._qb[4:]] = x[0:3]
-        out[self._qj] = qj
-        out[self._nq + self._vb[:3]] = (_rotation(quat) if R is None else R) @ gyr
-        out[self._nq + self._vb[3:]] = x[3:6]
-        out[self._nq + self._vj] = vj
+        if not hasattr(self, "_o_idx"):  # indices into s of the output's parts
+            o = self._lay["out"].start
+            self._o_idx = (o + self._qb[:4], o + self._qb[4:], o + self._qj, o + self._nq + self._vb[:3],
+                           o + self._nq + self._vb[3:], o + self._nq + self._vj)
+        i_quat, i_p, i_qj, i_w, i_v, i_vj = self._o_idx
+        s[i_quat] = quat
+        s[i_p] = x[0:3]
+        s[i_qj] = qj
+        s[i_w] = (_rotation(quat) if R is None else R) @ gyr
+        s[i_v] = x[3:6]
+        s[i_vj] = vj
 
     def _push_history(self, s, quat, x):
         h = s[self._lay["hist"]].reshape(self._nhist, 8)
