@@ -135,14 +135,30 @@ def point_foot_state(x_full, com_offset=None) -> np.ndarray:
     out[0:3] = pt + rc
     th = euler_angles(R)
     out[3:6] = th
-    out[18:21] = vt + np.cross(w, rc)
-    E = euler_rate_matrix(th)
-    out[21:24] = np.linalg.solve(E, w) if abs(math.cos(th[1])) > 1e-9 else np.nan
+    out[18:21] = vt + _cross(w, rc)
+    out[21:24] = _euler_rates(th, w) if abs(math.cos(th[1])) > 1e-9 else np.nan
     f, df = _legs(q[7:19], v[6:18])  # trunk-frame foot centres and their rates, (4, 3)
     rf = f @ R.T
     out[6:18] = (pt + rf).ravel()
-    out[24:36] = (vt + np.cross(w, rf) + df @ R.T).ravel()
+    out[24:36] = (vt + _cross(w, rf) + df @ R.T).ravel()
     return out
+
+
+def _cross(w, r) -> np.ndarray:
+    """w × r for one 3-vector w and r (3,) or (k, 3) (np.cross's per-call overhead is ~10x this)."""
+    wx, wy, wz = np.asarray(w, dtype=float).tolist()
+    r = np.asarray(r, dtype=float)
+    x, y, z = r[..., 0], r[..., 1], r[..., 2]
+    return np.stack([wy * z - wz * y, wz * x - wx * z, wx * y - wy * x], axis=-1)
+
+
+def _euler_rates(theta, w) -> np.ndarray:
+    """θ̇ = E(θ)⁻¹ ω_W for :func:`euler_rate_matrix` (closed form; cos(pitch) ≠ 0)."""
+    ca, sa = math.cos(theta[0]), math.sin(theta[0])
+    cb, sb = math.cos(theta[1]), math.sin(theta[1])
+    wx, wy, wz = np.asarray(w, dtype=float).tolist()
+    roll = (ca * wx + sa * wy) / cb
+    return np.array([wz + sb * roll, ca * wy - sa * wx, roll])
 
 
 def _legs(joints, rates) -> tuple[np.ndarray, np.ndarray]:

@@ -562,7 +562,7 @@ class Go1ForceController(LeafSystem):
         lim = self.effort_limits
         saturated = int(np.count_nonzero(np.abs(tau) > lim))
         out = np.empty(self._sl_status.stop)
-        out[self._slots] = np.clip(tau, -lim, lim)
+        out[self._slots] = np.minimum(np.maximum(tau, -lim), lim)  # np.clip, without its per-call overhead
         out[self._sl_lam] = lam
         out[self._sl_status] = (NORMAL if reason == Reason.OK else SAFE, int(reason), age if math.isfinite(age) else -1.0,
                                 saturated, stance_legs, 1e3 * (_time.thread_time() - c0))

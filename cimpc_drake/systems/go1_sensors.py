@@ -351,13 +351,16 @@ class Go1Sensors(LeafSystem):
         buf[slot] = np.concatenate([[t], quat, pos])
 
     def _deliver(self, x, t):
-        buf = x[self._i_buf:self._i_del].reshape(self._ncap, MOCAP_SIZE)
+        stamps = x[self._i_buf:self._i_del:MOCAP_SIZE].tolist()  # capture times of the frames in flight (−1: free)
         # a frame delivered in this update is first seen by the sample of the next tick
-        due = np.flatnonzero((buf[:, 0] >= 0) & (buf[:, 0] + self.config.mocap_latency <= t + self.config.period + 1e-9))
-        if len(due):
-            newest = due[np.argmax(buf[due, 0])]
-            x[self._i_del:] = buf[newest]
-            buf[due, 0] = -1.0
+        lat, now = self.config.mocap_latency, t + self.config.period + 1e-9
+        due = [k for k, tc in enumerate(stamps) if tc >= 0 and tc + lat <= now]
+        if due:
+            newest = max(due, key=stamps.__getitem__)
+            i = self._i_buf + MOCAP_SIZE * newest
+            x[self._i_del:] = x[i:i + MOCAP_SIZE]
+            for k in due:
+                x[self._i_buf + MOCAP_SIZE * k] = -1.0
 
 
 def AddGo1Sensors(builder, plant, config: Go1SensorConfig | None = None, *, base_body: str = "trunk",
