@@ -12,7 +12,12 @@ and the Simulator itself, all C++ — is reported as ``plant_and_drake``.
      (sim / thread CPU), "per_sim_second_ms": {"<system>": CPU ms per simulated second, ...,
      "plant_and_drake"}, "share": {...}}
 
-    python benchmarks/go1_diagram.py --json go1_diagram.json [--duration 4] [--estimator off]
+With ``--plant-floor`` it also times the plant by itself (the same MultibodyPlant, Drake's IMU
+systems and eight 5 ms loggers, the Go1 held in its stand by Drake's C++ PidController: no
+Python system at all), ``plant_floor_ms_per_sim_s``: the part of the diagram's cost no
+Python speed-up removes.
+
+    python benchmarks/go1_diagram.py --json go1_diagram.json [--duration 4] [--estimator off] [--plant-floor]
 """
 
 from __future__ import annotations
@@ -71,12 +76,59 @@ def instrument() -> list[str]:
     return list(classes)
 
 
+def plant_floor(duration: float) -> float:
+    """Thread CPU ms per simulated second of the Go1 plant with no Python system (module docstring)."""
+    import numpy as np
+    from pydrake.math import RigidTransform
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.controllers import PidController
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource, MatrixGain, VectorLogSink
+    from pydrake.systems.sensors import Accelerometer, Gyroscope
+
+    from cimpc_drake.contact.plant import add_robot_plant
+    from cimpc_drake.diagrams.go1 import DRAKE_TIME_STEP, LOG_PERIOD
+    from cimpc_drake.robots import go1
+
+    b = DiagramBuilder()
+    plant, _, mi = add_robot_plant(b, go1.SPEC, time_step=DRAKE_TIME_STEP, discrete_contact_approximation="sap")
+    nq, nx = plant.num_positions(), plant.num_multibody_states()
+    pid = b.AddSystem(PidController(60.0 * np.ones(12), np.zeros(12), 2.0 * np.ones(12)))
+    S = np.zeros((24, nx))
+    S[:12, nq - 12:nq] = np.eye(12)
+    S[12:, nx - 12:] = np.eye(12)
+    sel = b.AddSystem(MatrixGain(S))
+    b.Connect(plant.get_state_output_port(), sel.get_input_port())
+    b.Connect(sel.get_output_port(), pid.get_input_port_estimated_state())
+    des = b.AddSystem(ConstantVectorSource(np.concatenate([go1.STAND_JOINTS, np.zeros(12)])))
+    b.Connect(des.get_output_port(), pid.get_input_port_desired_state())
+    b.Connect(pid.get_output_port_control(), plant.get_actuation_input_port(mi))
+    body = plant.GetBodyByName("trunk")
+    acc = b.AddSystem(Accelerometer(body, RigidTransform(), plant.gravity_field().gravity_vector()))
+    gyr = b.AddSystem(Gyroscope(body, RigidTransform()))
+    for sensor in (acc, gyr):
+        b.Connect(plant.get_body_poses_output_port(), sensor.get_body_poses_input_port())
+        b.Connect(plant.get_body_spatial_velocities_output_port(), sensor.get_body_velocities_input_port())
+    b.Connect(plant.get_body_spatial_accelerations_output_port(), acc.get_body_accelerations_input_port())
+    for port in [acc.get_measurement_output_port(), gyr.get_measurement_output_port()] + \
+            [plant.get_state_output_port()] * 6:
+        log = b.AddSystem(VectorLogSink(port.size(), LOG_PERIOD))
+        b.Connect(port, log.get_input_port())
+    sim = Simulator(b.Build())
+    plant.SetPositions(plant.GetMyMutableContextFromRoot(sim.get_mutable_context()), mi, go1.stand_configuration())
+    sim.Initialize()
+    c0 = time.thread_time()
+    sim.AdvanceTo(duration)
+    return 1e3 * (time.thread_time() - c0) / duration
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--json", metavar="PATH")
     ap.add_argument("--duration", type=float, default=4.0, help="simulated seconds")
     ap.add_argument("--estimator", choices=("on", "off"), default="on")
     ap.add_argument("--latency", default="off", help="off, measured or a delay in seconds")
+    ap.add_argument("--plant-floor", action="store_true", help="also time the plant alone (no Python systems)")
     args = ap.parse_args(argv)
     if not args.duration > 0:
         ap.error("--duration must be positive")
@@ -96,6 +148,10 @@ def main(argv=None) -> int:
            "real_time_factor": args.duration / res.wall_time_s, "cpu_real_time_factor": args.duration / cpu,
            "estimator": args.estimator, "latency": args.latency, "scenario_success": bool(res.success),
            "per_sim_second_ms": per, "share": {k: v / (1e3 * cpu / args.duration) for k, v in per.items()}}
+    if args.plant_floor:
+        out["plant_floor_ms_per_sim_s"] = plant_floor(args.duration)
+        print(f"plant alone (stand, C++ PD, no Python systems): {out['plant_floor_ms_per_sim_s']:.0f} CPU ms per "
+              "simulated s")
     print(f"RTF {out['real_time_factor']:.3f} (wall), {out['cpu_real_time_factor']:.3f} (thread CPU); "
           "CPU ms per simulated s: " + ", ".join(f"{k} {v:.0f}" for k, v in sorted(per.items(), key=lambda kv: -kv[1])))
     if args.json:

@@ -13,7 +13,7 @@ filter on the translational states):
   through a multiplicative error-state Kalman filter on the 3-vector attitude error
   (isotropic covariance; process noise from the gyro noise, measurement noise from the
   mocap). Chosen over a full attitude EKF because it keeps the translational filter
-  linear with a constant measurement matrix (one 12×12 solve per tick in numpy), and
+  linear with a constant measurement matrix (small per-axis solves per tick), and
   because with a gyro of 0.005 rad/s white noise the uncorrected attitude drifts only
   ~1e-3 rad in 20 s — the mocap correction matters only for yaw over long runs. Without
   mocap the attitude is gyro integration alone (no gravity-direction correction).
@@ -28,6 +28,14 @@ filter on the translational states):
   of the encoders, f_i − p = R fk_i(q_enc) (all feet; the swing ones follow it); for
   stance feet the height of a foot centre on the flat ground (``stance_height_std``,
   optional); the mocap position when a frame arrives.
+  Every noise is isotropic and each measurement row involves one world axis, so the 18×18
+  covariance is block diagonal by axis (exactly, from the diagonal initial covariance on),
+  with equal x and y blocks: the filter keeps two 6×6 blocks (x/y, z), one gain for the x
+  and y axes, and updates both blocks in one batched solve (the same estimates as the
+  full filter, to rounding: measured 5e-15 over a 1.5 s fall and stand).
+* **Leg kinematics**: the plant's (a private Context) or a closed form handed in as
+  ``kinematics`` (the Go1's, :mod:`cimpc_drake.robots.go1_legs`, checked against the plant
+  to 1e-9 when :func:`Go1StateEstimator` builds the filter).
 * **Motion capture latency**: a frame carries its capture time; its innovation is taken
   against the estimate of that time (a history of the last ``mocap_max_delay`` s) and the
   correction applied to the present state with the present gain (the dynamics are
