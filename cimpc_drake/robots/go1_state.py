@@ -47,6 +47,7 @@ def _leg_constants():
 
 
 _HIPS, _LY = _leg_constants()
+_HIPS_L, _LY_L = _HIPS.tolist(), _LY.tolist()
 
 
 def _com_offset(com_offset) -> np.ndarray:
@@ -62,7 +63,9 @@ def _com_offset(com_offset) -> np.ndarray:
 
 def quaternion_rotation(wxyz) -> np.ndarray:
     """Rotation matrix of a quaternion (w, x, y, z), normalised first (as the plant does)."""
-    w, x, y, z = np.asarray(wxyz, dtype=float) / np.linalg.norm(wxyz)
+    w, x, y, z = np.asarray(wxyz, dtype=float).tolist()  # Python floats: cheaper than numpy scalars
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    w, x, y, z = w / n, x / n, y / n, z / n
     return np.array([
         [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
         [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
@@ -162,23 +165,29 @@ def _euler_rates(theta, w) -> np.ndarray:
 
 
 def _legs(joints, rates) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`leg_fk` and :func:`leg_jacobian` · rates of the four legs at once, (4, 3) each."""
+    """:func:`leg_fk` and :func:`leg_jacobian` · rates of the four legs at once, (4, 3) each
+    (scalar maths: for four legs cheaper than numpy's per-call overhead)."""
     from cimpc_drake.robots import go1
 
-    a = np.asarray(joints, dtype=float).reshape(4, 3)
-    d = np.asarray(rates, dtype=float).reshape(4, 3)
+    a = np.asarray(joints, dtype=float).reshape(12).tolist()
+    d = np.asarray(rates, dtype=float).reshape(12).tolist()
     L1, L2 = go1.THIGH_LENGTH, go1.CALF_LENGTH
-    q1, q2, q23 = a[:, 0], a[:, 1], a[:, 1] + a[:, 2]
-    s2, c2, s23, c23 = np.sin(q2), np.cos(q2), np.sin(q23), np.cos(q23)
-    xp = -L1 * s2 - L2 * s23
-    zp = -L1 * c2 - L2 * c23
-    c, s = np.cos(q1), np.sin(q1)
-    f = _HIPS + np.column_stack([xp, _LY * c - zp * s, _LY * s + zp * c])
-    # the leg Jacobian's rows (leg_jacobian): x' rate and the hip-frame rotation by q1
-    dxp = zp * d[:, 1] - L2 * c23 * d[:, 2]
-    dzp = -xp * d[:, 1] + L2 * s23 * d[:, 2]
-    df = np.column_stack([dxp, (-_LY * s - zp * c) * d[:, 0] - s * dzp, (_LY * c - zp * s) * d[:, 0] + c * dzp])
-    return f, df
+    f, df = [], []
+    for k in range(4):
+        q1, q2, q3 = a[3 * k:3 * k + 3]
+        d1, d2, d3 = d[3 * k:3 * k + 3]
+        s2, c2, s23, c23 = math.sin(q2), math.cos(q2), math.sin(q2 + q3), math.cos(q2 + q3)
+        c, s = math.cos(q1), math.sin(q1)
+        xp = -L1 * s2 - L2 * s23
+        zp = -L1 * c2 - L2 * c23
+        ly = _LY_L[k]
+        hx, hy, hz = _HIPS_L[k]
+        f.append((hx + xp, hy + ly * c - zp * s, hz + ly * s + zp * c))
+        # the leg Jacobian's rows (leg_jacobian): x' rate and the hip-frame rotation by q1
+        dxp = zp * d2 - L2 * c23 * d3
+        dzp = -xp * d2 + L2 * s23 * d3
+        df.append((dxp, (-ly * s - zp * c) * d1 - s * dzp, (ly * c - zp * s) * d1 + c * dzp))
+    return np.array(f), np.array(df)
 
 
 def full_state(x_pf, com_offset=None) -> tuple[np.ndarray, bool]:
