@@ -473,13 +473,14 @@ class Go1ForceController(LeafSystem):
     def _cone(self, lam: np.ndarray) -> np.ndarray:
         """(4, 3) forces projected into the friction cone (pushing, |λ_xy| ≤ μ λ_z), by scaling the
         tangential part (a force that pulls becomes zero)."""
-        lz = np.maximum(lam[:, 2], 0.0)
-        t = np.hypot(lam[:, 0], lam[:, 1])
-        cap = self.config.friction * lz
-        scale = np.where(t > cap, cap / np.maximum(t, 1e-300), 1.0)
-        out = lam * scale[:, None]
-        out[:, 2] = lz
-        return out
+        mu, rows = self.config.friction, []
+        for lx, ly, lz in lam.tolist():  # four legs: Python floats beat numpy's per-call overhead
+            lz = max(lz, 0.0)  # NaN stays NaN, as np.maximum
+            t = math.hypot(lx, ly)
+            cap = mu * lz
+            sc = cap / max(t, 1e-300) if t > cap else 1.0
+            rows.append((lx * sc, ly * sc, lz))
+        return np.array(rows)
 
     def _normal(self, x, active: _Active, t: float):
         """Torques (leg order), commanded ground forces (12), stance legs (vectorised over the legs)."""
