@@ -18,6 +18,24 @@ Python system at all), ``plant_floor_ms_per_sim_s``: the part of the diagram's c
 Python speed-up removes.
 
     python benchmarks/go1_diagram.py --json go1_diagram.json [--duration 4] [--estimator off] [--plant-floor]
+
+Measured (issue 13, s3 w13b; the shared 2-core machine under load ~11, so absolute figures are
+~3x a quiet machine's: main and the branch run interleaved, 6 runs each of 2-3 s, medians;
+ratio = median of the paired ratios), CPU ms per simulated second:
+
+    system                  main  branch  ratio
+    total (thread CPU)      1954    1550   0.79   (RTF thread CPU 0.51 -> 0.65, wall 0.15 -> 0.19)
+    plant_and_drake          574     505   0.87
+    estimator                468     330   0.70
+    force_controller         286     268   0.92
+    sensors                  212     139   0.65
+    cimpc_controller         208     200   0.96
+    state_maps                78      44   0.57
+    plan_conversion           77      15   0.19
+
+The plant alone (``--plant-floor``, standing): 176 ms per simulated second; in the trot the
+plant step (SAP, contact, dynamics) is ~24 % of the whole diagram's samples (py-spy --native),
+~370 ms, and the rest of the C++ (framework, events, copies) ~9 %, ~140 ms.
 """
 
 from __future__ import annotations

@@ -423,7 +423,10 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
             from cimpc_drake.systems.legged_estimator import AddGo1StateEstimator
 
             sensors = AddGo1Sensors(b, mbp, sensor_config)
-            est = AddGo1StateEstimator(b, mbp, sensors, estimator_config, initial_state=x_full0)
+            from cimpc_drake.robots.go1_legs import Go1LegKinematics  # closed-form legs: no plant round trip
+
+            est = AddGo1StateEstimator(b, mbp, sensors, estimator_config, initial_state=x_full0,
+                                       kinematics=Go1LegKinematics())
             state_full = est.estimated_state_port
             emap = AddGo1StateMap(b, name="go1_state_map", com_offset=com)
             b.Connect(state_full, emap.GetInputPort("plant_state"))

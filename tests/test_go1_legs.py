@@ -50,14 +50,29 @@ def test_feet_jacobians_and_spin_match_the_plant(plant):
             np.testing.assert_allclose(W[k], R.T @ w_foot, rtol=0, atol=1e-9)
 
 
-def test_the_estimator_uses_the_closed_form_on_the_go1(plant):
-    est = Go1StateEstimator(plant)
+def test_the_estimator_takes_the_closed_form_and_checks_it(plant):
+    est = Go1StateEstimator(plant, kinematics=Go1LegKinematics())
     assert isinstance(est.kinematics, Go1LegKinematics)
+    assert isinstance(Go1StateEstimator(plant).kinematics, PlantLegKinematics)
     ref = PlantLegKinematics(plant, "trunk", GO1_FEET)
     for qj, vj, w_b, _ in _states(4, seed=3):
         np.testing.assert_allclose(est.kinematics.foot_offsets(qj), ref.foot_offsets(qj), rtol=0, atol=1e-9)
         np.testing.assert_allclose(est.kinematics.foot_spin(qj, vj, w_b), ref.foot_spin(qj, vj, w_b), rtol=0,
                                    atol=1e-9)
+
+    class Longer(Go1LegKinematics):
+        def foot_offsets(self, joints):
+            return super().foot_offsets(joints) * 1.001
+
+    with pytest.raises(ValueError, match="kinematics"):
+        Go1StateEstimator(plant, kinematics=Longer())
+
+
+def test_the_go1_diagram_uses_the_closed_form():
+    from cimpc_drake.diagrams.go1 import build_go1
+
+    sc = build_go1(motion="go1_stand", name="go1-stand", plant="drake")
+    assert isinstance(sc.extra["estimator_system"].kinematics, Go1LegKinematics)
 
 
 def test_a_different_leg_is_detected():

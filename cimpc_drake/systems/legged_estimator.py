@@ -34,8 +34,8 @@ filter on the translational states):
   and y axes, and updates both blocks in one batched solve (the same estimates as the
   full filter, to rounding: measured 5e-15 over a 1.5 s fall and stand).
 * **Leg kinematics**: the plant's (a private Context) or a closed form handed in as
-  ``kinematics`` (the Go1's, :mod:`cimpc_drake.robots.go1_legs`, checked against the plant
-  to 1e-9 when :func:`Go1StateEstimator` builds the filter).
+  ``kinematics`` (the Go1's, :mod:`cimpc_drake.robots.go1_legs`, as the Go1 diagram does),
+  checked against the plant's to 1e-9 when the filter is built.
 * **Motion capture latency**: a frame carries its capture time; its innovation is taken
   against the estimate of that time (a history of the last ``mocap_max_delay`` s) and the
   correction applied to the present state with the present gain (the dynamics are
@@ -245,6 +245,26 @@ class PlantLegKinematics:
                          for f in self._feet])
 
 
+def _check_kinematics(kin, reference, plant, qj, *, samples: int = 8, tol: float = 1e-9) -> None:
+    """ValueError naming ``kinematics`` unless ``kin`` agrees with ``reference`` (the plant's) to
+    ``tol`` (m, rad/s) at ``samples`` random joint states within the plant's position limits."""
+    lo = np.asarray(plant.GetPositionLowerLimits())[qj]
+    hi = np.asarray(plant.GetPositionUpperLimits())[qj]
+    lo, hi = np.where(np.isfinite(lo), lo, -math.pi), np.where(np.isfinite(hi), hi, math.pi)
+    rng = np.random.default_rng(0)
+    for _ in range(samples):
+        q = rng.uniform(lo, hi)
+        v = rng.uniform(-10.0, 10.0, len(qj))
+        w = rng.uniform(-3.0, 3.0, 3)
+        try:
+            err = max(float(np.max(np.abs(np.asarray(kin.foot_offsets(q)) - reference.foot_offsets(q)))),
+                      float(np.max(np.abs(np.asarray(kin.foot_spin(q, v, w)) - reference.foot_spin(q, v, w)))))
+        except (ValueError, IndexError, TypeError) as exc:
+            raise ValueError(f"kinematics: does not evaluate on this plant's joints ({exc})") from None
+        if not err <= tol:
+            raise ValueError(f"kinematics: disagrees with the plant's leg kinematics by {err:.3g} (tolerance {tol:g})")
+
+
 class LeggedKalmanFilter(LeafSystem):
     """The estimator (see the module docstring).
 
@@ -262,7 +282,8 @@ class LeggedKalmanFilter(LeafSystem):
         feet: frames of the foot centres.
         initial_state: the plant state of the initial estimate (None: the plant's default).
         kinematics: the feet relative to the base, an object with ``foot_offsets(qj)`` and
-            ``foot_spin(qj, vj, w_b)`` (base frame, see :class:`PlantLegKinematics`); None:
+            ``foot_spin(qj, vj, w_b)`` (base frame, see :class:`PlantLegKinematics`), e.g. a
+            closed form (checked against the plant's to 1e-9 here: ValueError otherwise); None:
             the plant's.
     """
 
@@ -287,11 +308,14 @@ class LeggedKalmanFilter(LeafSystem):
         self._qb, self._vb, self._qj, self._vj = floating_base_indices(plant, plant.GetBodyByName(base_body))
         self._nq, self._nv = plant.num_positions(), plant.num_velocities()
         self._nj, self._nf = len(self._qj), len(feet)
-        self._kinematics = PlantLegKinematics(plant, base_body, feet) if kinematics is None else kinematics
-        for name in ("foot_offsets", "foot_spin"):
-            if not callable(getattr(self._kinematics, name, None)):
-                raise TypeError(f"kinematics must have foot_offsets(qj) and foot_spin(qj, vj, w_b) methods, "
-                                f"got {type(self._kinematics).__name__}")
+        self._kinematics = PlantLegKinematics(plant, base_body, feet)
+        if kinematics is not None:
+            for name in ("foot_offsets", "foot_spin"):
+                if not callable(getattr(kinematics, name, None)):
+                    raise TypeError(f"kinematics must have foot_offsets(qj) and foot_spin(qj, vj, w_b) methods, "
+                                    f"got {type(kinematics).__name__}")
+            _check_kinematics(kinematics, self._kinematics, plant, self._qj)
+            self._kinematics = kinematics
         self._gravity = np.array(plant.gravity_field().gravity_vector())
         self._patterns = {}  # contact pattern -> (H, z tail, R diagonal, Q) of the tick
         self._base = plant.GetBodyByName(base_body).body_frame()
@@ -577,28 +601,22 @@ class LeggedKalmanFilter(LeafSystem):
         state.get_mutable_discrete_state(self._state).SetFromVector(s)
 
 
-def Go1StateEstimator(plant, config: LeggedEstimatorConfig | None = None, *, initial_state=None) -> LeggedKalmanFilter:
-    """The :class:`LeggedKalmanFilter` of the Go1 (base ``trunk``, feet FL FR RL RR), with the
-    closed-form leg kinematics (:class:`~cimpc_drake.robots.go1_legs.Go1LegKinematics`) when they
-    agree with the plant's to 1e-9 (else the plant's)."""
-    from cimpc_drake.robots.go1_legs import Go1LegKinematics
-
-    kin = None
-    if plant.HasBodyNamed("trunk") and all(plant.HasFrameNamed(f) for f in GO1_FEET):
-        qb, _, qj, _ = floating_base_indices(plant, plant.GetBodyByName("trunk"))
-        if len(qj) == 12:
-            fast = Go1LegKinematics()
-            kin = fast if fast.matches(PlantLegKinematics(plant, "trunk", GO1_FEET)) else None
+def Go1StateEstimator(plant, config: LeggedEstimatorConfig | None = None, *, initial_state=None,
+                      kinematics=None) -> LeggedKalmanFilter:
+    """The :class:`LeggedKalmanFilter` of the Go1 (base ``trunk``, feet FL FR RL RR); ``kinematics``:
+    e.g. the closed form :class:`~cimpc_drake.robots.go1_legs.Go1LegKinematics` (None: the plant's)."""
     return LeggedKalmanFilter(plant, config, base_body="trunk", feet=GO1_FEET, initial_state=initial_state,
-                              kinematics=kin)
+                              kinematics=kinematics)
 
 
 def AddGo1StateEstimator(builder, plant, sensors, config: LeggedEstimatorConfig | None = None, *,
-                         initial_state=None, contact_port=None, name: str = "go1_estimator") -> LeggedKalmanFilter:
+                         initial_state=None, contact_port=None, name: str = "go1_estimator",
+                         kinematics=None) -> LeggedKalmanFilter:
     """Add a :func:`Go1StateEstimator` to ``builder`` fed by ``sensors`` (a
     :class:`~.go1_sensors.Go1Sensors`); ``contact_port``: an output port of 4 contact
-    flags (the plan's schedule), None: contact is estimated."""
-    est = Go1StateEstimator(plant, config, initial_state=initial_state)
+    flags (the plan's schedule), None: contact is estimated; ``kinematics``: see
+    :class:`LeggedKalmanFilter` (None: the plant's)."""
+    est = Go1StateEstimator(plant, config, initial_state=initial_state, kinematics=kinematics)
     scfg = getattr(sensors, "config", None)
     if scfg is not None and scfg.mocap and est.config.use_mocap and scfg.mocap_latency > est.config.mocap_max_delay:
         raise ValueError(f"mocap_max_delay ({est.config.mocap_max_delay:g} s) must cover the sensors' mocap_latency "
