@@ -510,13 +510,14 @@ class Go1ForceController(LeafSystem):
     def _cone(self, lam: np.ndarray) -> np.ndarray:
         """(4, 3) forces projected into the friction cone (pushing, |λ_xy| ≤ μ λ_z), by scaling the
         tangential part (a force that pulls becomes zero)."""
-        lz = np.maximum(lam[:, 2], 0.0)
-        t = np.hypot(lam[:, 0], lam[:, 1])
-        cap = self.config.friction * lz
-        scale = np.where(t > cap, cap / np.maximum(t, 1e-300), 1.0)
-        out = lam * scale[:, None]
-        out[:, 2] = lz
-        return out
+        mu, rows = self.config.friction, []
+        for lx, ly, lz in lam.tolist():  # four legs: Python floats beat numpy's per-call overhead
+            lz = max(lz, 0.0)  # NaN stays NaN, as np.maximum
+            t = math.hypot(lx, ly)
+            cap = mu * lz
+            sc = cap / max(t, 1e-300) if t > cap else 1.0
+            rows.append((lx * sc, ly * sc, lz))
+        return np.array(rows)
 
     def _cone_about(self, lam: np.ndarray, normals: np.ndarray) -> np.ndarray:
         """(4, 3) forces projected into the friction cone about each foot's surface normal n_i
@@ -656,7 +657,7 @@ class Go1ForceController(LeafSystem):
         lim = self.effort_limits
         saturated = int(np.count_nonzero(np.abs(tau) > lim))
         out = np.empty(self._sl_status.stop)
-        out[self._slots] = np.clip(tau, -lim, lim)
+        out[self._slots] = np.minimum(np.maximum(tau, -lim), lim)  # np.clip, without its per-call overhead
         out[self._sl_lam] = lam
         out[self._sl_status] = (NORMAL if reason == Reason.OK else SAFE, int(reason), age if math.isfinite(age) else -1.0,
                                 saturated, stance_legs, 1e3 * (_time.thread_time() - c0))
