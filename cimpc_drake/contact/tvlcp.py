@@ -150,6 +150,8 @@ class TimeVaryingLcp:
         self._window_idx = None
         self._knots_key = None  # the last evaluation's knots and their (index, periods, shift)
         self._knots_val = None
+        self._neg_data = None  # (Df, −Df, −Dh) of the last window_jacobians window
+        self._horizons: dict = {}  # (first wrapped knot, H) -> knots' data (see horizon)
 
     def knot_index(self, knots) -> tuple[np.ndarray, np.ndarray]:
         """(knot in [0, T), number of whole periods) for absolute knot indices."""
@@ -199,6 +201,59 @@ class TimeVaryingLcp:
             return win
         return (self.lcp.take(idx), self.f0[idx], self.Df[idx], self.h0[idx], self.Dh[idx])
 
+    def _knot_data(self, knots) -> tuple:
+        """(wrapped index, periods, shift (H, nq) or None, shift of θ or None) of ``knots``,
+        cached: every evaluation of one horizon has the same knots."""
+        knots = np.asarray(knots)
+        kkey = (knots.dtype.str, knots.tobytes())
+        if kkey != self._knots_key:
+            idx, periods = self.knot_index(knots)
+            shift0 = shift_theta = None
+            if self.stride is not None and np.any(periods):
+                shift0 = periods[:, None] * self.stride[None, :]
+                shift_theta = np.concatenate([shift0, shift0, np.zeros((shift0.shape[0], self.nu))], axis=1)
+            self._knots_key, self._knots_val = kkey, (idx, periods, shift0, shift_theta)
+        return self._knots_val
+
+    def window(self, knots) -> tuple:
+        """(idx, shift, lcp, f0, Df, h0, Dh) of the absolute ``knots``: the wrapped knot
+        indices, the configuration shift of their whole periods (H, nq) or None, and their
+        factored LCPs with the data f = f0 + Df θ, h = h0 + Dh θ (eq. 20), shared by every
+        evaluation of one horizon (the compiled Gauss-Newton trial points read them in place)."""
+        idx, _, shift0, _ = self._knot_data(knots)
+        return (idx, shift0) + self._sub(idx)
+
+    def horizon(self, t0: int, H: int) -> tuple:
+        """:meth:`window` of the H consecutive knots from absolute knot ``t0`` (a horizon): the
+        knots' data cached by their first wrapped knot, the shift from the whole periods."""
+        T = self.T
+        t0 = int(t0)
+        s, p0 = (t0 % T, t0 // T) if self.stride is not None else (min(t0, T - 1), 0)
+        base = self._horizons.get((s, H))
+        if base is None or t0 < 0:
+            if t0 < 0:
+                raise ValueError("knots must be non-negative")
+            # the knots from s have the wrapped indices of those from t0, in period 0
+            idx, periods, _, _ = self._knot_data(s + np.arange(H))
+            base = self._horizons[(s, H)] = (idx, periods, bool(np.any(periods)), self._sub(idx))
+        idx, periods, wraps, data = base
+        shift = None
+        if self.stride is not None and (p0 or wraps):
+            shift = (p0 + periods)[:, None] * self.stride[None, :]
+        return (idx, shift) + data
+
+    def window_jacobians(self, window: tuple, W: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """∂q⁺/∂q_{t−1}, ∂q⁺/∂q_t, ∂q⁺/∂u_t (eqs. 15-17, 19) at the LCP solutions W (H, N) of
+        the knots of :meth:`window` (the caller's units, before the periodic shift is added
+        back), from the compiled kernel; what :meth:`differentiate` does for a HorizonStep."""
+        _, _, lcp, _, Df, _, Dh = window
+        neg = self._neg_data
+        if neg is None or neg[0] is not Df:
+            neg = self._neg_data = (Df, -Df, -Dh)
+        dx, _ = lcp.newton_solve_at(W, neg[1], neg[2])
+        nq = self.nq
+        return dx[:, :nq, :nq], dx[:, :nq, nq : 2 * nq], dx[:, :nq, 2 * nq :]
+
     def evaluate(self, knots, q_prev, q, u, *, offsets=None, options: LcpSolverOptions | None = None,
                  warm_start=None, derivatives: bool = True, timing: dict | None = None) -> HorizonStep:
         """LCP_t for each knot in ``knots`` (H,), in one batched solve (eq. 21).
@@ -214,17 +269,7 @@ class TimeVaryingLcp:
             timing: optional dict; seconds of the batched LCP solve and of the implicit
                 derivatives are added to its ``"lcp_solve"`` and ``"derivatives"`` entries.
         """
-        knots = np.asarray(knots)
-        kkey = (knots.dtype.str, knots.tobytes())
-        if kkey == self._knots_key:  # every evaluation of one horizon has the same knots
-            idx, periods, shift0, shift_theta = self._knots_val
-        else:
-            idx, periods = self.knot_index(knots)
-            shift0 = shift_theta = None
-            if self.stride is not None and np.any(periods):
-                shift0 = periods[:, None] * self.stride[None, :]
-                shift_theta = np.concatenate([shift0, shift0, np.zeros((shift0.shape[0], self.nu))], axis=1)
-            self._knots_key, self._knots_val = kkey, (idx, periods, shift0, shift_theta)
+        idx, periods, shift0, shift_theta = self._knot_data(knots)
         Hn = idx.shape[0]
         nq, nu = self.nq, self.nu
         q_prev, q, u = _float_array("q_prev", q_prev), _float_array("q", q), _float_array("u", u)

@@ -29,6 +29,7 @@
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 /* a corrector step shorter than this is retried without the second-order term */
 #define CORRECTOR_MIN_STEP 0.1
@@ -841,6 +842,231 @@ static int ipm_solve(int B, int n, int m, int structured, const double *A, const
     return 0;
 }
 
+/* ---------------------------------------------------------------- Gauss-Newton trial points
+ * The tracking optimiser's evaluation of trial points (planning/tracking.py, paper eqs. 21, 32,
+ * 33) and its backtracking line search on the exact-penalty merit J + mu |k|_1, in one call:
+ * for alpha = 1, 1/2, ... (at most max_halvings halvings; no search when dz is NULL):
+ *   z_t = z + alpha dz = [u_0, q_1, ..., u_{H-1}, q_H] (s = nu + nq entries per knot),
+ *   theta_t = (q_{t-1}, q_t, u_t) - (shift_t, shift_t, 0) (q_{-1}, q_0 given; shift: the
+ *   periodic reference's whole periods, NULL for none),
+ *   f = f0 + Df theta, h = h0 + Dh theta, h[0:nc] -= offsets (eq. 38; NULL for none),
+ *   the batched LCP solve (ipm_solve) from the warm start (x - shift, max(y, floor),
+ *   max(z, floor)) or the cold start (0, slack, slack),
+ *   k_t = q_{t+1} - (x_t + shift_t) (eq. 32),
+ *   J = 1/2 (|cq q - rq|^2 + |cv (q_{t+1} - q_t) - rv|^2 + |su u - ru|^2)
+ *       + 1/2 w sum max(0, |u| - umax)^2 and its gradient (eq. 33; umax NULL: unbounded),
+ *   accepted when m_t = J + mu |k|_1 is finite and m_t <= merit + 1e-4 alpha min(D, 0).
+ * The same arithmetic as TrackingOptimizer's Python path (its reference). */
+static int all_finite(const double *a, size_t k);
+
+typedef struct {
+    int H, nq, nu, nc, m, s, nth, structured;
+    const double *A, *Einv, *GEinv, *EinvF, *S0T, *sc;  /* the window's factored LCPs */
+    const double *f0, *Df, *h0, *Dh, *shift, *offs, *qm1, *q0, *warm, *opts;
+    const double *cq, *cv, *su, *umax;
+    double *rq, *rv, *ru;  /* the cost's targets, from the reference (gn_targets) */
+    const double *refq, *refu, *stride, *tsv;  /* reference q (T + 2, nq), u (T, nu), stride or NULL, term sv */
+    int t0, T;
+    double floor_, slack, ulw, hstep;
+    int clock;  /* 0: CLOCK_MONOTONIC (time.perf_counter), 1: CLOCK_THREAD_CPUTIME_ID (time.thread_time) */
+    double *theta, *f, *h;  /* workspace (H nth, H nq, H m) */
+} gn_t;
+
+/* r of the cost for the horizon from absolute knot t0 at q_0 (TrackingOptimizer._targets):
+ * q̄_j = q[j mod T] + (j div T) stride (periodic) or q[min(j, T + 1)], ū_k = u[k mod T] or
+ * u[min(k, T - 1)]; rq = cq q̄_{t+1}, rv = tsv (q̄_{t+1} − q̄_t) / h (plus tsv_0 q_0 / h at t = 0),
+ * ru = su ū_t */
+static void gn_targets(gn_t *g) {
+    const int H = g->H, nq = g->nq, nu = g->nu, T = g->T;
+    const double h = g->hstep;
+    for (int t = 0; t < H; ++t) {
+        for (int i = 0; i < nq; ++i) {
+            double qb[2];
+            for (int a = 0; a < 2; ++a) {  /* q̄ of absolute configuration index t0 + 1 + t + a */
+                const long j = (long)g->t0 + 1 + t + a;
+                if (g->stride) qb[a] = g->refq[(size_t)(j % T) * nq + i] + (double)(j / T) * g->stride[i];
+                else qb[a] = g->refq[(size_t)(j < T + 1 ? j : T + 1) * nq + i];
+            }
+            const size_t idx = (size_t)t * nq + i;
+            g->rq[idx] = g->cq[idx] * qb[1];
+            g->rv[idx] = g->tsv[idx] * ((qb[1] - qb[0]) / h);
+            if (t == 0) g->rv[idx] += g->tsv[idx] * g->q0[i] / h;
+        }
+        const long k = (long)g->t0 + t;
+        const double *ub = g->refu + (size_t)(g->stride ? k % T : (k < T - 1 ? k : T - 1)) * nu;
+        for (int i = 0; i < nu; ++i) g->ru[(size_t)t * nu + i] = g->su[(size_t)t * nu + i] * ub[i];
+    }
+}
+
+static double gn_now(int clock) {
+    struct timespec ts;
+    clock_gettime(clock ? CLOCK_THREAD_CPUTIME_ID : CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* one trial point zt: W, status, iters, summ, k, grad and out = [J, |k|_1, |k|_inf];
+ * returns 0, -1 (no memory), 2 / 3 (f / h not finite), 4 (z_t not finite), 5 (warm start not finite) */
+static int gn_eval(gn_t *g, const double *zt, double *W, int64_t *status, int64_t *iters, double *summ,
+                   double *k, double *grad, double *out, double *lcp_time) {
+    const int H = g->H, nq = g->nq, nu = g->nu, s = g->s, nth = g->nth, m = g->m, N = nq + 2 * m;
+    for (int t = 0; t < H; ++t) {
+        const double *qp = t == 0 ? g->qm1 : (t == 1 ? g->q0 : zt + (size_t)(t - 2) * s + nu);
+        const double *qc = t == 0 ? g->q0 : zt + (size_t)(t - 1) * s + nu;
+        double *th = g->theta + (size_t)t * nth;
+        memcpy(th, qp, sizeof(double) * nq);
+        memcpy(th + nq, qc, sizeof(double) * nq);
+        memcpy(th + 2 * nq, zt + (size_t)t * s, sizeof(double) * nu);
+    }
+    if (!all_finite(g->theta, (size_t)H * nth)) return 4;
+    if (g->shift)
+        for (int t = 0; t < H; ++t) {
+            double *th = g->theta + (size_t)t * nth;
+            const double *sh = g->shift + (size_t)t * nq;
+            for (int i = 0; i < nq; ++i) { th[i] -= sh[i]; th[nq + i] -= sh[i]; }
+        }
+    for (int t = 0; t < H; ++t) {
+        const double *th = g->theta + (size_t)t * nth;
+        double *ft = g->f + (size_t)t * nq, *ht = g->h + (size_t)t * m;
+        const double *Dft = g->Df + (size_t)t * nq * nth, *Dht = g->Dh + (size_t)t * m * nth;
+        for (int i = 0; i < nq; ++i) ft[i] = g->f0[(size_t)t * nq + i] + dot(Dft + (size_t)i * nth, th, nth);
+        for (int i = 0; i < m; ++i) ht[i] = g->h0[(size_t)t * m + i] + dot(Dht + (size_t)i * nth, th, nth);
+        if (g->offs)
+            for (int i = 0; i < g->nc; ++i) ht[i] -= g->offs[(size_t)t * g->nc + i];
+    }
+    if (!all_finite(g->f, (size_t)H * nq)) return 2;
+    if (!all_finite(g->h, (size_t)H * m)) return 3;
+    if (g->warm) {
+        if (!all_finite(g->warm, (size_t)H * N)) return 5;
+        for (int t = 0; t < H; ++t) {
+            const double *wt = g->warm + (size_t)t * N;
+            double *Wt = W + (size_t)t * N;
+            for (int i = 0; i < nq; ++i) Wt[i] = g->shift ? wt[i] - g->shift[(size_t)t * nq + i] : wt[i];
+            for (int i = nq; i < N; ++i) Wt[i] = wt[i] > g->floor_ ? wt[i] : g->floor_;
+        }
+    } else {
+        for (int t = 0; t < H; ++t) {
+            double *Wt = W + (size_t)t * N;
+            for (int i = 0; i < nq; ++i) Wt[i] = 0.0;
+            for (int i = nq; i < N; ++i) Wt[i] = g->slack;
+        }
+    }
+    const double t_start = gn_now(g->clock);
+    int rc = ipm_solve(H, nq, m, g->structured, g->A, g->f, g->h, g->Einv, g->GEinv, g->EinvF, g->S0T, g->sc,
+                       W, status, iters, g->opts, summ);
+    *lcp_time += gn_now(g->clock) - t_start;
+    if (rc) return -1;
+    for (int t = 0; t < H; ++t) {  /* a non-finite iterate: a numerical failure at a finite point */
+        double *Wt = W + (size_t)t * N;
+        if (!all_finite(Wt, (size_t)N)) {
+            for (int i = 0; i < N; ++i) if (!isfinite(Wt[i])) Wt[i] = 0.0;
+            status[t] = ST_NUMERICAL;
+        }
+    }
+    double k1 = 0.0, kinf = 0.0;
+    for (int t = 0; t < H; ++t) {
+        const double *qf = zt + (size_t)t * s + nu, *x = W + (size_t)t * N;
+        for (int i = 0; i < nq; ++i) {
+            const double qn = g->shift ? x[i] + g->shift[(size_t)t * nq + i] : x[i];
+            const double v = qf[i] - qn;
+            k[(size_t)t * nq + i] = v;
+            const double a = fabs(v);
+            k1 += a;
+            if (!(a <= kinf)) kinf = a;
+        }
+    }
+    /* cost by blocks of S (tracking.py's _cost) */
+    double jq = 0.0, jv = 0.0, ju = 0.0, jl = 0.0;
+    for (int t = 0; t < H; ++t) {
+        const double *u = zt + (size_t)t * s, *qf = u + nu;
+        const double *qprev = t > 0 ? zt + (size_t)(t - 1) * s + nu : NULL;
+        double *gt = grad + (size_t)t * s;
+        for (int i = 0; i < nq; ++i) {
+            const size_t j = (size_t)t * nq + i;
+            const double eq = g->cq[j] * qf[i] - g->rq[j];
+            const double dq = qprev ? qf[i] - qprev[i] : qf[i];
+            const double ev = g->cv[j] * dq - g->rv[j];
+            jq += eq * eq;
+            jv += ev * ev;
+            const double gv = g->cv[j] * ev;
+            gt[nu + i] = g->cq[j] * eq + gv;
+            if (t > 0) gt[nu + i - s] -= gv;  /* the previous knot's q_t enters this velocity */
+        }
+        for (int i = 0; i < nu; ++i) {
+            const size_t j = (size_t)t * nu + i;
+            const double eu = g->su[j] * u[i] - g->ru[j];
+            ju += eu * eu;
+            gt[i] = g->su[j] * eu;
+        }
+    }
+    double J = 0.5 * (jq + jv + ju);
+    if (g->umax) {
+        for (int t = 0; t < H; ++t) {
+            const double *u = zt + (size_t)t * s;
+            double *gt = grad + (size_t)t * s;
+            for (int i = 0; i < nu; ++i) {
+                const double a = fabs(u[i]) - g->umax[i];
+                const double over = a > 0.0 ? a : 0.0;
+                jl += over * over;
+                const double sg = u[i] > 0.0 ? 1.0 : (u[i] < 0.0 ? -1.0 : 0.0);
+                gt[i] += g->ulw * over * sg;
+            }
+        }
+        J += 0.5 * g->ulw * jl;
+    }
+    out[0] = J; out[1] = k1; out[2] = kinf;
+    return 0;
+}
+
+/* The line search from the Newton solution sol = [dz; nu] of the KKT system (eq. 37), or, with
+ * sol NULL, the one evaluation at z.  mu = max(mu, 1.1 |nu|_inf), merit = J + mu |k|_1 and
+ * D = grad . dz - mu |k|_1 at the current point (J, |k|_1, grad); returns 6 when sol is not
+ * finite (nothing evaluated).  scal = [J, |k|_1, |k|_inf, merit_t, alpha, accepted, LCP seconds,
+ * trials, mu, merit, alpha |dz|_inf]; the outputs hold the last trial point. */
+static int gn_search(gn_t *g, const double *z, const double *sol, const double *gcur, double J, double k1,
+                     double mu, int max_halvings, double *zt, double *W, int64_t *status, int64_t *iters,
+                     double *summ, double *k, double *grad, double *scal) {
+    const int H = g->H, s = g->s, nq = g->nq, nth = g->nth, m = g->m;
+    const int nu = g->nu;
+    const size_t nz = (size_t)H * s;
+    const double *dz = sol;
+    double merit = 0.0, D = 0.0, dzmax = 0.0;
+    if (sol) {
+        if (!all_finite(sol, nz + (size_t)H * nq)) return 6;
+        double numax = 0.0;
+        for (size_t i = nz; i < nz + (size_t)H * nq; ++i) { double a = fabs(sol[i]); if (a > numax) numax = a; }
+        if (1.1 * numax > mu) mu = 1.1 * numax;
+        merit = J + mu * k1;
+        D = dot(gcur, dz, (int)nz) - mu * k1;
+        for (size_t i = 0; i < nz; ++i) { double a = fabs(dz[i]); if (a > dzmax) dzmax = a; }
+    }
+    double *buf = (double *)malloc(sizeof(double) * ((size_t)H * (nth + 3 * nq + m + nu) + 1));
+    if (!buf) return -1;
+    g->theta = buf;
+    g->f = buf + (size_t)H * nth;
+    g->h = g->f + (size_t)H * nq;
+    g->rq = g->h + (size_t)H * m;
+    g->rv = g->rq + (size_t)H * nq;
+    g->ru = g->rv + (size_t)H * nq;
+    gn_targets(g);
+    double alpha = 1.0, out[3] = {0.0, 0.0, 0.0}, lcp_time = 0.0, mt = INFINITY;
+    int accepted = 0, trials = 0, rc = 0;
+    for (int j = 0; j <= (dz ? max_halvings : 0); ++j) {
+        if (dz) for (size_t i = 0; i < nz; ++i) zt[i] = z[i] + alpha * dz[i];
+        else memcpy(zt, z, sizeof(double) * nz);
+        trials += 1;
+        rc = gn_eval(g, zt, W, status, iters, summ, k, grad, out, &lcp_time);
+        if (rc) break;
+        mt = out[0] + mu * out[1];
+        if (!dz || (isfinite(mt) && mt <= merit + 1e-4 * alpha * (D < 0.0 ? D : 0.0))) { accepted = 1; break; }
+        alpha *= 0.5;
+    }
+    free(buf);
+    scal[0] = out[0]; scal[1] = out[1]; scal[2] = out[2]; scal[3] = mt;
+    scal[4] = alpha; scal[5] = accepted; scal[6] = lcp_time; scal[7] = trials;
+    scal[8] = mu; scal[9] = merit; scal[10] = alpha * dzmax;
+    return rc;
+}
+
 /* ---------------------------------------------------------------- Python entry points
  * Arrays arrive through the buffer protocol (C-contiguous, 8-byte items; the caller,
  * kernel.py, guarantees the dtypes and shapes); None stands for an absent array. */
@@ -944,19 +1170,78 @@ static PyObject *py_derivatives(PyObject *self, PyObject *args) {
     Py_RETURN_NONE;
 }
 
+/* gn_search(ints, arrays, par, scal) -> code (see gn_search / gn_eval; 0 done, -1 never returned:
+ * MemoryError).  ints = (structured, H, nq, nu, nc, m, max_halvings, clock, t0, T); arrays, NGN of
+ * them: A, Einv, GEinv, EinvF, S0T, sc, f0, Df, h0, Dh, shift, offsets, qm1, q0, z, sol, warm, opts,
+ * cq, cv, su, umax, reference q, reference u, stride, tsv, gradient at z (None allowed where gn_t
+ * and gn_search allow NULL), then the outputs zt, W, status, iters, summ, k, grad;
+ * par = [warm floor, cold slack, limit weight, J, |k|_1, mu, h]. */
+#define NGN 34
+static PyObject *py_gn_search(PyObject *self, PyObject *args) {
+    int ints[10];
+    PyObject *arr, *opar, *oscal;
+    if (!PyArg_ParseTuple(args, "(iiiiiiiiii)OOO", &ints[0], &ints[1], &ints[2], &ints[3], &ints[4], &ints[5],
+                          &ints[6], &ints[7], &ints[8], &ints[9], &arr, &opar, &oscal))
+        return NULL;
+    if (!PyTuple_Check(arr) || PyTuple_GET_SIZE(arr) != NGN) {
+        PyErr_SetString(PyExc_TypeError, "_ipm_kernel.gn_search: 33 arrays expected");
+        return NULL;
+    }
+    struct { Py_buffer v[NGN + 2]; int count; } b = {.count = 0};
+    void *p[NGN + 2];
+    for (int i = 0; i < NGN + 2; ++i) {
+        PyObject *o = i < NGN ? PyTuple_GET_ITEM(arr, i) : (i == NGN ? opar : oscal);
+        int writable = i >= NGN - 7 && i != NGN;
+        if (o == Py_None) { p[i] = NULL; continue; }
+        Py_buffer *v = &b.v[b.count];
+        if (PyObject_GetBuffer(o, v, PyBUF_C_CONTIGUOUS | (writable ? PyBUF_WRITABLE : 0)) != 0) {
+            for (int j = 0; j < b.count; ++j) PyBuffer_Release(&b.v[j]);
+            return NULL;
+        }
+        b.count += 1;
+        if (v->itemsize != 8) {
+            for (int j = 0; j < b.count; ++j) PyBuffer_Release(&b.v[j]);
+            PyErr_SetString(PyExc_TypeError, "_ipm_kernel.gn_search: arrays must have 8-byte items");
+            return NULL;
+        }
+        p[i] = v->buf;
+    }
+    const double *par = p[NGN];
+    gn_t g = {.structured = ints[0], .H = ints[1], .nq = ints[2], .nu = ints[3], .nc = ints[4], .m = ints[5],
+              .clock = ints[7], .t0 = ints[8], .T = ints[9]};
+    g.s = g.nu + g.nq;
+    g.nth = 2 * g.nq + g.nu;
+    g.A = p[0]; g.Einv = p[1]; g.GEinv = p[2]; g.EinvF = p[3]; g.S0T = p[4]; g.sc = p[5];
+    g.f0 = p[6]; g.Df = p[7]; g.h0 = p[8]; g.Dh = p[9]; g.shift = p[10]; g.offs = p[11];
+    g.qm1 = p[12]; g.q0 = p[13]; g.warm = p[16]; g.opts = p[17];
+    g.cq = p[18]; g.cv = p[19]; g.su = p[20]; g.umax = p[21];
+    g.refq = p[22]; g.refu = p[23]; g.stride = p[24]; g.tsv = p[25];
+    g.floor_ = par[0]; g.slack = par[1]; g.ulw = par[2]; g.hstep = par[6];
+    int rc;
+    Py_BEGIN_ALLOW_THREADS
+    rc = gn_search(&g, p[14], p[15], p[26], par[3], par[4], par[5], ints[6], p[27], p[28], p[29], p[30], p[31],
+                   p[32], p[33], p[NGN + 1]);
+    Py_END_ALLOW_THREADS
+    for (int j = 0; j < b.count; ++j) PyBuffer_Release(&b.v[j]);
+    if (rc == -1) return PyErr_NoMemory();
+    return PyLong_FromLong(rc);
+}
+
 static PyMethodDef kernel_methods[] = {
     {"solve", py_solve, METH_VARARGS, "Run the interior-point iteration on a batch in place (see kernel.py)."},
     {"sensitivity", py_sensitivity, METH_VARARGS, "Newton solves at given points (see kernel.py)."},
     {"derivatives", py_derivatives, METH_VARARGS, "d(x, y, z)/d(f, h) at given points (see kernel.py)."},
+    {"gn_search", py_gn_search, METH_VARARGS, "Gauss-Newton trial points and line search (see kernel.py)."},
     {NULL, NULL, 0, NULL},
 };
 
 static struct PyModuleDef kernel_module = {PyModuleDef_HEAD_INIT, "_ipm_kernel",
                                            "Compiled interior-point LCP loop.", -1, kernel_methods};
 
-/* interface version, checked by kernel.py (2: equilibration arrays; 3: derivatives; 4: reciprocals in sc; 5: S0 passed transposed) */
+/* interface version, checked by kernel.py (2: equilibration arrays; 3: derivatives; 4: reciprocals in sc; 5: S0 passed transposed;
+   6: gn_search) */
 PyMODINIT_FUNC PyInit__ipm_kernel(void) {
     PyObject *mod = PyModule_Create(&kernel_module);
-    if (mod && PyModule_AddIntConstant(mod, "ABI", 5) != 0) { Py_DECREF(mod); return NULL; }
+    if (mod && PyModule_AddIntConstant(mod, "ABI", 6) != 0) { Py_DECREF(mod); return NULL; }
     return mod;
 }

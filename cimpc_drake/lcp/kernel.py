@@ -13,12 +13,13 @@ import os
 
 import numpy as np
 
-__all__ = ["available", "load_error", "run", "sensitivity", "derivatives", "check_arrays"]
+__all__ = ["available", "load_error", "run", "sensitivity", "derivatives", "check_arrays", "gn_search",
+           "CLOCK_MONOTONIC", "CLOCK_THREAD"]
 
 _mod = None
 _error: str | None = None
 #: interface version of the extension this loader expects
-ABI = 5
+ABI = 6
 
 
 def _load():
@@ -41,6 +42,12 @@ _load()
 
 #: return codes of ``_ipm_kernel.solve``
 NONFINITE_ITERATE, NONFINITE_F, NONFINITE_H = 1, 2, 3
+#: further return codes of ``_ipm_kernel.gn_search``: the trial point or the warm start is not finite
+NONFINITE_TRIAL, NONFINITE_WARM = 4, 5
+#: ``gn_search``: the Newton step is not finite (nothing was evaluated)
+NONFINITE_STEP = 6
+#: clocks of ``gn_search``'s LCP timing: time.perf_counter's (CLOCK_MONOTONIC) or time.thread_time's
+CLOCK_MONOTONIC, CLOCK_THREAD = 0, 1
 
 
 def available() -> bool:
@@ -108,3 +115,20 @@ def derivatives(structured: bool, A, pre, sc, w) -> tuple[np.ndarray, np.ndarray
     Einv, GEinv, EinvF, S0 = pre if structured else (None,) * 4
     _mod.derivatives(1 if structured else 0, B, n, m, A, Einv, GEinv, EinvF, S0, sc, w, out, ok)
     return out, ok.astype(bool)
+
+
+def gn_search(sizes: tuple, arrays: tuple, par: np.ndarray, scal: np.ndarray) -> int:
+    """Trial points of the Gauss-Newton tracking optimiser and its backtracking line search, in
+    one call (``gn_search`` in _ipm_kernel.c; its Python reference is
+    :meth:`cimpc_drake.planning.tracking.TrackingOptimizer.solve` on the numpy backend).
+
+    ``sizes`` = (structured, H, nq, nu, nc, m, max_halvings, clock, t0, T); ``arrays`` = the
+    window's constants (A, Einv, GEinv, EinvF, S0ᵀ, sc), f0, Df, h0, Dh, shift, offsets, q_{−1},
+    q_0, z, the KKT solution [Δz; ν] (None: evaluate z only), the warm start (H, N), the options
+    vector, the cost blocks cq, cv, su, u_max, the reference's q (T + 2, nq), u (T, nu), stride,
+    term·sv, the gradient at z (None where absent), then the outputs z_t, W (H, N), status,
+    iterations, summary (H, 4), k, gradient; ``par`` = [warm-start floor, cold slack, limit
+    weight, J, ‖k‖₁, μ, h] of the current point; ``scal`` (11,) receives [J, ‖k‖₁, ‖k‖∞, merit,
+    α, accepted, LCP seconds, trials, μ, merit at z, α‖Δz‖∞].  Returns 0, or ``NONFINITE_F`` /
+    ``NONFINITE_H`` / ``NONFINITE_TRIAL`` / ``NONFINITE_WARM`` / ``NONFINITE_STEP``."""
+    return _mod.gn_search(sizes, arrays, par, scal)

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import copy
 import enum
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -36,6 +37,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from cimpc_drake.lcp import LcpSolverOptions, LcpStatus
+from cimpc_drake.lcp import kernel as _kernel
 
 try:  # the LDLᵀ the paper uses
     import qdldl as _qdldl
@@ -53,6 +55,28 @@ class PlanStatus(enum.IntEnum):
     LINE_SEARCH_FAILURE = 2  # no step decreased the merit (best iterate returned)
     NEWTON_FAILURE = 3  # the KKT system could not be solved
     LCP_FAILURE = 4  # some knot's LCP did not converge at the returned plan
+
+
+def _all_finite(*arrays: np.ndarray) -> bool:
+    """Whether every entry of the arrays is finite (a finite sum says so in one call; a sum that
+    is not finite is checked entry by entry, so overflow is no false alarm)."""
+    return all(math.isfinite(a.sum()) or bool(np.isfinite(a).all()) for a in arrays)
+
+
+def _joint_base(warm) -> np.ndarray | None:
+    """The (H, N) array whose column blocks the warm start (x, y, z) is, or None (separate arrays)."""
+    if warm is None:
+        return None
+    x, y, z = warm
+    W = x.base
+    if W is None or y.base is not W or z.base is not W or W.ndim != 2 or not W.flags.c_contiguous:
+        return None
+    n, m = x.shape[1], y.shape[1]
+    p, e = W.ctypes.data, W.itemsize
+    if (W.shape != (x.shape[0], n + 2 * m) or z.shape != y.shape or not x.strides == y.strides == z.strides
+            == W.strides or (x.ctypes.data, y.ctypes.data, z.ctypes.data) != (p, p + e * n, p + e * (n + m))):
+        return None
+    return W
 
 
 def _weights(name: str, w, n: int, H: int) -> np.ndarray:
@@ -205,6 +229,11 @@ class TrackingOptimizer:
         self._solver = None
         self._knots = None  # the absolute knots of the horizon being solved
         self._r_key, self._r_blocks = None, None
+        # the Gauss-Newton trial points and line search in the compiled kernel (the Python
+        # path below is their reference and the fallback without it)
+        self._compiled = tvlcp.lcp.backend == "compiled"
+        self._umax_c = None if self.u_max is None else np.ascontiguousarray(self.u_max)
+        self._kernel_cost = None  # the arrays of the cost gn_search reads (built on first use)
 
     # -- constant structure -------------------------------------------------
     def _build_cost(self) -> None:
@@ -403,15 +432,29 @@ class TrackingOptimizer:
     def shift(self, plan: Plan) -> Plan:
         """Warm start for the next knot: drop the first knot, append the reference's next."""
         t0 = plan.t0 + 1
-        j = t0 + 2 + self.H - 1
+        H = self.H
+        ref = self.ref
+        j, k = t0 + 1 + H, t0 + H - 1  # the appended configuration and input (Reference.q_at, u_at)
+        if ref.periodic:
+            T = ref.T
+            q_next, u_next = ref.q[j % T] + (j // T) * ref.stride, ref.u[k % T]
+        else:
+            q_next, u_next = ref.q[min(j, ref.T + 1)], ref.u[min(k, ref.T - 1)]
         cat = np.concatenate
-        q = cat((plan.q[1:], self.ref.q_at(j)[None]))
-        u = cat((plan.u[1:], self.ref.u_at(t0 + self.H - 1)[None]))
+        q = cat((plan.q[1:], q_next[None]))
+        u = cat((plan.u[1:], u_next[None]))
+        warm = plan._lcp_warm
+        W = _joint_base(warm)
+        if W is not None:  # the compiled path's plans: (x, y, z) and γ, β are views of one (H, N) array
+            W = cat((W[1:], W[-1:]))
+            nq, nc, lay = self.nq, self.tv.nc, self.tv.layout
+            m = lay.m
+            return Plan(t0, q, u, W[:, nq : nq + nc], W[:, nq + 2 * nc : nq + lay.beta.stop],
+                        _lcp_warm=(W[:, :nq], W[:, nq : nq + m], W[:, nq + m :]))
         g = cat((plan.gamma[1:], plan.gamma[-1:]))
         b = cat((plan.beta[1:], plan.beta[-1:]))
-        warm = None
-        if plan._lcp_warm is not None:
-            x, y, zz = plan._lcp_warm
+        if warm is not None:
+            x, y, zz = warm
             warm = (cat((x[1:], x[-1:])), cat((y[1:], y[-1:])), cat((zz[1:], zz[-1:])))
         return Plan(t0, q, u, g, b, _lcp_warm=warm)
 
@@ -434,19 +477,22 @@ class TrackingOptimizer:
         nq = self.nq
         qm1 = np.asarray(q_prev, dtype=float)
         q0 = np.asarray(q, dtype=float)
-        if qm1.shape != (nq,) or q0.shape != (nq,) or not (np.all(np.isfinite(qm1)) and np.all(np.isfinite(q0))):
+        if qm1.shape != (nq,) or q0.shape != (nq,) or not _all_finite(qm1, q0):
             raise ValueError(f"q_prev and q must be finite vectors of shape ({nq},)")
         if warm is None or warm.t0 != t0:
             warm = self.initial_guess(t0, qm1, q0)
         z = np.concatenate([warm.u, warm.q[2:]], axis=1).ravel()
-        r = self._targets(t0, q0)
         offs = None
         if contact_offsets is not None:
             a = np.asarray(contact_offsets, dtype=float)
-            if a.shape != (self.tv.nc,) or not np.all(np.isfinite(a)):
+            if a.shape != (self.tv.nc,) or not _all_finite(a):
                 raise ValueError(f"contact_offsets must be finite with shape ({self.tv.nc},)")
-            if np.any(a):
+            if a.any():
                 offs = np.broadcast_to(a, (self.H, self.tv.nc))
+        if self._compiled:
+            return self._solve_compiled(t0, np.ascontiguousarray(qm1), np.ascontiguousarray(q0), z,
+                                        warm._lcp_warm, offs, t_start)
+        r = self._targets(t0, q0)
         out, k = self._evaluate(t0, qm1, q0, z, warm._lcp_warm, derivatives=False, offsets=offs)
         J, g = self._cost(z, r)
         mu = 10.0
@@ -514,6 +560,119 @@ class TrackingOptimizer:
         return Plan(t0, np.vstack([qm1[None], q0[None], qf]), u.copy(), out.gamma.copy(), out.beta.copy(),
                     status=status, iterations=it, violation=kinf, cost=J, merit=float(merit),
                     lcp_failures=lcp_fail, timing=timing, _lcp_warm=(res.x.copy(), res.y.copy(), res.z.copy()))
+
+    def _solve_compiled(self, t0, qm1, q0, z, lcp_warm, offs, t_start) -> Plan:
+        """:meth:`solve`'s iteration with the trial points and the line search in the compiled
+        kernel (``gn_search``: one call evaluates the LCPs, k, the cost and the merit of every
+        step length tried); the same arithmetic as the Python iteration."""
+        opt, timing = self.options, self._timing
+        H, nq, nu, nz = self.H, self.nq, self.nu, self.nz
+        win = self.tv.horizon(t0, H)
+        _, shift, lcp, f0, Df, h0, Dh = win
+        structured, consts = lcp.kernel_data()
+        m = lcp.m
+        N = nq + 2 * m
+        if offs is not None:
+            offs = np.ascontiguousarray(offs)
+        lo = self.lcp_options
+        cost = self._kernel_cost
+        if cost is None:  # the cost's constant blocks and the reference, as the kernel reads them
+            ref, c = self.ref, np.ascontiguousarray
+            cost = self._kernel_cost = (lo._kernel_vector, c(self._cq), c(self._cv), c(self._su), self._umax_c,
+                                        c(ref.q), c(ref.u), None if ref.stride is None else c(ref.stride),
+                                        c(self._term[:, None] * self._sv))
+        clock = _kernel.CLOCK_THREAD if time.perf_counter is time.thread_time else _kernel.CLOCK_MONOTONIC
+        sizes = [int(structured), H, nq, nu, self.tv.nc, m, opt.max_halvings, clock, int(t0), self.ref.T]
+        par = np.array([lo.warm_start_floor, lo.initial_slack, self.u_limit_weight, 0.0, 0.0, 0.0, self.h])
+        scal = np.empty(11)
+        fixed = consts + (f0, Df, h0, Dh, shift, offs, qm1, q0)
+        empty = np.empty
+
+        def outputs():  # (z_t, W, status, iterations, summary, k, gradient) of a trial point
+            return (empty(nz), empty((H, N)), empty(H, np.int64), empty(H, np.int64), empty((H, 4)),
+                    empty(H * nq), empty(nz))
+
+        def search(z, sol, W, g, out):
+            code = _kernel.gn_search(tuple(sizes), fixed + (z, sol, W, *cost, g) + out, par, scal)
+            if code == _kernel.NONFINITE_STEP:
+                return code
+            timing["lcp_solve"] += scal[6]
+            if code:
+                raise ValueError({_kernel.NONFINITE_F: "f contains NaN or Inf",
+                                  _kernel.NONFINITE_H: "h contains NaN or Inf",
+                                  _kernel.NONFINITE_TRIAL: "the trial point contains NaN or Inf",
+                                  _kernel.NONFINITE_WARM: "warm_start contains NaN or Inf"}.get(code, "gn_search"))
+            return code
+
+        warm = _joint_base(lcp_warm)
+        if warm is None and lcp_warm is not None:
+            warm = empty((H, N))
+            warm[:, :nq], warm[:, nq : nq + m], warm[:, nq + m :] = lcp_warm
+        cur, spare = outputs(), outputs()  # the current point and the trial points' buffers
+        sizes[6] = 0
+        search(z, None, warm, None, cur)
+        sizes[6] = opt.max_halvings
+        z, W, st, _, _, k, g = cur
+        J, k1, kinf = float(scal[0]), float(scal[1]), float(scal[2])
+        mu = 10.0
+        merit = J + mu * k1
+        status = PlanStatus.ITERATION_LIMIT
+        it = 0
+        rho = opt.primal_reg
+        last_step = np.inf
+        jac = None  # the Jacobians at the current iterate (only accepted points are differentiated)
+        for it in range(1, opt.iterations + 1):
+            if kinf < opt.residual_tol and last_step < opt.step_tol:
+                status = PlanStatus.CONVERGED
+                it -= 1
+                break
+            if jac is None:
+                t_der = time.perf_counter()
+                jac = self.tv.window_jacobians(win, W)
+                timing["derivatives"] += time.perf_counter() - t_der
+            t_kkt = time.perf_counter()
+            K = self._K
+            K.data = self._kkt_values(jac[0], jac[1], jac[2], rho, opt.dual_reg, self._limit_hessian(z))
+            rhs = -np.concatenate([g, k])
+            try:
+                sol = self._factor_solve(K, rhs)
+            except Exception:  # noqa: BLE001 - any factorisation failure is a Newton failure
+                sol = None
+            timing["kkt"] += time.perf_counter() - t_kkt
+            if sol is None or sol.dtype != np.float64 or sol.shape != (nz + H * nq,):
+                status = PlanStatus.NEWTON_FAILURE
+                break
+            par[3], par[4], par[5] = J, k1, mu
+            if search(z, np.ascontiguousarray(sol), W, g, spare) == _kernel.NONFINITE_STEP:
+                status = PlanStatus.NEWTON_FAILURE
+                break
+            mu, merit = float(scal[8]), float(scal[9])
+            if not scal[5]:  # no step length decreased the merit
+                rho *= 10.0
+                status = PlanStatus.LINE_SEARCH_FAILURE
+                continue
+            rho = max(opt.primal_reg, rho / 10.0)
+            # accepted steps decrease the merit: the current iterate is the best one
+            last_step = float(scal[10])
+            cur, spare = spare, cur
+            z, W, st, _, _, k, g = cur
+            J, k1, kinf, merit, jac = float(scal[0]), float(scal[1]), float(scal[2]), float(scal[3]), None
+            status = PlanStatus.ITERATION_LIMIT
+        else:
+            if kinf < opt.residual_tol and last_step < opt.step_tol:
+                status = PlanStatus.CONVERGED
+        # the plan keeps views of the current point's buffers (not written again)
+        Z = z.reshape(H, nu + nq)
+        lcp_fail = int(np.count_nonzero(st))  # LcpStatus.CONVERGED is 0
+        if lcp_fail and status in (PlanStatus.CONVERGED, PlanStatus.ITERATION_LIMIT):
+            status = PlanStatus.LCP_FAILURE
+        q = empty((H + 2, nq))
+        q[0], q[1], q[2:] = qm1, q0, Z[:, nu:]
+        nc, lay = self.tv.nc, self.tv.layout
+        timing["total"] = time.perf_counter() - t_start
+        return Plan(t0, q, Z[:, :nu], W[:, nq : nq + nc], W[:, nq + 2 * nc : nq + lay.beta.stop], status=status,
+                    iterations=it, violation=kinf, cost=J, merit=merit, lcp_failures=lcp_fail, timing=timing,
+                    _lcp_warm=(W[:, :nq], W[:, nq : nq + m], W[:, nq + m :]))
 
     def _factor_solve(self, K, rhs):
         """Solve K x = rhs with K given by its upper triangle (sparse LDLᵀ, §IV-D)."""
