@@ -320,6 +320,17 @@ class PointFootModel:
             limit_N=np.zeros((0, 18)),
         )
 
+    def gaps(self, q) -> np.ndarray:
+        """φ of :meth:`evaluate` at ``q`` alone, (nc,): the feet and the surfaces' gaps, none of
+        the dynamics terms (equal to ``evaluate(q).phi``; the controller's eq. 38 offsets)."""
+        q = _vector("q", q, 18)
+        p = self.feet(q)[self._feet]
+        phi = np.empty(self.nc)
+        for surface, idx in self._surface_groups:
+            phi[idx] = surface.phi(p[idx])
+        phi -= self.params.foot_radius
+        return phi
+
     # ----------------------------------------------------------------- analytic derivatives
     def _surface_derivatives(self, p: np.ndarray):
         """Per contact: normal n, tangent t1, and dn/dp, dt1/dp (nc, 3, 3) at foot points p (nc, 3)."""

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cimpc_drake.lcp import FactoredLcp, LcpSolverOptions
+from cimpc_drake.lcp import kernel as _kernel
 
 from .dynamics import ContactLayout, build_step_lcp, linearize_step
 
@@ -150,8 +151,8 @@ class TimeVaryingLcp:
         self._window_idx = None
         self._knots_key = None  # the last evaluation's knots and their (index, periods, shift)
         self._knots_val = None
-        self._neg_data = None  # (Df, −Df, −Dh) of the last window_jacobians window
-        self._horizons: dict = {}  # (first wrapped knot, H) -> knots' data (see horizon)
+        self._ext_kernel = None  # (Df, −Df, −Dh) of the extended batch (see kernel_horizon)
+        self._horizons: dict = {}  # (first wrapped knot, H) -> the knots' kernel data (see kernel_horizon)
 
     def knot_index(self, knots) -> tuple[np.ndarray, np.ndarray]:
         """(knot in [0, T), number of whole periods) for absolute knot indices."""
@@ -179,19 +180,24 @@ class TimeVaryingLcp:
             self._window_key = key
         return self._window
 
-    def _take_window(self, idx: np.ndarray) -> tuple:
-        """The knots ``idx`` as views of an extended batch (the T knots followed by the
-        H − 1 a horizon can run past the end: wrapped, or the last held) when they are a
-        horizon of consecutive knots, the usual case; such windows are kept (they share
-        the extended batch's arrays, nothing is copied).  Any other set is taken anew."""
-        H = idx.shape[0]
+    def _extended(self, H: int) -> tuple:
+        """(indices, batch, f0, Df, h0, Dh) of the extended batch: the T knots followed by the
+        H − 1 a horizon of H knots can run past the end (wrapped, or the last held)."""
         if self._ext is None or self._ext[0].shape[0] < self.T + H - 1:
             j = np.arange(self.T + H - 1)
             ext_idx = j % self.T if self.stride is not None else np.minimum(j, self.T - 1)
             self._ext = (ext_idx, self.lcp.take(ext_idx), self.f0[ext_idx], self.Df[ext_idx],
                          self.h0[ext_idx], self.Dh[ext_idx])
             self._windows = {}
-        ext_idx, lcp, f0, Df, h0, Dh = self._ext
+        return self._ext
+
+    def _take_window(self, idx: np.ndarray) -> tuple:
+        """The knots ``idx`` as views of an extended batch (the T knots followed by the
+        H − 1 a horizon can run past the end: wrapped, or the last held) when they are a
+        horizon of consecutive knots, the usual case; such windows are kept (they share
+        the extended batch's arrays, nothing is copied).  Any other set is taken anew."""
+        H = idx.shape[0]
+        ext_idx, lcp, f0, Df, h0, Dh = self._extended(H)
         s = int(idx[0])
         if s + H <= ext_idx.shape[0] and np.array_equal(ext_idx[s : s + H], idx):
             win = self._windows.get((s, H))
@@ -215,42 +221,46 @@ class TimeVaryingLcp:
             self._knots_key, self._knots_val = kkey, (idx, periods, shift0, shift_theta)
         return self._knots_val
 
-    def window(self, knots) -> tuple:
-        """(idx, shift, lcp, f0, Df, h0, Dh) of the absolute ``knots``: the wrapped knot
-        indices, the configuration shift of their whole periods (H, nq) or None, and their
-        factored LCPs with the data f = f0 + Df θ, h = h0 + Dh θ (eq. 20), shared by every
-        evaluation of one horizon (the compiled Gauss-Newton trial points read them in place)."""
-        idx, _, shift0, _ = self._knot_data(knots)
-        return (idx, shift0) + self._sub(idx)
-
-    def horizon(self, t0: int, H: int) -> tuple:
-        """:meth:`window` of the H consecutive knots from absolute knot ``t0`` (a horizon): the
-        knots' data cached by their first wrapped knot, the shift from the whole periods."""
+    def kernel_horizon(self, t0: int, H: int) -> tuple:
+        """The data of the H consecutive knots from absolute knot ``t0`` (a horizon) as the
+        compiled kernel reads them (``gn_search``, ``sensitivity``; compiled backend only):
+        (shift, structured, constants, f0, Df, h0, Dh, −Df, −Dh, m) with shift (H, nq) the
+        configuration shift of the knots' whole periods or None, the others views of the
+        extended knot batch, cached by the first wrapped knot (f = f0 + Df θ, h = h0 + Dh θ, eq. 20)."""
         T = self.T
         t0 = int(t0)
+        if t0 < 0:
+            raise ValueError("knots must be non-negative")
         s, p0 = (t0 % T, t0 // T) if self.stride is not None else (min(t0, T - 1), 0)
         base = self._horizons.get((s, H))
-        if base is None or t0 < 0:
-            if t0 < 0:
-                raise ValueError("knots must be non-negative")
-            # the knots from s have the wrapped indices of those from t0, in period 0
+        if base is None:
+            # the knots from s have the wrapped indices of those from t0, in period 0; in the
+            # extended batch they are the consecutive rows s … s + H − 1
             idx, periods, _, _ = self._knot_data(s + np.arange(H))
-            base = self._horizons[(s, H)] = (idx, periods, bool(np.any(periods)), self._sub(idx))
-        idx, periods, wraps, data = base
+            ext_idx, lcp, f0, Df, h0, Dh = self._extended(H)
+            if not np.array_equal(ext_idx[s : s + H], idx):  # pragma: no cover - by construction
+                raise RuntimeError("kernel_horizon: the extended batch does not hold the knots")
+            sl = slice(s, s + H)
+            structured, consts = lcp.kernel_data()
+            ext = self._ext_kernel
+            if ext is None or ext[0] is not Df:
+                ext = self._ext_kernel = (Df, -Df, -Dh)
+            base = self._horizons[(s, H)] = (
+                periods, bool(np.any(periods)), structured, tuple(None if a is None else a[sl] for a in consts),
+                f0[sl], Df[sl], h0[sl], Dh[sl], ext[1][sl], ext[2][sl], lcp.m)
+        periods, wraps = base[0], base[1]
         shift = None
         if self.stride is not None and (p0 or wraps):
             shift = (p0 + periods)[:, None] * self.stride[None, :]
-        return (idx, shift) + data
+        return (shift,) + base[2:]
 
-    def window_jacobians(self, window: tuple, W: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def kernel_jacobians(self, horizon: tuple, W: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """∂q⁺/∂q_{t−1}, ∂q⁺/∂q_t, ∂q⁺/∂u_t (eqs. 15-17, 19) at the LCP solutions W (H, N) of
-        the knots of :meth:`window` (the caller's units, before the periodic shift is added
-        back), from the compiled kernel; what :meth:`differentiate` does for a HorizonStep."""
-        _, _, lcp, _, Df, _, Dh = window
-        neg = self._neg_data
-        if neg is None or neg[0] is not Df:
-            neg = self._neg_data = (Df, -Df, -Dh)
-        dx, _ = lcp.newton_solve_at(W, neg[1], neg[2])
+        the knots of a :meth:`kernel_horizon` (the caller's units, before the periodic shift is
+        added back); what :meth:`differentiate` does for a HorizonStep."""
+        _, structured, consts, _, _, _, _, nDf, nDh, _ = horizon
+        A, pre, sc = consts[0], consts[1:5] if structured else None, consts[5]
+        dx, _ = _kernel.sensitivity(structured, A, pre, sc, W, nDf, nDh, None)
         nq = self.nq
         return dx[:, :nq, :nq], dx[:, :nq, nq : 2 * nq], dx[:, :nq, 2 * nq :]
 

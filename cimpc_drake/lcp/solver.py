@@ -409,14 +409,6 @@ class FactoredLcp:
             raise ValueError("kernel_data: the backend is not 'compiled'")
         return self.linear_solver == "structured", self._consts
 
-    def newton_solve_at(self, W: np.ndarray, a1: np.ndarray, a2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Newton solves ∂r/∂w Δ = (a1, a2, 0) at the points W (B, N) in the caller's units
-        (backend "compiled"; what :meth:`LcpResult.sensitivity` does for a result): (Δ (B, N, k),
-        ok (B,)), Δ = 0 where the Newton matrix is singular."""
-        if self.backend != "compiled":
-            raise ValueError("newton_solve_at: the backend is not 'compiled'")
-        return _kernel.sensitivity(self.linear_solver == "structured", self._A, self._pre, self._sc, W, a1, a2, None)
-
     @property
     def n(self) -> int:
         """Size n of the free variable x."""

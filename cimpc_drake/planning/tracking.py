@@ -567,10 +567,8 @@ class TrackingOptimizer:
         step length tried); the same arithmetic as the Python iteration."""
         opt, timing = self.options, self._timing
         H, nq, nu, nz = self.H, self.nq, self.nu, self.nz
-        win = self.tv.horizon(t0, H)
-        _, shift, lcp, f0, Df, h0, Dh = win
-        structured, consts = lcp.kernel_data()
-        m = lcp.m
+        win = self.tv.kernel_horizon(t0, H)
+        shift, structured, consts, f0, Df, h0, Dh, _, _, m = win
         N = nq + 2 * m
         if offs is not None:
             offs = np.ascontiguousarray(offs)
@@ -628,7 +626,7 @@ class TrackingOptimizer:
                 break
             if jac is None:
                 t_der = time.perf_counter()
-                jac = self.tv.window_jacobians(win, W)
+                jac = self.tv.kernel_jacobians(win, W)
                 timing["derivatives"] += time.perf_counter() - t_der
             t_kkt = time.perf_counter()
             K = self._K
