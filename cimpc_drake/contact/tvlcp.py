@@ -151,7 +151,7 @@ class TimeVaryingLcp:
         self._window_idx = None
         self._knots_key = None  # the last evaluation's knots and their (index, periods, shift)
         self._knots_val = None
-        self._ext_kernel = None  # (Df, −Df, −Dh) of the extended batch (see kernel_horizon)
+        self._ext_kernel = None  # the extended batch as the kernel reads it (see kernel_horizon)
         self._horizons: dict = {}  # (first wrapped knot, H) -> the knots' kernel data (see kernel_horizon)
 
     def knot_index(self, knots) -> tuple[np.ndarray, np.ndarray]:
@@ -234,20 +234,19 @@ class TimeVaryingLcp:
         s, p0 = (t0 % T, t0 // T) if self.stride is not None else (min(t0, T - 1), 0)
         base = self._horizons.get((s, H))
         if base is None:
-            # the knots from s have the wrapped indices of those from t0, in period 0; in the
-            # extended batch they are the consecutive rows s … s + H − 1
-            idx, periods, _, _ = self._knot_data(s + np.arange(H))
-            ext_idx, lcp, f0, Df, h0, Dh = self._extended(H)
-            if not np.array_equal(ext_idx[s : s + H], idx):  # pragma: no cover - by construction
-                raise RuntimeError("kernel_horizon: the extended batch does not hold the knots")
-            sl = slice(s, s + H)
-            structured, consts = lcp.kernel_data()
+            # the knots from s have the wrapped indices of those from t0, in period 0: in the
+            # extended batch (j mod T, or min(j, T − 1)) they are the consecutive rows s … s + H − 1
             ext = self._ext_kernel
-            if ext is None or ext[0] is not Df:
-                ext = self._ext_kernel = (Df, -Df, -Dh)
+            if ext is None or ext[0].shape[0] < T + H - 1:
+                ext_idx, lcp, f0, Df, h0, Dh = self._extended(H)
+                structured, consts = lcp.kernel_data()
+                ext = self._ext_kernel = (ext_idx, structured, consts, f0, Df, h0, Dh, -Df, -Dh, lcp.m)
+            ext_idx, structured, consts = ext[:3]
+            sl = slice(s, s + H)
+            periods = (s + np.arange(H)) // T if self.stride is not None else None
             base = self._horizons[(s, H)] = (
-                periods, bool(np.any(periods)), structured, tuple(None if a is None else a[sl] for a in consts),
-                f0[sl], Df[sl], h0[sl], Dh[sl], ext[1][sl], ext[2][sl], lcp.m)
+                periods, periods is not None and bool(periods[-1]), structured,
+                tuple(None if a is None else a[sl] for a in consts)) + tuple(a[sl] for a in ext[3:9]) + (ext[9],)
         periods, wraps = base[0], base[1]
         shift = None
         if self.stride is not None and (p0 or wraps):

@@ -849,7 +849,8 @@ static int ipm_solve(int B, int n, int m, int structured, const double *A, const
  *   z_t = z + alpha dz = [u_0, q_1, ..., u_{H-1}, q_H] (s = nu + nq entries per knot),
  *   theta_t = (q_{t-1}, q_t, u_t) - (shift_t, shift_t, 0) (q_{-1}, q_0 given; shift: the
  *   periodic reference's whole periods, NULL for none),
- *   f = f0 + Df theta, h = h0 + Dh theta, h[0:nc] -= offsets (eq. 38; NULL for none),
+ *   f = f0 + Df theta, h = h0 + Dh theta, h[0:nc] -= offsets (eq. 38, (nc,) held over the
+ *   horizon; NULL for none),
  *   the batched LCP solve (ipm_solve) from the warm start (x - shift, max(y, floor),
  *   max(z, floor)) or the cold start (0, slack, slack),
  *   k_t = q_{t+1} - (x_t + shift_t) (eq. 32),
@@ -931,7 +932,7 @@ static int gn_eval(gn_t *g, const double *zt, double *W, int64_t *status, int64_
         for (int i = 0; i < nq; ++i) ft[i] = g->f0[(size_t)t * nq + i] + dot(Dft + (size_t)i * nth, th, nth);
         for (int i = 0; i < m; ++i) ht[i] = g->h0[(size_t)t * m + i] + dot(Dht + (size_t)i * nth, th, nth);
         if (g->offs)
-            for (int i = 0; i < g->nc; ++i) ht[i] -= g->offs[(size_t)t * g->nc + i];
+            for (int i = 0; i < g->nc; ++i) ht[i] -= g->offs[i];  /* held over the horizon */
     }
     if (!all_finite(g->f, (size_t)H * nq)) return 2;
     if (!all_finite(g->h, (size_t)H * m)) return 3;

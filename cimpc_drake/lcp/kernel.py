@@ -123,7 +123,7 @@ def gn_search(sizes: tuple, arrays: tuple, par: np.ndarray, scal: np.ndarray) ->
     :meth:`cimpc_drake.planning.tracking.TrackingOptimizer.solve` on the numpy backend).
 
     ``sizes`` = (structured, H, nq, nu, nc, m, max_halvings, clock, t0, T); ``arrays`` = the
-    window's constants (A, Einv, GEinv, EinvF, S0ᵀ, sc), f0, Df, h0, Dh, shift, offsets, q_{−1},
+    window's constants (A, Einv, GEinv, EinvF, S0ᵀ, sc), f0, Df, h0, Dh, shift, offsets (nc,), q_{−1},
     q_0, z, the KKT solution [Δz; ν] (None: evaluate z only), the warm start (H, N), the options
     vector, the cost blocks cq, cv, su, u_max, the reference's q (T + 2, nq), u (T, nu), stride,
     term·sv, the gradient at z (None where absent), then the outputs z_t, W (H, N), status,

@@ -63,22 +63,6 @@ def _all_finite(*arrays: np.ndarray) -> bool:
     return all(math.isfinite(a.sum()) or bool(np.isfinite(a).all()) for a in arrays)
 
 
-def _joint_base(warm) -> np.ndarray | None:
-    """The (H, N) array whose column blocks the warm start (x, y, z) is, or None (separate arrays)."""
-    if warm is None:
-        return None
-    x, y, z = warm
-    W = x.base
-    if W is None or y.base is not W or z.base is not W or W.ndim != 2 or not W.flags.c_contiguous:
-        return None
-    n, m = x.shape[1], y.shape[1]
-    p, e = W.ctypes.data, W.itemsize
-    if (W.shape != (x.shape[0], n + 2 * m) or z.shape != y.shape or not x.strides == y.strides == z.strides
-            == W.strides or (x.ctypes.data, y.ctypes.data, z.ctypes.data) != (p, p + e * n, p + e * (n + m))):
-        return None
-    return W
-
-
 def _weights(name: str, w, n: int, H: int) -> np.ndarray:
     """Weights as (H, n): a vector (n,) for every knot, or one row per knot (H, n)."""
     a = np.asarray(w, dtype=float)
@@ -180,6 +164,7 @@ class Plan:
     lcp_failures: int = 0
     timing: dict = field(default_factory=dict)
     _lcp_warm: tuple | None = field(default=None, repr=False)
+    _lcp_w: np.ndarray | None = field(default=None, repr=False)  # (H, N) whose column blocks _lcp_warm is
     start_time: float = float("nan")  # simulation time (s) of q[1], the state planned from (set by the controller)
 
     def __deepcopy__(self, memo):  # Drake copies abstract state: keep it cheap
@@ -444,13 +429,13 @@ class TrackingOptimizer:
         q = cat((plan.q[1:], q_next[None]))
         u = cat((plan.u[1:], u_next[None]))
         warm = plan._lcp_warm
-        W = _joint_base(warm)
+        W = plan._lcp_w
         if W is not None:  # the compiled path's plans: (x, y, z) and γ, β are views of one (H, N) array
             W = cat((W[1:], W[-1:]))
             nq, nc, lay = self.nq, self.tv.nc, self.tv.layout
             m = lay.m
             return Plan(t0, q, u, W[:, nq : nq + nc], W[:, nq + 2 * nc : nq + lay.beta.stop],
-                        _lcp_warm=(W[:, :nq], W[:, nq : nq + m], W[:, nq + m :]))
+                        _lcp_warm=(W[:, :nq], W[:, nq : nq + m], W[:, nq + m :]), _lcp_w=W)
         g = cat((plan.gamma[1:], plan.gamma[-1:]))
         b = cat((plan.beta[1:], plan.beta[-1:]))
         if warm is not None:
@@ -488,10 +473,12 @@ class TrackingOptimizer:
             if a.shape != (self.tv.nc,) or not _all_finite(a):
                 raise ValueError(f"contact_offsets must be finite with shape ({self.tv.nc},)")
             if a.any():
-                offs = np.broadcast_to(a, (self.H, self.tv.nc))
-        if self._compiled:
-            return self._solve_compiled(t0, np.ascontiguousarray(qm1), np.ascontiguousarray(q0), z,
-                                        warm._lcp_warm, offs, t_start)
+                offs = a
+        if self._compiled:  # the offsets (nc,) held over the horizon
+            c = np.ascontiguousarray
+            return self._solve_compiled(t0, c(qm1), c(q0), z, warm, None if offs is None else c(offs), t_start)
+        if offs is not None:
+            offs = np.broadcast_to(offs, (self.H, self.tv.nc))
         r = self._targets(t0, q0)
         out, k = self._evaluate(t0, qm1, q0, z, warm._lcp_warm, derivatives=False, offsets=offs)
         J, g = self._cost(z, r)
@@ -561,7 +548,7 @@ class TrackingOptimizer:
                     status=status, iterations=it, violation=kinf, cost=J, merit=float(merit),
                     lcp_failures=lcp_fail, timing=timing, _lcp_warm=(res.x.copy(), res.y.copy(), res.z.copy()))
 
-    def _solve_compiled(self, t0, qm1, q0, z, lcp_warm, offs, t_start) -> Plan:
+    def _solve_compiled(self, t0, qm1, q0, z, warm_plan: Plan, offs, t_start) -> Plan:
         """:meth:`solve`'s iteration with the trial points and the line search in the compiled
         kernel (``gn_search``: one call evaluates the LCPs, k, the cost and the merit of every
         step length tried); the same arithmetic as the Python iteration."""
@@ -570,8 +557,6 @@ class TrackingOptimizer:
         win = self.tv.kernel_horizon(t0, H)
         shift, structured, consts, f0, Df, h0, Dh, _, _, m = win
         N = nq + 2 * m
-        if offs is not None:
-            offs = np.ascontiguousarray(offs)
         lo = self.lcp_options
         cost = self._kernel_cost
         if cost is None:  # the cost's constant blocks and the reference, as the kernel reads them
@@ -602,10 +587,12 @@ class TrackingOptimizer:
                                   _kernel.NONFINITE_WARM: "warm_start contains NaN or Inf"}.get(code, "gn_search"))
             return code
 
-        warm = _joint_base(lcp_warm)
-        if warm is None and lcp_warm is not None:
+        warm, lcp_warm = warm_plan._lcp_w, warm_plan._lcp_warm
+        if lcp_warm is not None and (warm is None or warm.shape != (H, N)):
             warm = empty((H, N))
             warm[:, :nq], warm[:, nq : nq + m], warm[:, nq + m :] = lcp_warm
+        elif lcp_warm is None:
+            warm = None
         cur, spare = outputs(), outputs()  # the current point and the trial points' buffers
         sizes[6] = 0
         search(z, None, warm, None, cur)
@@ -670,7 +657,7 @@ class TrackingOptimizer:
         timing["total"] = time.perf_counter() - t_start
         return Plan(t0, q, Z[:, :nu], W[:, nq : nq + nc], W[:, nq + 2 * nc : nq + lay.beta.stop], status=status,
                     iterations=it, violation=kinf, cost=J, merit=merit, lcp_failures=lcp_fail, timing=timing,
-                    _lcp_warm=(W[:, :nq], W[:, nq : nq + m], W[:, nq + m :]))
+                    _lcp_warm=(W[:, :nq], W[:, nq : nq + m], W[:, nq + m :]), _lcp_w=W)
 
     def _factor_solve(self, K, rhs):
         """Solve K x = rhs with K given by its upper triangle (sparse LDLᵀ, §IV-D)."""

@@ -49,6 +49,7 @@ has one, else the reference's feed-forward input — and says so in
 """
 
 
+import math
 import time
 
 import numpy as np
@@ -172,7 +173,7 @@ class CiMpcController(LeafSystem):
             follows = prev is not None and np.isfinite(prev.start_time) and self.update_at(prev.start_time) == s - 1
         nq = self.nq
         q, v = x[:nq], x[nq:]
-        fault = not np.all(np.isfinite(x))
+        fault = not (math.isfinite(x.sum()) or np.isfinite(x).all())  # a finite sum: all finite (one call)
         offsets = context.get_discrete_state(self._offsets).get_value().copy()
         if not fault and self.config.impact_threshold is not None and self.contact_forces_port.HasValue(context):
             impulse = self.contact_forces_port.Eval(context) * self.period
@@ -189,7 +190,8 @@ class CiMpcController(LeafSystem):
                 plan = opt.solve(knot, q - self.h * v, q, warm, contact_offsets=offsets)
             except (ValueError, FloatingPointError, np.linalg.LinAlgError):
                 plan = None
-        ok = plan is not None and np.all(np.isfinite(plan.u)) and plan.status != PlanStatus.NEWTON_FAILURE
+        ok = (plan is not None and (math.isfinite(plan.u.sum()) or bool(np.isfinite(plan.u).all()))
+              and plan.status != PlanStatus.NEWTON_FAILURE)
         if ok:
             u = plan.u[0] / self.h
             fallback = 0.0
