@@ -8,7 +8,8 @@ the batched time-varying LCP):
     {"<robot>": {"scenario", "horizon", "period_ms", "updates",
                  "solve_ms": {"mean", "p50", "p95", "max"}, "p95_over_period",
                  "cpu_ms": {"mean", "p95", "max"}, "cpu_p95_over_period",
-                 "split_mean_ms": {"lcp_solve", "derivatives", "kkt", "overhead", "update"}}}
+                 "split_mean_ms": {"lcp_solve", "derivatives", "kkt", "overhead", "update"},
+                 "scenario_success", "tracking": {"q_rms", "x_progress_m", "reference_x_progress_m"}}}
 
     python benchmarks/policy.py --json policy.json
 """
@@ -71,6 +72,44 @@ def _split_ms(res) -> dict:
     return {k: mean[k] for k in parts + ("overhead", "update")}
 
 
+def _profile_updates():
+    """(profile, restore): a cProfile.Profile (thread CPU clock) enabled during every update of the
+    CiMpcControllers built until ``restore()`` (the periodic event keeps the method it was declared with)."""
+    import cProfile
+    import time
+
+    from cimpc_drake.systems.cimpc_controller import CiMpcController
+
+    prof = cProfile.Profile(time.thread_time)
+    update = CiMpcController.Update
+
+    def profiled(self, context, state):
+        prof.enable()
+        try:
+            return update(self, context, state)
+        finally:
+            prof.disable()
+
+    CiMpcController.Update = profiled
+
+    def restore():
+        CiMpcController.Update = update
+
+    return prof, restore
+
+
+def _print_profile(robot: str, prof, updates: int, n: int) -> None:
+    """The ``n`` entries with the most own time, in µs per update."""
+    import pstats
+
+    st = pstats.Stats(prof)
+    rows = sorted(st.stats.items(), key=lambda kv: kv[1][2], reverse=True)[:n]
+    print(f"{robot}: profile of {updates} updates (µs per update: own, cumulative; calls per update)")
+    for (file, line, fn), (cc, nc, tt, ct, _) in rows:
+        name = fn if file == "~" else f"{os.path.basename(file)}:{line}({fn})"
+        print(f"  {1e6 * tt / max(updates, 1):8.1f} {1e6 * ct / max(updates, 1):8.1f} {nc / max(updates, 1):6.2f}  {name}")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--json", metavar="PATH")
@@ -80,6 +119,11 @@ def main(argv=None) -> int:
                     help="time the split (and solve_ms) in thread CPU time: the controller's and optimiser's "
                          "time.perf_counter reads time.thread_time for the run (on a loaded machine wall-clock "
                          "parts include preemption by other processes)")
+    ap.add_argument("--profile", type=int, metavar="N", default=0,
+                    help="cProfile the controller's updates (thread CPU clock) and print the N entries with "
+                         "the most own time per robot (the profiler inflates the timings of that run)")
+    ap.add_argument("--duration-scale", type=float, default=1.0, metavar="S",
+                    help="simulate S times each robot's duration (e.g. 0.25 for a quick profile)")
     args = ap.parse_args(argv)
     if args.cpu_split:
         import time
@@ -89,13 +133,21 @@ def main(argv=None) -> int:
     unknown = [r for r in robots if r not in CASES]
     if unknown:
         ap.error(f"unknown robot(s) {', '.join(unknown)}; known: {', '.join(CASES)}")
+    if not (args.duration_scale > 0):
+        ap.error("--duration-scale must be positive")
     out = {}
     for robot in robots:
         scenario, duration = CASES[robot]
+        duration *= args.duration_scale
+        prof, restore = _profile_updates() if args.profile > 0 else (None, None)
         sc = SCENARIOS[scenario](**KWARGS.get(robot, {}))
+        if restore is not None:
+            restore()
         with SimulationProgress(duration, solve_times=sc.live_solve_times, desc=f"{robot} ({scenario})",
                                 quiet=args.quiet, leave=False) as bar:
             res = run_scenario(sc, duration, monitor=bar if bar.enabled else None)
+        if prof is not None:
+            _print_profile(robot, prof, len(res.solve_ms), args.profile)
         s = res.solve_ms
         period = getattr(sc.controller, "period", sc.reference.h) * 1e3  # the update period
         split = _split_ms(res)
@@ -112,6 +164,8 @@ def main(argv=None) -> int:
             "cpu_p95_over_period": float(np.percentile(cpu, 95) / period),
             "split_mean_ms": split,
             "scenario_success": bool(res.success),
+            # the run's tracking (q_rms against the reference, forward progress): accuracy side by side
+            "tracking": res.summary(sc.reference, period)["tracking"],
         }
         r = out[robot]
         print(f"{robot:10s} H={r['horizon']} period {period:.1f} ms  solve mean {r['solve_ms']['mean']:.2f} "
