@@ -20,6 +20,11 @@
  * -E^-1 r1 are scaled with the residual between iterations instead of recomputed.
  * linear solver 0 ("dense"): LU of the full N x N Newton matrix (row-major).
  *
+ * gn_search: the tracking optimiser's trial points (planning/tracking.py, eqs. 21, 32, 33) and
+ * its backtracking line search on the exact-penalty merit, each trial one batched solve of the
+ * loop above, so that a Gauss-Newton iteration costs one call (the Python iteration on the numpy
+ * path is its reference).
+ *
  * All arrays are C-contiguous doubles.
  */
 #define PY_SSIZE_T_CLEAN

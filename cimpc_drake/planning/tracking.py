@@ -414,6 +414,14 @@ class TrackingOptimizer:
         return Plan(t0, np.vstack([q_prev, q, qf]), self.ref.u_at(t0 + np.arange(H)).copy(),
                     np.zeros((H, self.tv.nc)), np.zeros((H, self.tv.layout.beta.stop - self.tv.layout.beta.start)))
 
+    def warm_plan(self, t0: int, q: np.ndarray, u: np.ndarray, W: np.ndarray) -> Plan:
+        """A warm start from its configurations q (H + 2, nq), inputs u (H, nu) and LCP point
+        W (H, N) = (x, y, z) per knot: γ, β and the LCP warm start are views of W."""
+        nq, nc, lay = self.nq, self.tv.nc, self.tv.layout
+        m = lay.m
+        return Plan(t0, q, u, W[:, nq : nq + nc], W[:, nq + 2 * nc : nq + lay.beta.stop],
+                    _lcp_warm=(W[:, :nq], W[:, nq : nq + m], W[:, nq + m :]), _lcp_w=W)
+
     def shift(self, plan: Plan) -> Plan:
         """Warm start for the next knot: drop the first knot, append the reference's next."""
         t0 = plan.t0 + 1
@@ -431,11 +439,7 @@ class TrackingOptimizer:
         warm = plan._lcp_warm
         W = plan._lcp_w
         if W is not None:  # the compiled path's plans: (x, y, z) and γ, β are views of one (H, N) array
-            W = cat((W[1:], W[-1:]))
-            nq, nc, lay = self.nq, self.tv.nc, self.tv.layout
-            m = lay.m
-            return Plan(t0, q, u, W[:, nq : nq + nc], W[:, nq + 2 * nc : nq + lay.beta.stop],
-                        _lcp_warm=(W[:, :nq], W[:, nq : nq + m], W[:, nq + m :]), _lcp_w=W)
+            return self.warm_plan(t0, q, u, cat((W[1:], W[-1:])))
         g = cat((plan.gamma[1:], plan.gamma[-1:]))
         b = cat((plan.beta[1:], plan.beta[-1:]))
         if warm is not None:

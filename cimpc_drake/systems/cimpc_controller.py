@@ -234,6 +234,8 @@ class CiMpcController(LeafSystem):
         H = prev.horizon
         q = shift_fraction(prev.q, a, ref.q_at(prev.t0 + H + 2))
         u = shift_fraction(prev.u, a, ref.u_at(prev.t0 + H))
+        if prev._lcp_w is not None:  # one (H, N) LCP point: γ, β and the warm start are its views
+            return self.optimizer.warm_plan(knot, q, u, shift_fraction(prev._lcp_w, a, prev._lcp_w[-1]))
         g = shift_fraction(prev.gamma, a, prev.gamma[-1])
         b = shift_fraction(prev.beta, a, prev.beta[-1])
         warm = None
