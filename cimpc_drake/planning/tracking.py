@@ -219,6 +219,7 @@ class TrackingOptimizer:
         self._compiled = tvlcp.lcp.backend == "compiled"
         self._umax_c = None if self.u_max is None else np.ascontiguousarray(self.u_max)
         self._kernel_cost = None  # the arrays of the cost gn_search reads (built on first use)
+        self._kernel_par = None  # gn_search's parameter and scalar-output vectors (reused; see _solve_compiled)
 
     # -- constant structure -------------------------------------------------
     def _build_cost(self) -> None:
@@ -570,8 +571,10 @@ class TrackingOptimizer:
                                         c(self._term[:, None] * self._sv))
         clock = _kernel.CLOCK_THREAD if time.perf_counter is time.thread_time else _kernel.CLOCK_MONOTONIC
         sizes = [int(structured), H, nq, nu, self.tv.nc, m, opt.max_halvings, clock, int(t0), self.ref.T]
-        par = np.array([lo.warm_start_floor, lo.initial_slack, self.u_limit_weight, 0.0, 0.0, 0.0, self.h])
-        scal = np.empty(11)
+        if self._kernel_par is None:  # [floor, slack, limit weight, J, ‖k‖₁, μ, h] and the outputs' scalars
+            self._kernel_par = (np.array([lo.warm_start_floor, lo.initial_slack, self.u_limit_weight, 0.0, 0.0,
+                                          0.0, self.h]), np.empty(11))
+        par, scal = self._kernel_par
         fixed = consts + (f0, Df, h0, Dh, shift, offs, qm1, q0)
         empty = np.empty
 

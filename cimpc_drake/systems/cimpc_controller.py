@@ -217,7 +217,7 @@ class CiMpcController(LeafSystem):
         vec[i["kkt_ms"]] = 1e3 * timing.get("kkt", 0.0)
         vec[i["solve_ms"]] = 1e3 * (time.perf_counter() - t0)
         vec[i["cpu_ms"]] = 1e3 * (time.thread_time() - c0)
-        if not np.isfinite(vec).all():
+        if not math.isfinite(vec.sum()):  # nan_to_num leaves finite entries alone (an overflowing sum too)
             vec = np.nan_to_num(vec, posinf=1e300)
         state.get_mutable_discrete_state(self._diag).SetFromVector(vec)
         state.get_mutable_discrete_state(self._offsets).SetFromVector(offsets)
