@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cimpc_drake.lcp import FactoredLcp, LcpSolverOptions
+from cimpc_drake.lcp import kernel as _kernel
 
 from .dynamics import ContactLayout, build_step_lcp, linearize_step
 
@@ -150,6 +151,8 @@ class TimeVaryingLcp:
         self._window_idx = None
         self._knots_key = None  # the last evaluation's knots and their (index, periods, shift)
         self._knots_val = None
+        self._ext_kernel = None  # the extended batch as the kernel reads it (see kernel_horizon)
+        self._horizons: dict = {}  # (first wrapped knot, H) -> the knots' kernel data (see kernel_horizon)
 
     def knot_index(self, knots) -> tuple[np.ndarray, np.ndarray]:
         """(knot in [0, T), number of whole periods) for absolute knot indices."""
@@ -177,19 +180,24 @@ class TimeVaryingLcp:
             self._window_key = key
         return self._window
 
-    def _take_window(self, idx: np.ndarray) -> tuple:
-        """The knots ``idx`` as views of an extended batch (the T knots followed by the
-        H − 1 a horizon can run past the end: wrapped, or the last held) when they are a
-        horizon of consecutive knots, the usual case; such windows are kept (they share
-        the extended batch's arrays, nothing is copied).  Any other set is taken anew."""
-        H = idx.shape[0]
+    def _extended(self, H: int) -> tuple:
+        """(indices, batch, f0, Df, h0, Dh) of the extended batch: the T knots followed by the
+        H − 1 a horizon of H knots can run past the end (wrapped, or the last held)."""
         if self._ext is None or self._ext[0].shape[0] < self.T + H - 1:
             j = np.arange(self.T + H - 1)
             ext_idx = j % self.T if self.stride is not None else np.minimum(j, self.T - 1)
             self._ext = (ext_idx, self.lcp.take(ext_idx), self.f0[ext_idx], self.Df[ext_idx],
                          self.h0[ext_idx], self.Dh[ext_idx])
             self._windows = {}
-        ext_idx, lcp, f0, Df, h0, Dh = self._ext
+        return self._ext
+
+    def _take_window(self, idx: np.ndarray) -> tuple:
+        """The knots ``idx`` as views of an extended batch (the T knots followed by the
+        H − 1 a horizon can run past the end: wrapped, or the last held) when they are a
+        horizon of consecutive knots, the usual case; such windows are kept (they share
+        the extended batch's arrays, nothing is copied).  Any other set is taken anew."""
+        H = idx.shape[0]
+        ext_idx, lcp, f0, Df, h0, Dh = self._extended(H)
         s = int(idx[0])
         if s + H <= ext_idx.shape[0] and np.array_equal(ext_idx[s : s + H], idx):
             win = self._windows.get((s, H))
@@ -198,6 +206,62 @@ class TimeVaryingLcp:
                 win = self._windows[(s, H)] = (lcp.take(sl), f0[sl], Df[sl], h0[sl], Dh[sl])
             return win
         return (self.lcp.take(idx), self.f0[idx], self.Df[idx], self.h0[idx], self.Dh[idx])
+
+    def _knot_data(self, knots) -> tuple:
+        """(wrapped index, periods, shift (H, nq) or None, shift of θ or None) of ``knots``,
+        cached: every evaluation of one horizon has the same knots."""
+        knots = np.asarray(knots)
+        kkey = (knots.dtype.str, knots.tobytes())
+        if kkey != self._knots_key:
+            idx, periods = self.knot_index(knots)
+            shift0 = shift_theta = None
+            if self.stride is not None and np.any(periods):
+                shift0 = periods[:, None] * self.stride[None, :]
+                shift_theta = np.concatenate([shift0, shift0, np.zeros((shift0.shape[0], self.nu))], axis=1)
+            self._knots_key, self._knots_val = kkey, (idx, periods, shift0, shift_theta)
+        return self._knots_val
+
+    def kernel_horizon(self, t0: int, H: int) -> tuple:
+        """The data of the H consecutive knots from absolute knot ``t0`` (a horizon) as the
+        compiled kernel reads them (``gn_search``, ``sensitivity``; compiled backend only):
+        (shift, structured, constants, f0, Df, h0, Dh, −Df, −Dh, m) with shift (H, nq) the
+        configuration shift of the knots' whole periods or None, the others views of the
+        extended knot batch, cached by the first wrapped knot (f = f0 + Df θ, h = h0 + Dh θ, eq. 20)."""
+        T = self.T
+        t0 = int(t0)
+        if t0 < 0:
+            raise ValueError("knots must be non-negative")
+        s, p0 = (t0 % T, t0 // T) if self.stride is not None else (min(t0, T - 1), 0)
+        base = self._horizons.get((s, H))
+        if base is None:
+            # the knots from s have the wrapped indices of those from t0, in period 0: in the
+            # extended batch (j mod T, or min(j, T − 1)) they are the consecutive rows s … s + H − 1
+            ext = self._ext_kernel
+            if ext is None or ext[0].shape[0] < T + H - 1:
+                ext_idx, lcp, f0, Df, h0, Dh = self._extended(H)
+                structured, consts = lcp.kernel_data()
+                ext = self._ext_kernel = (ext_idx, structured, consts, f0, Df, h0, Dh, -Df, -Dh, lcp.m)
+            ext_idx, structured, consts = ext[:3]
+            sl = slice(s, s + H)
+            periods = (s + np.arange(H)) // T if self.stride is not None else None
+            base = self._horizons[(s, H)] = (
+                periods, periods is not None and bool(periods[-1]), structured,
+                tuple(None if a is None else a[sl] for a in consts)) + tuple(a[sl] for a in ext[3:9]) + (ext[9],)
+        periods, wraps = base[0], base[1]
+        shift = None
+        if self.stride is not None and (p0 or wraps):
+            shift = (p0 + periods)[:, None] * self.stride[None, :]
+        return (shift,) + base[2:]
+
+    def kernel_jacobians(self, horizon: tuple, W: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """∂q⁺/∂q_{t−1}, ∂q⁺/∂q_t, ∂q⁺/∂u_t (eqs. 15-17, 19) at the LCP solutions W (H, N) of
+        the knots of a :meth:`kernel_horizon` (the caller's units, before the periodic shift is
+        added back); what :meth:`differentiate` does for a HorizonStep."""
+        _, structured, consts, _, _, _, _, nDf, nDh, _ = horizon
+        A, pre, sc = consts[0], consts[1:5] if structured else None, consts[5]
+        dx, _ = _kernel.sensitivity(structured, A, pre, sc, W, nDf, nDh, None)
+        nq = self.nq
+        return dx[:, :nq, :nq], dx[:, :nq, nq : 2 * nq], dx[:, :nq, 2 * nq :]
 
     def evaluate(self, knots, q_prev, q, u, *, offsets=None, options: LcpSolverOptions | None = None,
                  warm_start=None, derivatives: bool = True, timing: dict | None = None) -> HorizonStep:
@@ -214,17 +278,7 @@ class TimeVaryingLcp:
             timing: optional dict; seconds of the batched LCP solve and of the implicit
                 derivatives are added to its ``"lcp_solve"`` and ``"derivatives"`` entries.
         """
-        knots = np.asarray(knots)
-        kkey = (knots.dtype.str, knots.tobytes())
-        if kkey == self._knots_key:  # every evaluation of one horizon has the same knots
-            idx, periods, shift0, shift_theta = self._knots_val
-        else:
-            idx, periods = self.knot_index(knots)
-            shift0 = shift_theta = None
-            if self.stride is not None and np.any(periods):
-                shift0 = periods[:, None] * self.stride[None, :]
-                shift_theta = np.concatenate([shift0, shift0, np.zeros((shift0.shape[0], self.nu))], axis=1)
-            self._knots_key, self._knots_val = kkey, (idx, periods, shift0, shift_theta)
+        idx, periods, shift0, shift_theta = self._knot_data(knots)
         Hn = idx.shape[0]
         nq, nu = self.nq, self.nu
         q_prev, q, u = _float_array("q_prev", q_prev), _float_array("q", q), _float_array("u", u)

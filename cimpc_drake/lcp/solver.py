@@ -402,6 +402,13 @@ class FactoredLcp:
             out._consts = _kernel.check_arrays((out._A,) + (out._pre or (None,) * 4) + (out._sc,))
         return out
 
+    def kernel_data(self) -> tuple:
+        """(structured, constants) of the compiled kernel for this batch: the arrays a kernel
+        entry point such as ``_ipm_kernel.gn_search`` reads in place (backend "compiled" only)."""
+        if self.backend != "compiled":
+            raise ValueError("kernel_data: the backend is not 'compiled'")
+        return self.linear_solver == "structured", self._consts
+
     @property
     def n(self) -> int:
         """Size n of the free variable x."""

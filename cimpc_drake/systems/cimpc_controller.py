@@ -49,6 +49,7 @@ has one, else the reference's feed-forward input — and says so in
 """
 
 
+import math
 import time
 
 import numpy as np
@@ -172,7 +173,7 @@ class CiMpcController(LeafSystem):
             follows = prev is not None and np.isfinite(prev.start_time) and self.update_at(prev.start_time) == s - 1
         nq = self.nq
         q, v = x[:nq], x[nq:]
-        fault = not np.all(np.isfinite(x))
+        fault = not (math.isfinite(x.sum()) or np.isfinite(x).all())  # a finite sum: all finite (one call)
         offsets = context.get_discrete_state(self._offsets).get_value().copy()
         if not fault and self.config.impact_threshold is not None and self.contact_forces_port.HasValue(context):
             impulse = self.contact_forces_port.Eval(context) * self.period
@@ -189,7 +190,8 @@ class CiMpcController(LeafSystem):
                 plan = opt.solve(knot, q - self.h * v, q, warm, contact_offsets=offsets)
             except (ValueError, FloatingPointError, np.linalg.LinAlgError):
                 plan = None
-        ok = plan is not None and np.all(np.isfinite(plan.u)) and plan.status != PlanStatus.NEWTON_FAILURE
+        ok = (plan is not None and (math.isfinite(plan.u.sum()) or bool(np.isfinite(plan.u).all()))
+              and plan.status != PlanStatus.NEWTON_FAILURE)
         if ok:
             u = plan.u[0] / self.h
             fallback = 0.0
@@ -215,7 +217,7 @@ class CiMpcController(LeafSystem):
         vec[i["kkt_ms"]] = 1e3 * timing.get("kkt", 0.0)
         vec[i["solve_ms"]] = 1e3 * (time.perf_counter() - t0)
         vec[i["cpu_ms"]] = 1e3 * (time.thread_time() - c0)
-        if not np.isfinite(vec).all():
+        if not math.isfinite(vec.sum()):  # nan_to_num leaves finite entries alone (an overflowing sum too)
             vec = np.nan_to_num(vec, posinf=1e300)
         state.get_mutable_discrete_state(self._diag).SetFromVector(vec)
         state.get_mutable_discrete_state(self._offsets).SetFromVector(offsets)
@@ -232,6 +234,8 @@ class CiMpcController(LeafSystem):
         H = prev.horizon
         q = shift_fraction(prev.q, a, ref.q_at(prev.t0 + H + 2))
         u = shift_fraction(prev.u, a, ref.u_at(prev.t0 + H))
+        if prev._lcp_w is not None:  # one (H, N) LCP point: γ, β and the warm start are its views
+            return self.optimizer.warm_plan(knot, q, u, shift_fraction(prev._lcp_w, a, prev._lcp_w[-1]))
         g = shift_fraction(prev.gamma, a, prev.gamma[-1])
         b = shift_fraction(prev.beta, a, prev.beta[-1])
         warm = None
