@@ -41,6 +41,8 @@ __all__ = ["AddGo1StateMap", "build_go1", "build_go1_stand", "build_go1_trot", "
 
 DRAKE_TIME_STEP = 1e-3
 ESTIMATOR_CHOICES = ("on", "off")
+#: where the estimator's stance flags come from: the plan's contact schedule or its own estimate
+CONTACT_CHOICES = ("plan", "estimated")
 LOG_PERIOD = 0.005
 
 
@@ -286,6 +288,7 @@ class _Handles:
     true_full_log: object = None
     non_foot_log: object = None
     force_status_log: object = None
+    estimator_status_log: object = None
 
 
 def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, config=None, substeps=None,
@@ -293,7 +296,8 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
               sensor_config=None, estimator_config=None, force_controller_config=None,
               duration: float = 10.0, feedforward_only: bool = False, knot_difference: bool = True,
               planner_model=None, plant_model=None, plant_terrain=None, plant_friction=None, plant_setup=None,
-              checks=None, contact_forces: bool = False, force_plan_filter=None) -> Scenario:
+              checks=None, contact_forces: bool = False, force_plan_filter=None,
+              estimator_contact: str = "estimated") -> Scenario:
     """Build the Go1 closed loop tracking the shipped ``motion`` (``go1_stand`` / ``go1_trot``).
 
     Args:
@@ -329,6 +333,13 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
             ``contact_forces`` input (the contact-height heuristic, eq. 38).
         force_plan_filter: ``force_plan_filter(builder, port) -> port`` between the (delayed) force
             plan and the force controller (drake plant).
+        estimator_contact: the estimator's stance flags: ``"plan"`` the contact schedule of the
+            plan the force controller executes (:mod:`cimpc_drake.systems.plan_contact`),
+            ``"estimated"`` the filter's own estimate from the predicted foot heights.
+
+    With the estimator on, its ``status`` drives the force controller's safe mode (its
+    ``estimator_status`` input: DIVERGED → joint PD to the stand, reason ESTIMATOR_FAULT on the
+    controller's ``status``); the summary's ``checks.safe_mode`` counts the logged samples.
     """
     from cimpc_drake.robots import get_robot
     from cimpc_drake.robots.go1_point_foot import go1_params
@@ -342,6 +353,8 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
         estimator = "on" if plant == "drake" else "off"
     if estimator not in ESTIMATOR_CHOICES:
         raise ValueError(f"estimator must be 'on' or 'off', got {estimator!r}")
+    if estimator_contact not in CONTACT_CHOICES:
+        raise ValueError(f"estimator_contact must be 'plan' or 'estimated', got {estimator_contact!r}")
     if plant == "lcp" and estimator == "on":
         raise ValueError("estimator: the lcp plant is the planner's own point-foot model, without sensors "
                          "or estimator; use --plant drake for --estimator on")
@@ -455,6 +468,13 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
                                     plan_port=plan_port)
         extra["force_controller"] = low
         handles.force_status_log = add_logger(b, low.status_port, LOG_PERIOD)
+        if estimator == "on":  # the estimator's status drives the safe mode; the plan's stance its contacts
+            b.Connect(est.status_port, low.estimator_status_port)
+            handles.estimator_status_log = add_logger(b, est.status_port, LOG_PERIOD)
+            if estimator_contact == "plan":
+                from cimpc_drake.systems.plan_contact import AddPlanStanceSchedule
+
+                b.Connect(AddPlanStanceSchedule(b, plan_port).contact_port, est.contact_input_port)
         pusher = b.AddSystem(Go1Pushes(mbp, "trunk", com, times, imps, push_duration, meshcat=meshcat))
         pusher.set_name("go1_pushes")
         b.Connect(mbp.get_state_output_port(mi), pusher.state_port)
@@ -489,12 +509,32 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
             ctx = extra["running_context"]
             figs["estimation"] = estimation_errors(handles.estimate_log.FindLog(ctx).data().T,
                                                    handles.true_full_log.FindLog(ctx).data().T, com)
+        if handles.force_status_log is not None and "running_context" in extra:
+            figs["safe_mode"] = _safe_mode_figures(handles, extra["running_context"])
         extra["checks"] = figs
         return ok, why
 
     extra["plot"] = plot_go1
     return Scenario(name, plant, diagram, ctrl, slog, dlog, flog, vis, meshcat, ref, success, extra=extra,
                     spec=spec, forward_index=None)
+
+
+def _safe_mode_figures(handles, ctx) -> dict:
+    """The force controller's safe-mode samples (of the 5 ms log), the reasons seen (names of
+    :class:`~cimpc_drake.systems.go1_force_controller.Reason`, counts) and the estimator's
+    status counts (with the estimator on)."""
+    from cimpc_drake.systems.go1_force_controller import Reason, status_entry
+
+    st = handles.force_status_log.FindLog(ctx).data().T
+    mode, why = status_entry(st, "mode"), status_entry(st, "reason").astype(int)
+    out = {"samples": int(len(st)), "safe_samples": int(np.sum(mode > 0)),
+           "reasons": {Reason(int(r)).name: int(np.sum(why == r)) for r in np.unique(why[mode > 0])}}
+    if handles.estimator_status_log is not None:
+        from cimpc_drake.systems.legged_estimator import EstimatorStatus
+
+        es = handles.estimator_status_log.FindLog(ctx).data()[0].astype(int)
+        out["estimator_status"] = {EstimatorStatus(int(v)).name: int(np.sum(es == v)) for v in np.unique(es)}
+    return out
 
 
 def _pushes(kind, push_size, duration):

@@ -37,11 +37,14 @@ Safe mode — joint PD to the nominal stand plus the stand's static torques — 
 the plan is missing, stale (older than ``stale_after``), non-finite, or the state
 estimate is non-finite (joints whose own readings are non-finite get the static
 torque only) or implausible (a diverged estimator: a speed above ``max_speed``, a
-non-unit quaternion). The mode and its reason are on ``status``; the torques are never NaN.
+non-unit quaternion), or the estimator reports a fault on the optional ``estimator_status``
+input (DIVERGED). The mode and its reason are on ``status``; the torques are never NaN.
 
 Ports:
     input  ``estimated_state`` (plant states: q, v of the plant's layout, 37 for the Go1).
     input  ``plan``            abstract :class:`ForcePlan` (or None: no plan yet).
+    input  ``estimator_status`` (1, optional) the estimator's status (safe mode at or above
+                               ``estimator_fault_status``); not connected: not checked.
     output ``torques``         (na) actuation in the model instance's actuator order
                                (connects to ``plant.get_actuation_input_port(instance)``).
     output ``commanded_forces`` (12) the ground force λ_i asked of each foot (world, N;
@@ -94,6 +97,7 @@ class Reason(enum.IntEnum):
     NONFINITE_ESTIMATE = 4
     NUMERICAL = 5  # the normal-mode torques came out non-finite (or their kinematics failed)
     IMPLAUSIBLE_ESTIMATE = 6  # finite but impossible: a speed above max_speed, a non-unit quaternion
+    ESTIMATOR_FAULT = 7  # the ``estimator_status`` input at or above ``estimator_fault_status`` (DIVERGED)
 
 
 def status_entry(data, name: str) -> np.ndarray:
@@ -150,6 +154,10 @@ class Go1ForceControllerConfig:
         effort_scale: torques are clipped to effort_scale × the actuators' effort limits (0, 1].
         max_speed: an estimate with any velocity entry above this (m/s, rad/s) is implausible (a
             diverged estimator): safe mode. The Go1's joints reach 30 rad/s.
+        estimator_fault_status: when the optional ``estimator_status`` input is connected, a
+            value at or above this sends the controller to safe mode (the estimator's
+            :class:`~cimpc_drake.systems.legged_estimator.EstimatorStatus`: 2 = DIVERGED, latched;
+            1 would also stop on HOLDING, a single dropped sample whose estimate is held).
     """
 
     period: float = 0.001
@@ -168,6 +176,7 @@ class Go1ForceControllerConfig:
     swing_feedforward: bool = True
     effort_scale: float = 1.0
     max_speed: float = 50.0
+    estimator_fault_status: float = 2.0
 
     def __post_init__(self):
         self.validate()
@@ -184,6 +193,7 @@ class Go1ForceControllerConfig:
         _number("effort_scale", self.effort_scale, high=1.0)
         _number("friction", self.friction, high=10.0)
         _number("max_speed", self.max_speed)
+        _number("estimator_fault_status", self.estimator_fault_status)
         if self.stale_after < self.period:
             raise ValueError(f"stale_after must be at least one period ({self.period} s), got {self.stale_after!r}")
 
@@ -324,6 +334,7 @@ class Go1ForceController(LeafSystem):
 
         self.state_port = self.DeclareVectorInputPort("estimated_state", self.nx)
         self.plan_port = self.DeclareAbstractInputPort("plan", AbstractValue.Make(None))
+        self.estimator_status_port = self.DeclareVectorInputPort("estimator_status", 1)  # optional
         # one discrete group (torques, commanded forces, status): one state write per tick
         self._sl_tau, self._sl_lam = slice(0, self.na), slice(self.na, self.na + 12)
         self._sl_status = slice(self.na + 12, self.na + 12 + len(STATUS))
@@ -541,6 +552,9 @@ class Go1ForceController(LeafSystem):
             reason = Reason.NONFINITE_ESTIMATE
         elif abs(float(quat @ quat) - 1.0) > 0.1 or float(np.abs(x[self._nq:]).max()) > self.config.max_speed:
             reason = Reason.IMPLAUSIBLE_ESTIMATE
+        elif (self.estimator_status_port.HasValue(context)
+              and not float(self.estimator_status_port.Eval(context)[0]) < self.config.estimator_fault_status):
+            reason = Reason.ESTIMATOR_FAULT  # also a NaN status
         elif plan is None:
             reason = Reason.NO_PLAN
         elif not plan.finite:
