@@ -217,23 +217,28 @@ class PointFootSpec:
 POLICY_PERIOD = 0.01
 _STAND_Z = float(stand_configuration()[2])
 
-#: Go1 scenario defaults (``go1-stand``, ``go1-trot``): the policy at 100 Hz on h = 0.05 s with a
-#: horizon of 4 knots (0.20 s; Table V's 0.10 s = 2 knots diverged within 3 s of trotting on the
-#: point-foot LcpSimulator at 5 ms, as did 3 knots and 2 s at the body's x-y weight of 10; on the
-#: full Go1 the trot fell within 3 s with input weights 10x these: the force controller tracks the
-#: plan's body pose, which starts at the measured state, so the stabilising is the MPC's; with the
-#: estimator's noise the feet wandered 0.17 m in 3 s at a foot x-y weight of 3); weights per coordinate (body position, Euler angles
-#: yaw/pitch/roll, then the four feet x y z); the fall criterion of issue 13 (trunk below half
-#: its nominal height, |pitch| or |roll| off by 0.5 rad)
+#: Go1 scenario defaults (``go1-stand``, ``go1-trot``): the policy at 100 Hz on h = 0.05 s with
+#: Table V's horizon of 0.10 s = 2 knots, the last knot's q and v weights 100 times the others'
+#: (``terminal``: the cost-to-go a 2-knot horizon leaves out). Measured on the go1_trot reference
+#: (LcpSimulator at 5 ms, 20 s with pushes): with terminal 1 the 2-knot trot fell after 4.5 s (3 knots
+#: held only 5 s, 4 knots passed: the former default) with no LCP failure and no fallback before the
+#: fall; neither 10x the attitude weights, 6 Gauss-Newton iterations nor a reference with its Euler
+#: angles zeroed (off its optimiser's 0.1 rad bounds) saved it; terminal 3 fell after 5.3 s, 10, 30
+#: and 100 passed. For a body coordinate as a double integrator with these weights the
+#: infinite-horizon LQR cost-to-go is 12-18 times the stage weight (body x, z), and the 2-knot
+#: closed loop's spectral radius per step is 0.92 with terminal 1 (0.73 for LQR, 0.48 with 100);
+#: on the full Go1 terminal 10 and 30 let a foot stop lifting after some pushes, 100 did not.
+#: Weights per coordinate (body position, Euler angles yaw/pitch/roll, then the four feet x y z);
+#: the fall criterion of issue 13 (trunk below half its nominal height, |pitch| or |roll| off by 0.5 rad)
 DEFAULTS = RobotDefaults(
     time_step=0.05,
     substeps=10,  # LcpSimulator: 5 ms steps, two per policy update
     controller=CiMpcConfig(
-        horizon=4, iterations=3, kappa=2e-4,
+        horizon=2, iterations=3, kappa=2e-4,
         q_weights=[100.0, 100.0, 30.0] + [10.0, 30.0, 30.0] + [10.0, 10.0, 10.0] * 4,
         v_weights=[0.1, 0.1, 0.1] + [0.03, 0.03, 0.03] + [0.01, 0.01, 0.01] * 4,
         u_weights=[0.1, 0.1, 0.03] * 4,
-        terminal=1.0,
+        terminal=100.0,
         update_period=POLICY_PERIOD,
     ),
     fall=FallCriterion(height_min=0.5 * _STAND_Z, attitude_max=0.5, height="body_z",
