@@ -511,6 +511,10 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
                                                    handles.true_full_log.FindLog(ctx).data().T, com)
         if handles.force_status_log is not None and "running_context" in extra:
             figs["safe_mode"] = _safe_mode_figures(handles, extra["running_context"])
+        cpu = res.diagnostic("cpu_ms")
+        if len(cpu):  # the policy's thread CPU time per update (the wall-clock solve_ms suffers the load)
+            figs["policy_cpu_ms"] = {"mean": float(np.mean(cpu)), "p95": float(np.percentile(cpu, 95)),
+                                     "max": float(np.max(cpu))}
         extra["checks"] = figs
         return ok, why
 
