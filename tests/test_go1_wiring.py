@@ -173,3 +173,14 @@ def test_add_plan_stance_schedule_names_the_field():
 
     with pytest.raises(ValueError, match="name"):
         AddPlanStanceSchedule(DiagramBuilder(), name="")
+
+
+def test_go1_defaults_are_table_v():
+    """Table V: the trot's 0.10 s horizon (2 knots of h = 0.05 s) at 100 Hz; the last knot weighted
+    as the cost-to-go the short horizon leaves out (robots/go1_point_foot.py)."""
+    from cimpc_drake.robots import get_robot
+
+    d = get_robot("go1_point_foot").defaults
+    c = d.controller
+    assert c.horizon * d.time_step == pytest.approx(0.10) and c.update_period == pytest.approx(0.01)
+    assert c.terminal == pytest.approx(100.0)
