@@ -227,7 +227,9 @@ _STAND_Z = float(stand_configuration()[2])
 #: and 100 passed. For a body coordinate as a double integrator with these weights the
 #: infinite-horizon LQR cost-to-go is 12-18 times the stage weight (body x, z), and the 2-knot
 #: closed loop's spectral radius per step is 0.92 with terminal 1 (0.73 for LQR, 0.48 with 100);
-#: on the full Go1 terminal 10 and 30 let a foot stop lifting after some pushes, 100 did not.
+#: on the full Go1 terminal 10 and 30 let a foot stop lifting after some pushes, 100 did not, and the
+#: feet's height weight 30 (was 10) keeps them lifting after a 6 N·s forward push (true state:
+#: with 10 a foot stopped lifting after it; 5.25 N·s was survived).
 #: Weights per coordinate (body position, Euler angles yaw/pitch/roll, then the four feet x y z);
 #: the fall criterion of issue 13 (trunk below half its nominal height, |pitch| or |roll| off by 0.5 rad)
 DEFAULTS = RobotDefaults(
@@ -235,7 +237,7 @@ DEFAULTS = RobotDefaults(
     substeps=10,  # LcpSimulator: 5 ms steps, two per policy update
     controller=CiMpcConfig(
         horizon=2, iterations=3, kappa=2e-4,
-        q_weights=[100.0, 100.0, 30.0] + [10.0, 30.0, 30.0] + [10.0, 10.0, 10.0] * 4,
+        q_weights=[100.0, 100.0, 30.0] + [10.0, 30.0, 30.0] + [10.0, 10.0, 30.0] * 4,
         v_weights=[0.1, 0.1, 0.1] + [0.03, 0.03, 0.03] + [0.01, 0.01, 0.01] * 4,
         u_weights=[0.1, 0.1, 0.03] * 4,
         terminal=100.0,
