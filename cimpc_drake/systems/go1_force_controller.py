@@ -51,11 +51,14 @@ Safe mode — joint PD to the nominal stand plus the stand's static torques — 
 the plan is missing, stale (older than ``stale_after``), non-finite, or the state
 estimate is non-finite (joints whose own readings are non-finite get the static
 torque only) or implausible (a diverged estimator: a speed above ``max_speed``, a
-non-unit quaternion). The mode and its reason are on ``status``; the torques are never NaN.
+non-unit quaternion), or the estimator reports a fault on the optional ``estimator_status``
+input (DIVERGED). The mode and its reason are on ``status``; the torques are never NaN.
 
 Ports:
     input  ``estimated_state`` (plant states: q, v of the plant's layout, 37 for the Go1).
     input  ``plan``            abstract :class:`ForcePlan` (or None: no plan yet).
+    input  ``estimator_status`` (1, optional) the estimator's status (safe mode at or above
+                               ``estimator_fault_status``); not connected: not checked.
     output ``torques``         (na) actuation in the model instance's actuator order
                                (connects to ``plant.get_actuation_input_port(instance)``).
     output ``commanded_forces`` (12) the ground force λ_i asked of each foot (world, N;
@@ -108,6 +111,7 @@ class Reason(enum.IntEnum):
     NONFINITE_ESTIMATE = 4
     NUMERICAL = 5  # the normal-mode torques came out non-finite (or their kinematics failed)
     IMPLAUSIBLE_ESTIMATE = 6  # finite but impossible: a speed above max_speed, a non-unit quaternion
+    ESTIMATOR_FAULT = 7  # the ``estimator_status`` input at or above ``estimator_fault_status`` (DIVERGED)
 
 
 def status_entry(data, name: str) -> np.ndarray:
@@ -173,6 +177,10 @@ class Go1ForceControllerConfig:
         wall_preload: a wall foot's normal target is this far (m) into the surface.
         wall_balance: wall feet share the balance wrench, then kept in their cone with the margin (off:
             the ground stance feet carry it alone).
+        estimator_fault_status: when the optional ``estimator_status`` input is connected, a
+            value at or above this sends the controller to safe mode (the estimator's
+            :class:`~cimpc_drake.systems.legged_estimator.EstimatorStatus`: 2 = DIVERGED, latched;
+            1 would also stop on HOLDING, a single dropped sample whose estimate is held).
     """
 
     period: float = 0.001
@@ -197,6 +205,7 @@ class Go1ForceControllerConfig:
     wall_kd: list[float] = field(default_factory=lambda: [10.0, 10.0, 10.0])
     wall_preload: float = 0.01
     wall_balance: bool = True
+    estimator_fault_status: float = 2.0
 
     def __post_init__(self):
         self.validate()
@@ -220,6 +229,7 @@ class Go1ForceControllerConfig:
         _number("wall_preload", self.wall_preload, open_low=False, high=0.1)
         if not isinstance(self.wall_balance, bool):
             raise TypeError(f"wall_balance must be a bool, got {type(self.wall_balance).__name__}")
+        _number("estimator_fault_status", self.estimator_fault_status)
         if self.stale_after < self.period:
             raise ValueError(f"stale_after must be at least one period ({self.period} s), got {self.stale_after!r}")
 
@@ -361,6 +371,7 @@ class Go1ForceController(LeafSystem):
 
         self.state_port = self.DeclareVectorInputPort("estimated_state", self.nx)
         self.plan_port = self.DeclareAbstractInputPort("plan", AbstractValue.Make(None))
+        self.estimator_status_port = self.DeclareVectorInputPort("estimator_status", 1)  # optional
         # one discrete group (torques, commanded forces, status): one state write per tick
         self._sl_tau, self._sl_lam = slice(0, self.na), slice(self.na, self.na + 12)
         self._sl_status = slice(self.na + 12, self.na + 12 + len(STATUS))
@@ -636,6 +647,9 @@ class Go1ForceController(LeafSystem):
             reason = Reason.NONFINITE_ESTIMATE
         elif abs(float(quat @ quat) - 1.0) > 0.1 or float(np.abs(x[self._nq:]).max()) > self.config.max_speed:
             reason = Reason.IMPLAUSIBLE_ESTIMATE
+        elif (self.estimator_status_port.HasValue(context)
+              and not float(self.estimator_status_port.Eval(context)[0]) < self.config.estimator_fault_status):
+            reason = Reason.ESTIMATOR_FAULT  # also a NaN status
         elif plan is None:
             reason = Reason.NO_PLAN
         elif not plan.finite:
