@@ -28,37 +28,34 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 from cimpc_drake.diagrams import run_scenario  # noqa: E402
-from cimpc_drake.diagrams.go1 import build_go1  # noqa: E402
+from cimpc_drake.diagrams.go1_push import GO1_PUSH_DIRECTIONS, build_go1_push  # noqa: E402
+from cimpc_drake.experiments.definitions import push_chain  # noqa: E402
 
 SETTINGS = {"true_state": {"estimator": "off"}, "estimator": {"estimator": "on"},
             "estimator_latency": {"estimator": "on", "latency": "measured"}}
-DIRECTIONS = {"lateral": (0.0, 1.0, 0.0), "forward": (1.0, 0.0, 0.0)}
+DIRECTIONS = GO1_PUSH_DIRECTIONS
 
 
 def trial(setting: dict, direction, impulse: float, push_time: float) -> tuple[bool, str]:
     """One push of ``impulse`` N·s along ``direction``; (survived, reason)."""
-    sc = build_go1(motion="go1_trot", name="go1-push", plant="drake",
-                   pushes=([push_time], [np.asarray(direction) * impulse]), **setting)
-    res = run_scenario(sc, push_time + 2.0)
+    sc = build_go1_push(scenario="go1-trot", plant="drake", direction=direction, impulse=impulse,
+                        push_time=push_time, **setting)
+    res = run_scenario(sc, sc.extra["duration"])
     return bool(res.success), res.failure_reason
 
 
-def bisect(setting: dict, direction, lo: float, hi: float, iterations: int, push_time: float) -> dict:
-    """Bisection on the impulse: ``lo`` survived (assumed; 0 is the unpushed trot), ``hi`` tried first."""
-    trials = []
-    ok, why = trial(setting, direction, hi, push_time)
-    trials.append({"impulse_Ns": hi, "survived": ok, "reason": why})
-    if ok:
-        return {"survived_Ns": hi, "failed_Ns": None, "trials": trials}
-    for _ in range(iterations):
-        mid = 0.5 * (lo + hi)
-        ok, why = trial(setting, direction, mid, push_time)
-        trials.append({"impulse_Ns": mid, "survived": ok, "reason": why})
-        if ok:
-            lo = mid
-        else:
-            hi = mid
-    return {"survived_Ns": lo, "failed_Ns": hi, "trials": trials}
+def bisect(setting: dict, direction, hi: float, iterations: int, push_time: float) -> dict:
+    """Bisection on the impulse over [0, ``hi``] (0, the unpushed trot, assumed survived; ``hi``
+    tried first): :func:`cimpc_drake.experiments.definitions.push_chain` without expansions,
+    as the ``pushes`` experiment's chains."""
+    trials, outcomes = [], []
+    while True:
+        values, lo, fail = push_chain(hi, iterations + 1, outcomes, expansions=0)
+        if len(outcomes) >= len(values):
+            return {"survived_Ns": lo, "failed_Ns": fail, "trials": trials}
+        ok, why = trial(setting, direction, values[len(outcomes)], push_time)
+        trials.append({"impulse_Ns": values[len(outcomes)], "survived": ok, "reason": why})
+        outcomes.append(ok)
 
 
 def main(argv=None) -> int:
@@ -87,7 +84,7 @@ def main(argv=None) -> int:
         out["results"][s] = {}
         for d in dirs:
             t0 = time.perf_counter()
-            r = bisect(SETTINGS[s], DIRECTIONS[d], 0.0, args.max, args.iterations, args.push_time)
+            r = bisect(SETTINGS[s], d, args.max, args.iterations, args.push_time)
             r["wall_s"] = time.perf_counter() - t0
             out["results"][s][d] = r
             print(f"{s:18s} {d:8s} survived {r['survived_Ns']:.2f} N·s"

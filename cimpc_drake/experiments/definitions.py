@@ -28,6 +28,7 @@ class Options:
     seed: int = 0
     plants: tuple[str, ...] = PLANTS
     controller: str = "cimpc"  # a baseline of cimpc_drake.diagrams.baselines in place of CI-MPC (issue 17)
+    robots: tuple[str, ...] | None = None  # only these robots' jobs (None: all the experiment's)
 
     def __post_init__(self):
         if not isinstance(self.controller, str) or not self.controller:
@@ -42,6 +43,10 @@ class Options:
             raise ValueError(f"duration must be positive, got {self.duration!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f"seed must be a non-negative integer, got {self.seed!r}")
+        if self.robots is not None:
+            if isinstance(self.robots, str) or not self.robots or \
+                    not all(isinstance(r, str) and r for r in self.robots):
+                raise ValueError(f"robots must be a non-empty tuple of robot names, got {self.robots!r}")
         bad = [p for p in self.plants if p not in PLANTS]
         if bad or not self.plants:
             raise ValueError(f"plants must be a non-empty subset of {PLANTS}, got {self.plants!r}")
@@ -185,12 +190,30 @@ PUSH_ROBOTS = {
     "quadruped": ("quadruped-forward", "base_x", 1.0, 4.0),
     "biped": ("biped-walk", "base_x", 1.0, 4.0),
 }
-PUSH_EXPANSIONS = 3  # doublings of the first impulse while it is survived
+#: the Go1 chains (when its scenarios are present): scenario, direction
+#: (diagrams.go1_push.GO1_PUSH_DIRECTIONS), push time (s), first impulse (N s); each job
+#: lasts push time + 2 s (issue 13's resume window) unless --duration is given
+GO1_PUSH_CHAINS = {
+    "go1-trot-lateral": ("go1-trot", "lateral", 1.2, 4.0),
+    "go1-trot-forward": ("go1-trot", "forward", 1.2, 4.0),
+    "go1-stand-lateral": ("go1-stand", "lateral", 1.2, 4.0),
+    "go1-stand-forward": ("go1-stand", "forward", 1.2, 4.0),
+}
+GO1_PUSH_SETTLE_S = 2.0
+PUSH_EXPANSIONS = 5  # doublings of the first impulse while it is survived (up to 32x)
+#: the bisection stops once the bracket (largest survived, smallest failed) is this narrow,
+#: relative to the smallest failed impulse (or after --samples steps)
+PUSH_RESOLUTION = 0.1
 
 
-def push_chain(first: float, steps: int, outcomes: list[bool]) -> tuple[list[float], float, float | None]:
+def push_chain(first: float, steps: int, outcomes: list[bool], *, expansions: int | None = None,
+               resolution: float | None = None) -> tuple[list[float], float, float | None]:
     """The impulses of a bisection given the outcomes so far: the next impulse to try is
-    ``values[len(outcomes)]`` when more are due. Returns (values, largest survived, smallest failed)."""
+    ``values[len(outcomes)]`` when more are due. The first impulse doubles while survived
+    (``expansions`` times at most, default :data:`PUSH_EXPANSIONS`), then the bracket is
+    halved until it is narrower than ``resolution`` x the smallest failed impulse (None: no
+    such stop) or ``steps`` impulses were tried. Returns (values, largest survived, smallest failed)."""
+    expansions = PUSH_EXPANSIONS if expansions is None else expansions
     lo, hi = 0.0, None
     values = [first]
     for k, ok in enumerate(outcomes):
@@ -202,30 +225,58 @@ def push_chain(first: float, steps: int, outcomes: list[bool]) -> tuple[list[flo
         if len(values) >= steps:
             break
         if hi is None:
-            if k + 1 > PUSH_EXPANSIONS:
+            if k + 1 > expansions:
                 break
             values.append(2.0 * v)
         else:
+            if resolution is not None and hi - lo <= resolution * hi:
+                break
             values.append(0.5 * (lo + hi))
     return values[:steps], lo, hi
+
+
+def push_chains(robots: tuple[str, ...] | None = None) -> dict[str, tuple]:
+    """name -> (scenario, pushed coordinate or Go1 direction, push time, first impulse) of the
+    chains ``pushes`` runs: the planar robots' and, when the Go1 scenarios are present, the Go1's
+    (``robots``: the names to keep, a robot name keeping all its chains; None: all)."""
+    from cimpc_drake.diagrams import SCENARIOS
+
+    chains = dict(PUSH_ROBOTS)
+    chains.update({k: v for k, v in GO1_PUSH_CHAINS.items() if v[0] in SCENARIOS})
+    if robots is None:
+        return chains
+    return {k: v for k, v in chains.items() if k in robots or chain_robot(k) in robots}
+
+
+def chain_robot(name: str) -> str:
+    """The robot of a push chain (``go1-trot-lateral`` -> ``go1``)."""
+    return name.split("-")[0]
 
 
 def _pushes_plan(opts: Options, records: dict) -> list[Job]:
     exp = EXPERIMENTS["pushes"]
     steps, duration = exp.samples(opts), exp.duration(opts)
     jobs = []
-    for robot, (scenario, coord, t_push, first) in PUSH_ROBOTS.items():
+    for robot, (scenario, coord, t_push, first) in push_chains().items():  # for_robots keeps --robots'
+        go1 = scenario.startswith("go1-")
+        dur = duration if opts.duration is not None or not go1 else t_push + GO1_PUSH_SETTLE_S
+        selected = opts.robots is None or robot in opts.robots or chain_robot(robot) in opts.robots
+        if selected and dur <= t_push:
+            raise ValueError(f"--duration {dur:g} s ends before the push of {robot} at {t_push:g} s; "
+                             f"give more than {t_push:g} s")
         for plant in opts.plants:
             outcomes = []
             k = 0
             while True:
-                values, _, _ = push_chain(first * opts.scale, steps, outcomes)
+                values, _, _ = push_chain(first * opts.scale, steps, outcomes, resolution=PUSH_RESOLUTION)
                 if k >= len(values):
                     break
                 key = f"{robot}-{plant}-step{k}"
-                jobs.append(Job(key, "pushes", scenario, plant, opts.seed, duration,
-                                {"kind": "push", "coordinate": coord, "time": t_push, "impulse": round(values[k], 4),
-                                 "step": k}, group=f"{robot}/{plant}"))
+                pert = {"kind": "push", "coordinate": coord, "time": t_push, "impulse": round(values[k], 4), "step": k}
+                if go1:
+                    pert = {"kind": "push", "direction": coord, "time": t_push, "impulse": round(values[k], 4),
+                            "step": k}
+                jobs.append(Job(key, "pushes", scenario, plant, opts.seed, dur, pert, group=f"{robot}/{plant}"))
                 rec = records.get(key)
                 if rec is None or rec.get("status") != "done":
                     break  # the next step waits for this one (a failed job ends the chain)
@@ -251,9 +302,11 @@ EXPERIMENTS: dict[str, Experiment] = {
         "incline", "the biped on inclines from 0 deg in 2.5 deg steps, 20 s each (Table III)", _incline_plan,
         6, 20.0, "incline levels (0, 2.5, ... deg)", paper={"biped": "CI-MPC 10 deg; Pratt's state machine 5 deg"}),
     "pushes": Experiment(
-        "pushes", "the largest push survived, by bisection (pushbot, hopper, quadruped, biped)", _pushes_plan,
-        6, 4.0, "bisection steps per robot and plant", adaptive=True,
-        paper={"pushbot": "recovers from pushes with wall contact (§V-B)"}),
+        "pushes", "the largest push survived, by bisection (pushbot, hopper, quadruped, biped; the Go1 trot and "
+        "stand, lateral and forward)", _pushes_plan,
+        10, 4.0, "bisection steps per robot and plant (at most)", adaptive=True,
+        paper={"pushbot": "recovers from pushes with wall contact (§V-B)",
+               "go1": "hardware: robust to large disturbances (§V-B, no figure)"}),
 }
 
 
@@ -282,8 +335,33 @@ def for_controller(plan: Callable[[Options, dict], list[Job]]) -> Callable[[Opti
     return planned
 
 
+def job_robot(job: Job) -> str:
+    """The robot a job simulates (``go1`` for the Go1 scenarios)."""
+    from .jobs import SCENARIO_ROBOT
+
+    return SCENARIO_ROBOT.get(job.scenario) or job.scenario.split("-")[0]
+
+
+def for_robots(plan: Callable[[Options, dict], list[Job]]) -> Callable[[Options, dict], list[Job]]:
+    """``plan`` restricted to the jobs of ``opts.robots`` (robot names, or ``pushes`` chain names
+    such as ``go1-trot-lateral``); ValueError naming ``--robots`` when a name matches no job."""
+
+    def planned(opts: Options, records: dict) -> list[Job]:
+        jobs = plan(opts, records)
+        if opts.robots is None:
+            return jobs
+        names = [{job_robot(j)} | ({j.group.split("/")[0]} if "/" in j.group else set()) for j in jobs]
+        known = sorted(set().union(*names)) if names else []
+        unknown = [r for r in opts.robots if r not in known]
+        if jobs and unknown:
+            raise ValueError(f"--robots {','.join(unknown)}: not in this experiment; its robots: {', '.join(known)}")
+        return [j for j, n in zip(jobs, names) if n & set(opts.robots)]
+
+    return planned
+
+
 for _name, _exp in list(EXPERIMENTS.items()):  # every experiment runs a baseline with --controller
-    EXPERIMENTS[_name] = replace(_exp, plan=for_controller(_exp.plan))
+    EXPERIMENTS[_name] = replace(_exp, plan=for_robots(for_controller(_exp.plan)))
 
 
 def get_experiment(name: str) -> Experiment:

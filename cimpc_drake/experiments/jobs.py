@@ -21,7 +21,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-__all__ = ["Job", "JobTimeout", "run_job", "scenario_hooks", "evaluate", "end_progress", "SCENARIO_ROBOT", "PLANTS"]
+__all__ = ["Job", "JobTimeout", "run_job", "scenario_hooks", "is_go1_push", "evaluate", "end_progress", "SCENARIO_ROBOT", "PLANTS"]
 
 PLANTS = ("lcp", "drake")
 #: the robot of each scenario the experiments use
@@ -196,6 +196,24 @@ def _reference_start(scenario: str):
     return q0, (q0 - ref.q[0]) / ref.h, model.contact_positions(q0)[:, 0]
 
 
+def is_go1_push(job: Job) -> bool:
+    """A push of the Go1 (built by :func:`cimpc_drake.diagrams.go1_push.build_go1_push`)."""
+    from cimpc_drake.diagrams.go1_push import GO1_PUSH_MOTIONS
+
+    return job.scenario in GO1_PUSH_MOTIONS and job.perturbation.get("kind") == "push"
+
+
+def go1_fall_time(res) -> float | None:
+    """First time the Go1's point-foot state ``res.x`` crosses issue 13's fall limits (body
+    height at most half the nominal, |pitch| or |roll| >= 0.5 rad; None: never)."""
+    from cimpc_drake.robots import get_robot
+
+    q = res.x[:, :18]
+    bad = (q[:, 2] <= get_robot("go1_point_foot").defaults.fall.height_min) | (np.abs(q[:, 4]) >= 0.5) | \
+        (np.abs(q[:, 5]) >= 0.5) | ~np.all(np.isfinite(q), axis=1)
+    return float(res.t[np.argmax(bad)]) if bad.any() else None
+
+
 def scenario_hooks(job: Job) -> dict:
     """Keyword arguments of the scenario builder for the job's perturbation."""
     p = job.perturbation
@@ -225,6 +243,9 @@ def scenario_hooks(job: Job) -> dict:
     if kind == "payload":
         return {"plant_spec": payload_spec(robot, float(p["mass_kg"]), p.get("body", "torso"))}
     if kind == "push":
+        if is_go1_push(job):  # diagrams.go1_push.build_go1_push's arguments
+            return {"direction": p.get("direction", "lateral"), "impulse": float(p["impulse"]),
+                    "push_time": float(p["time"]), "settle": job.duration - float(p["time"])}
         if job.scenario == "pushbot-push":
             return {"push_times": (float(p["time"]),), "push_impulses": (float(p["impulse"]),)}
         from cimpc_drake.robots import get_robot
@@ -330,10 +351,15 @@ def evaluate(job: Job, res, sc) -> dict:
     """The experiment's verdict on one run (``ok``, ``reason`` and the measured quantities)."""
     from cimpc_drake.robots import get_robot
 
-    robot = SCENARIO_ROBOT.get(job.scenario, sc.reference.robot)
-    spec = get_robot(robot)
     p = job.perturbation
     kind = p.get("kind", "none")
+    if is_go1_push(job):  # issue 13's criteria (diagrams.go1.go1_checks), judged by the scenario
+        figs = sc.extra.get("checks", {})
+        return {"ok": bool(res.success), "reason": res.failure_reason, "fell_at_s": go1_fall_time(res),
+                "touchdowns": None,
+                "checks": {k: v for k, v in figs.items() if k != "resumed"}, "resumed": figs.get("resumed")}
+    robot = SCENARIO_ROBOT.get(job.scenario, sc.reference.robot)
+    spec = get_robot(robot)
     t_fall, why = fall_time(res, robot)
     out = {"fell_at_s": t_fall, "touchdowns": touchdowns(res, spec, t_fall) if robot != "pushbot" else None}
     period = sc.reference.T * sc.reference.h
@@ -390,6 +416,12 @@ def _execute(job: Job) -> dict:
     hooks = scenario_hooks(job)
     extra = hooks.pop("_record", {})
     builder = SCENARIOS[job.scenario]
+    if is_go1_push(job):
+        import functools
+
+        from cimpc_drake.diagrams.go1_push import build_go1_push
+
+        builder = functools.partial(build_go1_push, scenario=job.scenario)
     if job.controller != "cimpc":  # a baseline: CI-MPC's settings and its reference's start do not apply
         from cimpc_drake.diagrams.baselines import baseline_builder
 
@@ -402,7 +434,7 @@ def _execute(job: Job) -> dict:
     res = run_scenario(sc, job.duration)
     if "plant_terrain" in hooks:
         res.plant_terrain = hooks["plant_terrain"]()
-    summary = res.summary(sc.reference, sc.reference.h * 1e3)
+    summary = res.summary(sc.reference, getattr(sc.controller, "period", sc.reference.h) * 1e3)  # as cimpc run
     nq = res.x.shape[1] // 2
     traj = _trajectory(res, nq)
     ref_t = np.asarray(traj["t"])

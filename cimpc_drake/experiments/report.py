@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .definitions import Experiment, Options, push_chain, PUSH_ROBOTS
+from .definitions import PUSH_RESOLUTION, Experiment, Options, chain_robot, push_chain, push_chains
 
 __all__ = ["write_report", "tables", "CRITERIA"]
 
@@ -33,9 +33,13 @@ CRITERIA = {
                "heuristic on). Walked: no fall (base height above the ground under it) and at least half the "
                "reference's forward progress over the run.",
     "pushes": "One push (a generalised impulse landing in one simulator step) per run; survived: no fall over the "
-              "run (pushbot: |theta| <= 1.2 rad and back within 0.05 rad at the end). The first impulse doubles "
-              "while survived (3 times at most), then bisection between the largest survived and the smallest "
-              "failed.",
+              "run (pushbot: |theta| <= 1.2 rad and back within 0.05 rad at the end). The Go1: one horizontal push "
+              "at the body's centre of mass spread over 0.1 s (drake plant; the lcp plant: in one step) at 1.2 s, "
+              "run to 3.2 s; survived: issue 13's criteria (no fall, the trot resumed within 2 s, every foot "
+              "within 0.15 m of its reference position at the end; the drake plant with the estimator on). The "
+              "first impulse doubles while survived (5 times at most), then bisection between the largest "
+              "survived and the smallest failed until the bracket is within 10 % of the smallest failed impulse "
+              "(or the steps run out: 'not converged').",
 }
 
 
@@ -180,8 +184,9 @@ def _incline_table(records, plants, exp):
 def _pushes_table(records, plants, exp, opts: Options):
     rows = []
     g = _by(records, "robot", "plant")
-    for robot, (_, coord, t_push, first) in PUSH_ROBOTS.items():
-        row = {"robot": robot, "pushed": f"{coord} at {t_push:g} s"}
+    for robot, (scenario, coord, t_push, first) in push_chains(opts.robots).items():
+        go1 = scenario.startswith("go1-")
+        row = {"robot": robot, "pushed": f"{coord} at {t_push:g} s" + (" (N s at the body CoM over 0.1 s)" if go1 else "")}
         for p in plants:
             rs = sorted(g.get((robot, p), []), key=lambda r: r["perturbation"]["step"])
             outcomes = []
@@ -189,15 +194,24 @@ def _pushes_table(records, plants, exp, opts: Options):
                 if r.get("status") != "done":
                     break
                 outcomes.append(_ok(r))
-            _, lo, hi = push_chain(first * opts.scale, exp.samples(opts), outcomes)
+            values, lo, hi = push_chain(first * opts.scale, exp.samples(opts), outcomes, resolution=PUSH_RESOLUTION)
             fails = sum(r.get("status") != "done" for r in rs)
-            row[p] = (f"survived {lo:.3g}, fell at {hi:.3g}" if hi is not None else
-                      f"survived {lo:.3g} (no failure found)") + f" [{len(outcomes)} steps" + \
-                (f", {fails} job failed]" if fails else "]")
-        row["paper"] = exp.paper.get(robot, "")
+            pending = len(outcomes) < len(values) and not fails
+            if hi is not None:
+                cell = f"survived {lo:.3g}, fell at {hi:.3g} (bracket {100 * (hi - lo) / hi:.0f} %)"
+            else:
+                cell = f"survived {lo:.3g} (no failure found)"
+            if rs and not fails and hi is not None and hi - lo > PUSH_RESOLUTION * hi:
+                cell += " not converged" + (" (still running)" if pending else "")
+            why = [r["outcome"]["reason"] for r in rs if r.get("status") == "done" and not _ok(r)]
+            if go1 and why:
+                cell += f"; first failure: {why[0]}"
+            row[p] = cell + f" [{len(outcomes)} steps" + (f", {fails} job failed]" if fails else "]")
+        row["paper"] = exp.paper.get(chain_robot(robot), "")
         rows.append(row)
-    rows.append({"robot": "go1", "pushed": "-", **{p: "not run: no Go1 scenario in this build" for p in plants},
-                 "paper": "hardware: robust to large disturbances"})
+    if not any(c[0].startswith("go1-") for c in push_chains(None).values()):
+        rows.append({"robot": "go1", "pushed": "-", **{p: "not run: no Go1 scenario in this build" for p in plants},
+                     "paper": exp.paper.get("go1", "")})
     return rows
 
 
@@ -306,7 +320,8 @@ def _bar_figure(records, opts, out: Path, name: str, value, ylabel: str, title: 
 def _pushes_figure(records, opts, out: Path) -> list[str]:
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 4))
-    robots = list(PUSH_ROBOTS)
+    robots = list(push_chains(opts.robots))
+    fig.set_size_inches(max(7, 1.3 * len(robots)), 4)
     for i, robot in enumerate(robots):
         for k, plant in enumerate(opts.plants):
             for r in records:
@@ -315,8 +330,10 @@ def _pushes_figure(records, opts, out: Path) -> list[str]:
                 ok = _ok(r)
                 ax.plot(i + 0.15 * (2 * k - 1), r["perturbation"]["impulse"], "o" if ok else "x",
                         color="tab:green" if ok else "tab:red", ms=7)
-    ax.set_xticks(range(len(robots)), [f"{r}\n(lcp | drake)" for r in robots])
+    ax.set_xticks(range(len(robots)), [f"{r}\n(lcp | drake)".replace("-", "\n", 1) if r.startswith("go1-")
+                                       else f"{r}\n(lcp | drake)" for r in robots], fontsize=8)
     ax.set_ylabel("push impulse (N s; pushbot N m s)")
+    ax.set_yscale("log")
     ax.set_title("Bisection of the largest push (o survived, x fell)")
     fig.tight_layout()
     fig.savefig(out / "pushes.png", dpi=100)

@@ -82,6 +82,10 @@ def check_out_dir(out: Path, exp: Experiment, opts: Options) -> None:
             shown = ", ".join(f"{k} {a!r} there vs {b!r} now" for k, (a, b) in diff.items())
             raise ValueError(f"--out {out} holds {exp.name} results made with other settings ({shown}); "
                              "choose another folder")
+        others = sorted({r.get("job", {}).get("experiment") for r in load_records(out).values()} - {exp.name, None})
+        if others:
+            raise ValueError(f"--out {out}: {RECORDS} holds jobs of experiment(s) {', '.join(others)}, not "
+                             f"{exp.name}; choose another folder")
     elif out.is_dir() and any(out.iterdir()):
         raise ValueError(f"--out {out} is not empty and holds no experiment results ({MANIFEST} missing)")
 
@@ -97,8 +101,12 @@ def _check_reachable(address: str, timeout: float) -> None:
     url = urlparse(address if "://" in address else f"tcp://{address}")
     if url.scheme == "inproc":  # a cluster in this process (tests, notebooks)
         return
-    if url.scheme not in ("tcp", "tls") or not url.hostname or not url.port:
-        raise ValueError(f"--scheduler must look like tcp://HOST:PORT, got {address!r}")
+    try:
+        port = url.port
+    except ValueError:  # e.g. a port above 65535
+        port = None
+    if url.scheme not in ("tcp", "tls") or not url.hostname or not port:
+        raise ValueError(f"--scheduler must look like tcp://HOST:PORT (PORT 1-65535), got {address!r}")
     try:
         with socket.create_connection((url.hostname, url.port), timeout=timeout):
             pass
@@ -126,7 +134,12 @@ def _client_within(address: str, seconds: float):
         raise ExperimentError(f"cannot connect to the Dask scheduler at {address}: no Dask handshake within "
                               f"{seconds:g} s (is it a Dask scheduler?)")
     if "error" in box:
-        raise ExperimentError(f"cannot connect to the Dask scheduler at {address}: {box['error']}")
+        err = box["error"]
+        if isinstance(err, (OSError, TimeoutError)):
+            raise ExperimentError(f"cannot connect to the Dask scheduler at {address}: {err}")
+        # e.g. an HTTP server or proxy there: Dask reads its bytes as a frame length (MemoryError)
+        raise ExperimentError(f"cannot connect to the Dask scheduler at {address}: it did not answer as a Dask "
+                              f"scheduler ({type(err).__name__}: {str(err)[:120]})")
     return box["client"]
 
 
