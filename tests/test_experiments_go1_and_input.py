@@ -196,3 +196,15 @@ def test_unknown_robot_and_non_positive_samples_at_the_api(tmp_path, capsys):
         run_experiment("payload", tmp_path / "w", workers=0)
     with pytest.raises(ValueError, match="timeout"):
         run_experiment("payload", tmp_path / "t", timeout=0)
+
+
+def test_scaling_benchmark_runs_both_worker_counts(tmp_path):
+    spec = importlib.util.spec_from_file_location("scaling_bench", REPO / "benchmarks" / "experiment_scaling.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    path = tmp_path / "scaling.json"
+    assert bench.main(["--json", str(path), "--samples", "1", "--duration", "0.2", "--keep", str(tmp_path / "k")]) == 0
+    d = json.loads(path.read_text())
+    assert set(d["runs"]) == {"1", "2"} and all(r["jobs"] == 1 and r["failed"] == 0 for r in d["runs"].values())
+    assert d["runs"]["2"]["same_outcomes"] and d["speedup_jobs_wall"] > 0
+    assert (tmp_path / "k" / "monte-carlo-2-workers" / "report.md").is_file()
