@@ -90,6 +90,9 @@ def test_go1_push_jobs_survive_a_small_push_and_fall_under_a_large_one():
     assert big["status"] == "done", big.get("error")
     assert not big["outcome"]["ok"] and big["outcome"]["reason"].startswith("fell")
     assert 0.3 < big["outcome"]["fell_at_s"] <= 0.8
+    # FallMonitor ended the run at the fall (within one 0.05 s check period)
+    assert big["summary"]["interrupted"] and big["summary"]["sim_time_s"] < 0.8
+    assert big["outcome"]["stopped_at_fall_s"] == pytest.approx(big["outcome"]["fell_at_s"], abs=0.06)
 
 
 def test_build_go1_push_bad_input():

@@ -257,6 +257,48 @@ def scenario_hooks(job: Job) -> dict:
     raise ValueError(f"perturbation kind must be none, initial, terrain, incline, payload or push, got {kind!r}")
 
 
+# ----------------------------------------------------------------------------- stop at the fall
+#: perturbation kinds whose runs end at the fall (the verdict is then fixed; simulating a fallen
+#: robot on, often the slowest part of a run, changes nothing but the progress after the fall)
+STOP_AT_FALL_KINDS = ("terrain", "incline", "push")
+FALL_CHECK_PERIOD = 0.05  # s of simulated time between the monitor's fall checks
+
+
+class FallMonitor:
+    """A Simulator monitor ending the run (``ReachedTermination``) once the robot has fallen:
+    every :data:`FALL_CHECK_PERIOD` s it reads the logged state port and applies
+    :func:`fall_time` (the Go1: :func:`go1_fall_time`). ``fell_at`` keeps the time."""
+
+    def __init__(self, sc, job: Job, terrain=None):
+        self.sc, self.job, self.terrain = sc, job, terrain
+        self.go1 = is_go1_push(job)
+        self.robot = SCENARIO_ROBOT.get(job.scenario, getattr(sc.reference, "robot", None))
+        self.next_check = FALL_CHECK_PERIOD
+        self.fell_at = None
+        self.reason = ""
+
+    def __call__(self, context):
+        from types import SimpleNamespace
+
+        from pydrake.systems.framework import EventStatus
+
+        t = float(context.get_time())
+        if t < self.next_check:
+            return EventStatus.DidNothing()
+        self.next_check = t + FALL_CHECK_PERIOD
+        log = self.sc.state_log
+        x = np.asarray(log.get_input_port().Eval(log.GetMyContextFromRoot(context)), dtype=float)
+        row = SimpleNamespace(t=np.array([t]), x=x[None, :], plant_terrain=self.terrain)
+        if self.go1:
+            fell, why = go1_fall_time(row), "fell (body height, |pitch| or |roll| >= 0.5 rad)"
+        else:
+            fell, why = fall_time(row, self.robot)
+        if fell is None:
+            return EventStatus.DidNothing()
+        self.fell_at, self.reason = fell, why
+        return EventStatus.ReachedTermination(None, f"{why}; the run was ended at the fall")
+
+
 # ----------------------------------------------------------------------------- outcomes
 def fall_time(res, robot: str) -> tuple[float | None, str]:
     """First time the robot's FALL limits are crossed (None: never), and why."""
@@ -355,6 +397,9 @@ def evaluate(job: Job, res, sc) -> dict:
     kind = p.get("kind", "none")
     if is_go1_push(job):  # issue 13's criteria (diagrams.go1.go1_checks), judged by the scenario
         figs = sc.extra.get("checks", {})
+        if getattr(res, "interrupted", False):  # FallMonitor ended the run at the fall
+            return {"ok": False, "reason": res.failure_reason.split(": ", 1)[-1], "fell_at_s": go1_fall_time(res),
+                    "touchdowns": None, "checks": {}, "resumed": None, "stopped_at_fall": True}
         return {"ok": bool(res.success), "reason": res.failure_reason, "fell_at_s": go1_fall_time(res),
                 "touchdowns": None,
                 "checks": {k: v for k, v in figs.items() if k != "resumed"}, "resumed": figs.get("resumed")}
@@ -431,9 +476,14 @@ def _execute(job: Job) -> dict:
             hooks.pop("q0", None)
             hooks.pop("v0", None)
     sc = builder(plant=job.plant, **hooks)
-    res = run_scenario(sc, job.duration)
+    monitor = None
+    if job.perturbation.get("kind") in STOP_AT_FALL_KINDS and (is_go1_push(job) or job.scenario in SCENARIO_ROBOT):
+        monitor = FallMonitor(sc, job, hooks["plant_terrain"]() if "plant_terrain" in hooks else None)
+    res = run_scenario(sc, job.duration, monitor=monitor)
     if "plant_terrain" in hooks:
         res.plant_terrain = hooks["plant_terrain"]()
+    if monitor is not None and monitor.fell_at is not None:
+        extra["stopped_at_fall_s"] = monitor.fell_at
     summary = res.summary(sc.reference, getattr(sc.controller, "period", sc.reference.h) * 1e3)  # as cimpc run
     nq = res.x.shape[1] // 2
     traj = _trajectory(res, nq)

@@ -387,6 +387,10 @@ def write_report(exp: Experiment, opts: Options, records: list[dict], out, *, wa
     md += ["", "## Results", "", _markdown(rows)]
     if exp.name in CRITERIA:
         md += [CRITERIA[exp.name], ""]
+    stopped = sum(1 for r in records if (r.get("outcome") or {}).get("stopped_at_fall_s") is not None)
+    if stopped:
+        md += [f"{stopped} run(s) were ended at the fall (checked every 0.05 s of simulated time; the verdict "
+               "cannot change after it): their progress and touchdowns count up to the fall.", ""]
     for f in figs:
         md += [f"![{f}]({f})", ""]
     md += ["## Failed jobs", ""]
