@@ -351,8 +351,8 @@ def _figures(exp, opts, records, out: Path) -> list[str]:
         return _bar_figure(records, opts, out, "payload.png", lambda r: r["summary"]["tracking"]["q_rms"],
                            "q rms (rad, m)", "Payload")
     if exp.name == "incline":
-        return _bar_figure(records, opts, out, "incline.png", lambda r: r["outcome"]["progress_m"],
-                           "forward progress (m)", "Incline")
+        return _bar_figure(records, opts, out, "incline.png", lambda r: r["outcome"]["survived_s"],
+                           "time walked before the fall (s)", "Incline")
     if exp.name == "pushes":
         return _pushes_figure(records, opts, out)
     return []
