@@ -18,7 +18,7 @@ def add_subparser(sub) -> argparse.ArgumentParser:
     ex.add_argument("name", help="experiment: " + ", ".join(NAMES))
     ex.add_argument("--samples", type=positive_int, default=None,
                     help="monte-carlo: starts per robot and plant (100); terrains: amplitude levels (2); "
-                         "incline: levels from 0 deg (6); pushes: bisection steps at most (10)")
+                         "incline: levels from 0 deg (6); pushes: bisection steps at most (14)")
     ex.add_argument("--scale", type=positive_float, default=1.0, help="scale of the perturbation ranges (1.5: 1.5x)")
     ex.add_argument("--duration", type=positive_float, default=None, help="simulated seconds per job")
     ex.add_argument("--seed", type=int, default=0)

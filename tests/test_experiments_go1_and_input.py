@@ -38,9 +38,9 @@ def test_push_chain_stops_at_the_resolution():
     assert vals == [4.0, 8.0, 6.0, 7.0, 6.5] and (lo, hi) == (6.5, 7.0)
     vals, lo, hi = push_chain(4.0, 20, [True, False, True, False], resolution=0.1)
     assert len(vals) == 5  # bracket (6, 7) is 14 % wide: one more step
-    # doublings: 5 by default, then the chain ends without a failure
-    vals, lo, hi = push_chain(1.0, 20, [True] * 6)
-    assert vals == [1.0, 2.0, 4.0, 8.0, 16.0, 32.0] and lo == 32.0 and hi is None
+    # doublings: 8 by default, then the chain ends without a failure
+    vals, lo, hi = push_chain(1.0, 20, [True] * 9)
+    assert vals == [2.0 ** k for k in range(9)] and lo == 256.0 and hi is None
     # no expansions (benchmarks/go1_push.py): the first impulse is the upper end
     assert push_chain(12.0, 5, [True], expansions=0) == ([12.0], 12.0, None)
     assert push_chain(12.0, 5, [False, True], expansions=0)[0] == [12.0, 6.0, 9.0]
@@ -69,6 +69,10 @@ def test_pushes_plan_has_the_go1_chains_and_robots_selects():
     with pytest.raises(ValueError, match="--duration 1 s ends before the push"):
         plan(Options(duration=1.0, robots=("go1",)), {})
     assert plan(Options(duration=1.0, robots=("pushbot",)), {})  # its push at 0.4 s is inside
+    # a folder whose chain was made with another first impulse is not resumed
+    other = {"hopper-lcp-step0": {"status": "done", "outcome": {"ok": True}, "perturbation": {"impulse": 99.0}}}
+    with pytest.raises(ValueError, match="other push settings"):
+        plan(Options(robots=("hopper",), plants=("lcp",)), other)
 
 
 # ----------------------------------------------------------------------------- Go1 jobs

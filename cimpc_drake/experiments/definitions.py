@@ -200,7 +200,7 @@ GO1_PUSH_CHAINS = {
     "go1-stand-forward": ("go1-stand", "forward", 1.2, 4.0),
 }
 GO1_PUSH_SETTLE_S = 2.0
-PUSH_EXPANSIONS = 5  # doublings of the first impulse while it is survived (up to 32x)
+PUSH_EXPANSIONS = 8  # doublings of the first impulse while it is survived (up to 256x)
 #: the bisection stops once the bracket (largest survived, smallest failed) is this narrow,
 #: relative to the smallest failed impulse (or after --samples steps)
 PUSH_RESOLUTION = 0.1
@@ -278,6 +278,10 @@ def _pushes_plan(opts: Options, records: dict) -> list[Job]:
                             "step": k}
                 jobs.append(Job(key, "pushes", scenario, plant, opts.seed, dur, pert, group=f"{robot}/{plant}"))
                 rec = records.get(key)
+                if rec is not None and rec.get("perturbation") and rec["perturbation"].get("impulse") != pert["impulse"]:
+                    raise ValueError(f"--out holds {key} with impulse {rec['perturbation'].get('impulse')!r}, "
+                                     f"not the {pert['impulse']!r} this chain plans (made with other push settings); "
+                                     "choose another folder")
                 if rec is None or rec.get("status") != "done":
                     break  # the next step waits for this one (a failed job ends the chain)
                 outcomes.append(bool(rec["outcome"]["ok"]))
@@ -304,7 +308,7 @@ EXPERIMENTS: dict[str, Experiment] = {
     "pushes": Experiment(
         "pushes", "the largest push survived, by bisection (pushbot, hopper, quadruped, biped; the Go1 trot and "
         "stand, lateral and forward)", _pushes_plan,
-        10, 4.0, "bisection steps per robot and plant (at most)", adaptive=True,
+        14, 4.0, "bisection steps per robot and plant (at most)", adaptive=True,
         paper={"pushbot": "recovers from pushes with wall contact (§V-B)",
                "go1": "hardware: robust to large disturbances (§V-B, no figure)"}),
 }

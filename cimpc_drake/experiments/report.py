@@ -37,7 +37,7 @@ CRITERIA = {
               "at the body's centre of mass spread over 0.1 s (drake plant; the lcp plant: in one step) at 1.2 s, "
               "run to 3.2 s; survived: issue 13's criteria (no fall, the trot resumed within 2 s, every foot "
               "within 0.15 m of its reference position at the end; the drake plant with the estimator on). The "
-              "first impulse doubles while survived (5 times at most), then bisection between the largest "
+              "first impulse doubles while survived (8 times at most), then bisection between the largest "
               "survived and the smallest failed until the bracket is within 10 % of the smallest failed impulse "
               "(or the steps run out: 'not converged').",
 }
