@@ -33,7 +33,9 @@ CRITERIA = {
                "heuristic on). Walked: no fall (base height above the ground under it) and at least half the "
                "reference's forward progress over the run.",
     "pushes": "One push (a generalised impulse landing in one simulator step) per run; survived: no fall over the "
-              "run (pushbot: |theta| <= 1.2 rad and back within 0.05 rad at the end). The Go1: one horizontal push "
+              "run (pushbot: |theta| <= 1.2 rad and back within 0.05 rad at the end); the planar robots need not "
+              "return to their reference (the in-place hopper pushed hard flies off upright, lands and hops on "
+              "metres away). The Go1: one horizontal push "
               "at the body's centre of mass spread over 0.1 s (drake plant; the lcp plant: in one step) at 1.2 s, "
               "run to 3.2 s; survived: issue 13's criteria (no fall, the trot resumed within 2 s, every foot "
               "within 0.15 m of its reference position at the end; the drake plant with the estimator on). The "
@@ -186,7 +188,9 @@ def _pushes_table(records, plants, exp, opts: Options):
     g = _by(records, "robot", "plant")
     for robot, (scenario, coord, t_push, first) in push_chains(opts.robots).items():
         go1 = scenario.startswith("go1-")
-        row = {"robot": robot, "pushed": f"{coord} at {t_push:g} s" + (" (N s at the body CoM over 0.1 s)" if go1 else "")}
+        m = _robot_mass("go1" if go1 else robot)
+        row = {"robot": robot, "pushed": f"{coord} at {t_push:g} s" + (" (N s at the body CoM over 0.1 s)" if go1 else "")
+               + ("" if m is None or robot == "pushbot" else f"; {m:.3g} kg: 1 N s = {1 / m:.2g} m/s")}
         for p in plants:
             rs = sorted(g.get((robot, p), []), key=lambda r: r["perturbation"]["step"])
             outcomes = []
@@ -198,14 +202,15 @@ def _pushes_table(records, plants, exp, opts: Options):
             fails = sum(r.get("status") != "done" for r in rs)
             pending = len(outcomes) < len(values) and not fails
             if hi is not None:
-                cell = f"survived {lo:.3g}, fell at {hi:.3g} (bracket {100 * (hi - lo) / hi:.0f} %)"
+                cell = f"survived {lo:.3g}, failed at {hi:.3g} (bracket {100 * (hi - lo) / hi:.0f} %)"
             else:
                 cell = f"survived {lo:.3g} (no failure found)"
             if rs and not fails and hi is not None and hi - lo > PUSH_RESOLUTION * hi:
                 cell += " not converged" + (" (still running)" if pending else "")
-            why = [r["outcome"]["reason"] for r in rs if r.get("status") == "done" and not _ok(r)]
-            if go1 and why:
-                cell += f"; first failure: {why[0]}"
+            why = [r["outcome"]["reason"] for r in rs if r.get("status") == "done" and not _ok(r)
+                   and hi is not None and abs(r["perturbation"]["impulse"] - hi) < 1e-9]
+            if go1 and why:  # why the smallest failed push failed
+                cell += f"; at {hi:.3g}: {why[0].replace('; the run was ended at the fall', '')}"
             row[p] = cell + f" [{len(outcomes)} steps" + (f", {fails} job failed]" if fails else "]")
         row["paper"] = exp.paper.get(chain_robot(robot), "")
         rows.append(row)
@@ -213,6 +218,23 @@ def _pushes_table(records, plants, exp, opts: Options):
         rows.append({"robot": "go1", "pushed": "-", **{p: "not run: no Go1 scenario in this build" for p in plants},
                      "paper": exp.paper.get("go1", "")})
     return rows
+
+
+def _robot_mass(robot: str) -> float | None:
+    """Total mass (kg) of a robot's model (the Go1: the point-foot model's body and feet)."""
+    try:
+        if robot == "go1":
+            from cimpc_drake.robots.go1_point_foot import go1_params
+
+            d = go1_params()
+            return float(d.params.body_mass + 4 * d.params.foot_mass)
+        from cimpc_drake.contact.model import PlantContactModel
+        from cimpc_drake.robots import get_robot
+
+        plant = PlantContactModel.from_spec(get_robot(robot)).plant
+        return float(plant.CalcTotalMass(plant.CreateDefaultContext()))
+    except Exception:  # noqa: BLE001 - the mass is a comment in the table, not a result
+        return None
 
 
 def tables(exp: Experiment, opts: Options, records: list[dict]) -> list[dict]:
@@ -238,7 +260,7 @@ def _markdown(rows: list[dict]) -> str:
     cols = list(dict.fromkeys(k for r in rows for k in r))
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for r in rows:
-        lines.append("| " + " | ".join(_fmt(r.get(c)) for c in cols) + " |")
+        lines.append("| " + " | ".join(_fmt(r.get(c)).replace("|", "\\|") for c in cols) + " |")
     return "\n".join(lines) + "\n"
 
 
