@@ -356,7 +356,7 @@ def _pushes_figure(records, opts, out: Path) -> list[str]:
                                        else f"{r}\n(lcp | drake)" for r in robots], fontsize=8)
     ax.set_ylabel("push impulse (N s; pushbot N m s)")
     ax.set_yscale("log")
-    ax.set_title("Bisection of the largest push (o survived, x fell)")
+    ax.set_title("Bisection of the largest push (o survived, x failed)")
     fig.tight_layout()
     fig.savefig(out / "pushes.png", dpi=100)
     plt.close(fig)
