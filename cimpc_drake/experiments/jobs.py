@@ -21,7 +21,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-__all__ = ["Job", "JobTimeout", "run_job", "scenario_hooks", "evaluate", "end_progress", "SCENARIO_ROBOT", "PLANTS"]
+__all__ = ["Job", "JobTimeout", "run_job", "scenario_hooks", "is_go1_push", "evaluate", "end_progress", "SCENARIO_ROBOT", "PLANTS"]
 
 PLANTS = ("lcp", "drake")
 #: the robot of each scenario the experiments use
@@ -196,6 +196,24 @@ def _reference_start(scenario: str):
     return q0, (q0 - ref.q[0]) / ref.h, model.contact_positions(q0)[:, 0]
 
 
+def is_go1_push(job: Job) -> bool:
+    """A push of the Go1 (built by :func:`cimpc_drake.diagrams.go1_push.build_go1_push`)."""
+    from cimpc_drake.diagrams.go1_push import GO1_PUSH_MOTIONS
+
+    return job.scenario in GO1_PUSH_MOTIONS and job.perturbation.get("kind") == "push"
+
+
+def go1_fall_time(res) -> float | None:
+    """First time the Go1's point-foot state ``res.x`` crosses issue 13's fall limits (body
+    height at most half the nominal, |pitch| or |roll| >= 0.5 rad; None: never)."""
+    from cimpc_drake.robots import get_robot
+
+    q = res.x[:, :18]
+    bad = (q[:, 2] <= get_robot("go1_point_foot").defaults.fall.height_min) | (np.abs(q[:, 4]) >= 0.5) | \
+        (np.abs(q[:, 5]) >= 0.5) | ~np.all(np.isfinite(q), axis=1)
+    return float(res.t[np.argmax(bad)]) if bad.any() else None
+
+
 def scenario_hooks(job: Job) -> dict:
     """Keyword arguments of the scenario builder for the job's perturbation."""
     p = job.perturbation
@@ -225,6 +243,9 @@ def scenario_hooks(job: Job) -> dict:
     if kind == "payload":
         return {"plant_spec": payload_spec(robot, float(p["mass_kg"]), p.get("body", "torso"))}
     if kind == "push":
+        if is_go1_push(job):  # diagrams.go1_push.build_go1_push's arguments
+            return {"direction": p.get("direction", "lateral"), "impulse": float(p["impulse"]),
+                    "push_time": float(p["time"]), "settle": job.duration - float(p["time"])}
         if job.scenario == "pushbot-push":
             return {"push_times": (float(p["time"]),), "push_impulses": (float(p["impulse"]),)}
         from cimpc_drake.robots import get_robot
@@ -234,6 +255,48 @@ def scenario_hooks(job: Job) -> dict:
         imp[0, names.index(p.get("coordinate", "base_x"))] = float(p["impulse"])
         return {"pushes": ((float(p["time"]),), imp)}
     raise ValueError(f"perturbation kind must be none, initial, terrain, incline, payload or push, got {kind!r}")
+
+
+# ----------------------------------------------------------------------------- stop at the fall
+#: perturbation kinds whose runs end at the fall (the verdict is then fixed; simulating a fallen
+#: robot on, often the slowest part of a run, changes nothing but the progress after the fall)
+STOP_AT_FALL_KINDS = ("terrain", "incline", "push")
+FALL_CHECK_PERIOD = 0.05  # s of simulated time between the monitor's fall checks
+
+
+class FallMonitor:
+    """A Simulator monitor ending the run (``ReachedTermination``) once the robot has fallen:
+    every :data:`FALL_CHECK_PERIOD` s it reads the logged state port and applies
+    :func:`fall_time` (the Go1: :func:`go1_fall_time`). ``fell_at`` keeps the time."""
+
+    def __init__(self, sc, job: Job, terrain=None):
+        self.sc, self.job, self.terrain = sc, job, terrain
+        self.go1 = is_go1_push(job)
+        self.robot = SCENARIO_ROBOT.get(job.scenario, getattr(sc.reference, "robot", None))
+        self.next_check = FALL_CHECK_PERIOD
+        self.fell_at = None
+        self.reason = ""
+
+    def __call__(self, context):
+        from types import SimpleNamespace
+
+        from pydrake.systems.framework import EventStatus
+
+        t = float(context.get_time())
+        if t < self.next_check:
+            return EventStatus.DidNothing()
+        self.next_check = t + FALL_CHECK_PERIOD
+        log = self.sc.state_log
+        x = np.asarray(log.get_input_port().Eval(log.GetMyContextFromRoot(context)), dtype=float)
+        row = SimpleNamespace(t=np.array([t]), x=x[None, :], plant_terrain=self.terrain)
+        if self.go1:
+            fell, why = go1_fall_time(row), "fell (body height, |pitch| or |roll| >= 0.5 rad)"
+        else:
+            fell, why = fall_time(row, self.robot)
+        if fell is None:
+            return EventStatus.DidNothing()
+        self.fell_at, self.reason = fell, why
+        return EventStatus.ReachedTermination(None, f"{why}; the run was ended at the fall")
 
 
 # ----------------------------------------------------------------------------- outcomes
@@ -330,10 +393,18 @@ def evaluate(job: Job, res, sc) -> dict:
     """The experiment's verdict on one run (``ok``, ``reason`` and the measured quantities)."""
     from cimpc_drake.robots import get_robot
 
-    robot = SCENARIO_ROBOT.get(job.scenario, sc.reference.robot)
-    spec = get_robot(robot)
     p = job.perturbation
     kind = p.get("kind", "none")
+    if is_go1_push(job):  # issue 13's criteria (diagrams.go1.go1_checks), judged by the scenario
+        figs = sc.extra.get("checks", {})
+        if getattr(res, "interrupted", False):  # FallMonitor ended the run at the fall
+            return {"ok": False, "reason": res.failure_reason.split(": ", 1)[-1], "fell_at_s": go1_fall_time(res),
+                    "touchdowns": None, "checks": {}, "resumed": None, "stopped_at_fall": True}
+        return {"ok": bool(res.success), "reason": res.failure_reason, "fell_at_s": go1_fall_time(res),
+                "touchdowns": None,
+                "checks": {k: v for k, v in figs.items() if k != "resumed"}, "resumed": figs.get("resumed")}
+    robot = SCENARIO_ROBOT.get(job.scenario, sc.reference.robot)
+    spec = get_robot(robot)
     t_fall, why = fall_time(res, robot)
     out = {"fell_at_s": t_fall, "touchdowns": touchdowns(res, spec, t_fall) if robot != "pushbot" else None}
     period = sc.reference.T * sc.reference.h
@@ -390,6 +461,12 @@ def _execute(job: Job) -> dict:
     hooks = scenario_hooks(job)
     extra = hooks.pop("_record", {})
     builder = SCENARIOS[job.scenario]
+    if is_go1_push(job):
+        import functools
+
+        from cimpc_drake.diagrams.go1_push import build_go1_push
+
+        builder = functools.partial(build_go1_push, scenario=job.scenario)
     if job.controller != "cimpc":  # a baseline: CI-MPC's settings and its reference's start do not apply
         from cimpc_drake.diagrams.baselines import baseline_builder
 
@@ -399,10 +476,15 @@ def _execute(job: Job) -> dict:
             hooks.pop("q0", None)
             hooks.pop("v0", None)
     sc = builder(plant=job.plant, **hooks)
-    res = run_scenario(sc, job.duration)
+    monitor = None
+    if job.perturbation.get("kind") in STOP_AT_FALL_KINDS and (is_go1_push(job) or job.scenario in SCENARIO_ROBOT):
+        monitor = FallMonitor(sc, job, hooks["plant_terrain"]() if "plant_terrain" in hooks else None)
+    res = run_scenario(sc, job.duration, monitor=monitor)
     if "plant_terrain" in hooks:
         res.plant_terrain = hooks["plant_terrain"]()
-    summary = res.summary(sc.reference, sc.reference.h * 1e3)
+    if monitor is not None and monitor.fell_at is not None:
+        extra["stopped_at_fall_s"] = monitor.fell_at
+    summary = res.summary(sc.reference, getattr(sc.controller, "period", sc.reference.h) * 1e3)  # as cimpc run
     nq = res.x.shape[1] // 2
     traj = _trajectory(res, nq)
     ref_t = np.asarray(traj["t"])
