@@ -476,6 +476,8 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
         handles.force_status_log = add_logger(b, low.status_port, LOG_PERIOD)
         if estimator == "on":  # the estimator's status drives the safe mode; the plan's stance its contacts
             b.Connect(est.status_port, low.estimator_status_port)
+            b.Connect(sensors.joint_positions_port, low.joint_positions_port)  # the safe mode's joint PD
+            b.Connect(sensors.joint_velocities_port, low.joint_velocities_port)
             handles.estimator_status_log = add_logger(b, est.status_port, LOG_PERIOD)
             if estimator_contact == "plan":
                 from cimpc_drake.systems.plan_contact import AddPlanStanceSchedule

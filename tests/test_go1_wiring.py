@@ -121,9 +121,10 @@ def test_estimator_divergence_in_the_closed_loop_ends_in_safe_mode():
     """The full Go1 standing with the estimator's motion capture off and a position bound it
     must exceed (its position variance grows without mocap): DIVERGED within the run, the
     force controller in safe mode from then on with reason ESTIMATOR_FAULT, both statuses in
-    the run's figures, no NaN torque. (The safe mode's joint PD acts on the estimate the filter
-    holds once DIVERGED, frozen joints included: its torques are then constant, and the robot,
-    its trunk still above half its height, rolls over to about 1.1 rad by 0.8 s.)"""
+    the run's figures, no NaN torque. The safe mode's joint PD acts on the joint encoders (the
+    filter holds its estimate once DIVERGED, frozen joints included; on those the robot rolled
+    over to about 1.1 rad by 0.8 s), so the robot keeps standing: |roll|, |pitch| < 0.05 rad and
+    the trunk within 2 cm of its stand height."""
     from cimpc_drake.diagrams.common import run_scenario
     from cimpc_drake.diagrams.go1 import build_go1
 
@@ -150,6 +151,12 @@ def test_estimator_divergence_in_the_closed_loop_ends_in_safe_mode():
     figs = sc.extra["checks"]["safe_mode"]
     assert figs["reasons"].get("ESTIMATOR_FAULT", 0) > 0 and figs["estimator_status"].get("DIVERGED", 0) > 0
     assert np.all(np.isfinite(res.x))
+    q = h.true_full_log.FindLog(ctx).data()[:7]  # the true trunk quaternion and position
+    w, qx, qy, qz = q[:4]
+    roll = np.arctan2(2 * (w * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy))
+    pitch = np.arcsin(np.clip(2 * (w * qy - qz * qx), -1.0, 1.0))
+    assert np.abs(roll).max() < 0.05 and np.abs(pitch).max() < 0.05
+    assert np.abs(q[6] - q[6, 0]).max() < 0.02
 
 
 def test_plan_contact_feeds_the_estimator():

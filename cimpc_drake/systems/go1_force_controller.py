@@ -52,13 +52,18 @@ the plan is missing, stale (older than ``stale_after``), non-finite, or the stat
 estimate is non-finite (joints whose own readings are non-finite get the static
 torque only) or implausible (a diverged estimator: a speed above ``max_speed``, a
 non-unit quaternion), or the estimator reports a fault on the optional ``estimator_status``
-input (DIVERGED). The mode and its reason are on ``status``; the torques are never NaN.
+input (DIVERGED). The safe mode's PD acts on the joint encoders when the optional
+``joint_positions`` / ``joint_velocities`` inputs are connected (a diverged estimator holds
+its last estimate, frozen joints included), else on the estimate's joints. The mode and its
+reason are on ``status``; the torques are never NaN.
 
 Ports:
     input  ``estimated_state`` (plant states: q, v of the plant's layout, 37 for the Go1).
     input  ``plan``            abstract :class:`ForcePlan` (or None: no plan yet).
     input  ``estimator_status`` (1, optional) the estimator's status (safe mode at or above
                                ``estimator_fault_status``); not connected: not checked.
+    input  ``joint_positions``, ``joint_velocities`` (nj each, optional) the joint encoders in
+                               the plant's joint order (Go1Sensors' outputs), for the safe mode.
     output ``torques``         (na) actuation in the model instance's actuator order
                                (connects to ``plant.get_actuation_input_port(instance)``).
     output ``commanded_forces`` (12) the ground force λ_i asked of each foot (world, N;
@@ -91,6 +96,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from cimpc_drake.contact.point_foot import GRAVITY, euler_rotation
 from cimpc_drake.planning.config import load_yaml
 from cimpc_drake.systems.force_plan import ForcePlan
+from cimpc_drake.systems.go1_sensors import floating_base_indices
 
 __all__ = ["Go1ForceControllerConfig", "LegData", "Go1ForceController", "AddGo1ForceController", "Reason",
            "STATUS", "Status", "status_entry"]
@@ -372,6 +378,12 @@ class Go1ForceController(LeafSystem):
         self.state_port = self.DeclareVectorInputPort("estimated_state", self.nx)
         self.plan_port = self.DeclareAbstractInputPort("plan", AbstractValue.Make(None))
         self.estimator_status_port = self.DeclareVectorInputPort("estimator_status", 1)  # optional
+        # optional: the joint encoders (plant joint order, as Go1Sensors outputs them), which the safe
+        # mode's joint PD uses in place of the estimate's joints (a diverged estimator holds them frozen)
+        _, _, qj_all, vj_all = floating_base_indices(plant, trunk)
+        self._enc_p, self._enc_v = np.searchsorted(qj_all, self._pj), np.searchsorted(vj_all, self._vj)
+        self.joint_positions_port = self.DeclareVectorInputPort("joint_positions", len(qj_all))  # optional
+        self.joint_velocities_port = self.DeclareVectorInputPort("joint_velocities", len(vj_all))  # optional
         # one discrete group (torques, commanded forces, status): one state write per tick
         self._sl_tau, self._sl_lam = slice(0, self.na), slice(self.na, self.na + 12)
         self._sl_status = slice(self.na + 12, self.na + 12 + len(STATUS))
@@ -425,8 +437,16 @@ class Go1ForceController(LeafSystem):
             r[k] = (qk[6:18].reshape(4, 3) - qk[:3]) @ R + self._com
         return r
 
-    def _safe(self, x) -> np.ndarray:
+    def _safe(self, x, context=None) -> np.ndarray:
+        """Joint PD to the nominal stand plus the stand's feed-forward; on the encoders' joints
+        where the ``joint_positions`` / ``joint_velocities`` inputs are connected and finite."""
         qj, vj = x[self._pj], x[self._nq + self._vj]
+        if context is not None and self.joint_positions_port.HasValue(context):
+            qe = np.asarray(self.joint_positions_port.Eval(context))[self._enc_p]
+            qj = np.where(np.isfinite(qe), qe, qj)
+        if context is not None and self.joint_velocities_port.HasValue(context):
+            ve = np.asarray(self.joint_velocities_port.Eval(context))[self._enc_v]
+            vj = np.where(np.isfinite(ve), ve, vj)
         pd = self._ksafe * (self._stand - qj) - self._dsafe * vj
         return self._tau_stand + np.where(np.isfinite(pd), pd, 0.0)
 
@@ -667,7 +687,7 @@ class Go1ForceController(LeafSystem):
             except (RuntimeError, ValueError, FloatingPointError, np.linalg.LinAlgError):
                 reason, stance_legs = Reason.NUMERICAL, 0
         if reason != Reason.OK:
-            tau, lam = self._safe(x), np.tile(self._lambda_stand, 4)
+            tau, lam = self._safe(x, context), np.tile(self._lambda_stand, 4)
         lim = self.effort_limits
         saturated = int(np.count_nonzero(np.abs(tau) > lim))
         out = np.empty(self._sl_status.stop)
