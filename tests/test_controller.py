@@ -255,3 +255,37 @@ def test_planner_joint_limits_option():
     assert np.all(np.isfinite(plan.u)) and plan.q[2:, 3].min() >= 0.1 - 1e-3
     with pytest.raises(ValueError, match="joint_limits"):
         CiMpcController(model, ref, dataclasses.replace(cfg, joint_limits="yes"))
+
+
+def test_track_error_max_caps_the_error_the_cost_sees():
+    """CiMpcConfig.track_error_max (issue 20): a state 0.2 m off the reference's x is planned
+    for as if it were the cap (5 cm) off: the reference is shifted by the rest; within the
+    cap nothing changes; bad caps are a ValueError naming the field."""
+    import dataclasses
+
+    from cimpc_drake.contact.model import PlantContactModel
+    from cimpc_drake.robots import get_robot
+    from cimpc_drake.systems.cimpc_controller import CiMpcController
+    from cimpc_drake.tasks import load_reference
+
+    spec = get_robot("hopper")
+    model = PlantContactModel.from_spec(spec)
+    ref = load_reference("hopper_in_place")
+    cfg = dataclasses.replace(spec.defaults.controller, track_error_max=[0.05, np.inf, np.inf, np.inf])
+    ctrl = CiMpcController(model, ref, cfg)
+    q = ref.q[1].copy()
+    q[0] += 0.2
+    shift = ctrl._target_shift(ctrl.optimizer, 0, q)
+    np.testing.assert_allclose(shift, [0.15, 0.0, 0.0, 0.0], atol=1e-12)
+    near = ref.q[1].copy()
+    near[0] += 0.03
+    assert ctrl._target_shift(ctrl.optimizer, 0, near) is None
+    capped = ctrl.optimizer.solve(0, q - ref.h * (ref.q[1] - ref.q[0]) / ref.h, q, target_shift=shift)
+    q5 = q.copy()
+    q5[0] -= 0.15  # the same state 5 cm off: on flat ground the same plan, moved in x
+    as_cap = ctrl.optimizer.solve(0, q5 - (ref.q[1] - ref.q[0]), q5)
+    np.testing.assert_allclose(capped.u, as_cap.u, atol=1e-6)
+    np.testing.assert_allclose(capped.q[2:, 0] - 0.15, as_cap.q[2:, 0], atol=1e-6)
+    for bad in ([0.05], [0.05, 0.0, 1.0, 1.0], [np.nan] * 4):
+        with pytest.raises(ValueError, match="track_error_max"):
+            CiMpcController(model, ref, dataclasses.replace(cfg, track_error_max=bad))

@@ -216,8 +216,14 @@ def test_quadruped_start_feet_on_ground():
         q, v, off = quadruped_start(ref, model, rng)
         gaps = model.contact_positions(q)[:, 2] - 0.001
         assert np.allclose(gaps, off["drop"], atol=1e-9)  # all four feet at the drop height
-        assert 0.0 <= off["drop"] <= 0.1 and 0.6 <= off["thigh_1"] <= 0.8 and not v.any()
+        assert 0.0 <= off["drop"] <= 0.1 and not v.any()
+        assert all(0.6 <= off[k] <= 0.8 for k in ("thigh_a", "calf_a", "thigh_b"))
         assert q[2] - ref.q[1][2] == pytest.approx(off["base_pitch"]) and 0 <= off["base_pitch"] <= 0.05
+        thigh = q[3::2] + q[2]  # absolute thigh angles of legs 1-4 (rear 1, 2; front 3, 4)
+        np.testing.assert_allclose(thigh, [off["thigh_a"], off["thigh_b"]] * 2, atol=1e-12)  # paired 1-3, 2-4
+        calf = thigh + q[4::2]
+        if off["height_from"] == "A":  # one A leg keeps the drawn lower-leg angle and sets the height
+            assert np.isclose(calf[[0, 2]], -off["calf_a"], atol=1e-9).any()
 
 
 def test_hopper_start_ranges_scale():

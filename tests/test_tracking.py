@@ -96,3 +96,22 @@ def test_bad_options_and_state(pushbot):
         TrackingOptions(horizon=5, kappa=-1.0)
     with pytest.raises(ValueError, match="q_prev"):
         opt.solve(0, np.array([np.nan, 0.0]), np.zeros(2))
+
+
+def test_target_shift_moves_the_reference_of_the_cost(pushbot):
+    """solve(target_shift=s): the plan tracks q̄ + s (issue 20's capped tracking error); a
+    shift of zero is the plain solve."""
+    spec, _, ref, opt = pushbot
+    q = np.array(spec.q_nominal)
+    plain = opt.solve(0, q, q)
+    same = opt.solve(0, q, q, target_shift=np.zeros(2))
+    np.testing.assert_allclose(same.u, plain.u, atol=1e-12)
+    s = np.array([0.02, 0.0])  # the pole's target tilted by 0.02 rad
+    r = opt._targets(0, q)
+    r_shifted = r.copy()
+    r_shifted[: opt.H * opt.nq] += (opt._cq * s).ravel()
+    assert opt._cost(np.zeros(opt.nz), r_shifted)[0] != opt._cost(np.zeros(opt.nz), r)[0]
+    shifted = opt.solve(0, q, q, target_shift=s)
+    assert np.abs(shifted.u).max() > 1e-4  # it acts to move the pole towards the shifted target
+    with pytest.raises(ValueError, match="target_shift"):
+        opt.solve(0, q, q, target_shift=np.zeros(3))

@@ -237,8 +237,12 @@ def scenario_hooks(job: Job) -> dict:
 
 
 # ----------------------------------------------------------------------------- outcomes
-def fall_time(res, robot: str) -> tuple[float | None, str]:
-    """First time the robot's FALL limits are crossed (None: never), and why."""
+def fall_time(res, robot: str, reference=None) -> tuple[float | None, str]:
+    """First time the robot's FALL limits are crossed (None: never), and why.
+
+    The attitude is judged against the nominal pose, or with ``reference`` against the
+    reference's at the same time (as the scenarios' ``diagrams.gait.fall_check`` does; the
+    Monte Carlo, issue 20). The height always against the absolute floor ``height_min``."""
     from cimpc_drake.robots import get_robot
 
     spec = get_robot(robot)
@@ -254,7 +258,11 @@ def fall_time(res, robot: str) -> tuple[float | None, str]:
     names = spec.position_names
     att = [names.index(a) for a in fall["attitude"]]
     if att:
-        dev = np.abs(q[:, att] - np.asarray(spec.q_nominal, dtype=float)[att]).max(axis=1)
+        if reference is not None:
+            target = reference.q_at(np.round(np.asarray(res.t, dtype=float) / reference.h).astype(np.int64) + 1)[:, att]
+        else:
+            target = np.asarray(spec.q_nominal, dtype=float)[att]
+        dev = np.abs(q[:, att] - target).max(axis=1)
         bad_att = dev >= fall["attitude_max"]
     else:
         bad_att = np.zeros(len(q), dtype=bool)
@@ -334,7 +342,8 @@ def evaluate(job: Job, res, sc) -> dict:
     spec = get_robot(robot)
     p = job.perturbation
     kind = p.get("kind", "none")
-    t_fall, why = fall_time(res, robot)
+    # Monte Carlo: the attitude against the reference at the same time, as the scenarios judge it
+    t_fall, why = fall_time(res, robot, sc.reference if kind == "initial" else None)
     out = {"fell_at_s": t_fall, "touchdowns": touchdowns(res, spec, t_fall) if robot != "pushbot" else None}
     period = sc.reference.T * sc.reference.h
     if kind == "initial":  # Monte Carlo: recovered = no fall and the reference gait tracked at the end

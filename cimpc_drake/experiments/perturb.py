@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["HOPPER_RANGES", "QUADRUPED_RANGES", "hopper_start", "quadruped_start", "feet_on_ground"]
+__all__ = ["HOPPER_RANGES", "QUADRUPED_RANGES", "QUADRUPED_PAIRS", "hopper_start", "quadruped_start", "feet_on_ground"]
 
 #: hopper: offsets to the reference's first configuration (x, z, pitch, leg length), uniform
 HOPPER_RANGES = {"base_x": (-0.5, 0.5), "base_z": (0.0, 0.3), "base_pitch": (-0.3, 0.3), "leg_extension": (-0.3, 0.0)}
-#: quadruped (start at rest): pitch offset, absolute thigh angles, x offset, drop height max(0, U[lo, hi])
+#: quadruped (start at rest): pitch offset, absolute leg angles (thighs and the A pair's lower legs), x offset, drop height max(0, U[lo, hi])
 QUADRUPED_RANGES = {"base_pitch": (0.0, 0.05), "thigh": (0.6, 0.8), "base_x": (-0.2, 0.2), "drop": (-0.3, 0.1)}
 
 
@@ -54,8 +54,8 @@ def hopper_start(reference, rng: np.random.Generator, scale: float = 1.0,
 
 def feet_on_ground(model, q: np.ndarray, legs: list[tuple[int, int, int]], height: float = 0.0) -> np.ndarray:
     """Adjust each leg's knee (``legs``: (hip index, knee index, contact index)) so its foot
-    sphere touches ``height``: a 1-D root find on the knee angle (bisection on [-pi, 0],
-    knee bent backwards as in the nominal pose). ValueError when a foot cannot reach."""
+    sphere touches ``height``: a 1-D root find on the knee angle (bisection between -pi and the
+    knee angle that puts the foot lowest, knee bent backwards as in the nominal pose). ValueError when a foot cannot reach."""
     q = np.array(q, dtype=float)
     radius = [c.radius for c in model.contacts]
     for _, knee, c in legs:
@@ -63,7 +63,10 @@ def feet_on_ground(model, q: np.ndarray, legs: list[tuple[int, int, int]], heigh
             q[knee] = a
             return model.contact_positions(q)[c, 2] - radius[c] - height
 
-        lo, hi = -np.pi + 1e-3, 0.0
+        # the branch with the knee bent backwards: from -pi up to the knee angle of the lowest
+        # foot (lower leg vertical), so a foot that a straight leg would overreach still touches
+        grid = np.linspace(-np.pi + 1e-3, 0.0, 64)
+        lo, hi = grid[0], grid[int(np.argmin([gap(a) for a in grid]))]
         glo, ghi = gap(lo), gap(hi)
         if glo * ghi > 0:
             raise ValueError(f"foot {model.contacts[c].name!r} cannot touch the ground from this base pose")
@@ -78,38 +81,59 @@ def feet_on_ground(model, q: np.ndarray, legs: list[tuple[int, int, int]], heigh
     return q
 
 
-def quadruped_start(reference, model, rng: np.random.Generator, scale: float = 1.0):
-    """(q0, v0, offsets) of the planar quadruped at rest (Fig. 7, bottom).
+#: the paired legs of the quadruped's start (the reference implementation's Monte Carlo script):
+#: one rear and one front leg share the thigh angle and the lower-leg angle that set the hip
+#: height ("A", legs 1 and 3); the other two share a thigh angle, their lower legs solved so
+#: the foot touches ("B", legs 2 and 4)
+QUADRUPED_PAIRS = {"A": (1, 3), "B": (2, 4)}
 
-    Torso pitch = the reference's + U[0, 0.05]; each leg's absolute thigh angle
-    (from the downward vertical, the nominal pose's pi/4) from U[0.6, 0.8], the knee
-    then bent so the foot touches the ground; base height the lowest at which a leg
-    with its calf mirrored (knee = -2 * thigh) touches, the other knees bent further; x offset
-    U[-0.2, 0.2]; then a drop of max(0, U[-0.3, 0.1]) m. Ranges are widened ``scale``
-    times about their unperturbed values (thigh about pi/4)."""
+
+def quadruped_start(reference, model, rng: np.random.Generator, scale: float = 1.0):
+    """(q0, v0, offsets) of the planar quadruped at rest (Fig. 7, bottom), with the paired legs
+    of :data:`QUADRUPED_PAIRS`.
+
+    Torso pitch = the reference's + U[0, 0.05]; three absolute angles (from the downward
+    vertical, the nominal pose's pi/4) from U[0.6, 0.8]: ``thigh_a`` and ``calf_a`` of legs A
+    (thigh forward, lower leg backward: knee = -(thigh_a + calf_a)), ``thigh_b`` of legs B;
+    the base is lowered until the lower A foot touches, and every other foot is then put on the
+    ground by its knee (:func:`feet_on_ground`). Where a B foot cannot reach the ground with its
+    lower leg vertical (only past the paper's ranges: at 1.5x a high stance with a steep B thigh)
+    the base is lowered until it does, the A knees then bent further (``offsets["height_from"]``
+    says which pair set the height). x offset U[-0.2, 0.2]; then a drop of max(0, U[-0.3, 0.1]) m.
+    Ranges are widened ``scale`` times about their unperturbed values (angles about pi/4)."""
     scale = _check_scale(scale)
     names = model.position_names
     ix, iz, ip = names.index("base_x"), names.index("base_z"), names.index("base_pitch")
-    legs = []
+    legs = {}
     for k in range(1, 5):
         c = [i for i, cp in enumerate(model.contacts) if cp.name == f"foot_{k}"][0]
-        legs.append((names.index(f"hip_{k}"), names.index(f"knee_{k}"), c))
+        legs[k] = (names.index(f"hip_{k}"), names.index(f"knee_{k}"), c)
     q = np.array(reference.q[1], dtype=float)
+    ang = lambda: float(rng.uniform(*_scaled(*QUADRUPED_RANGES["thigh"], scale, np.pi / 4)))  # noqa: E731
     dpitch = float(rng.uniform(*_scaled(*QUADRUPED_RANGES["base_pitch"], scale)))
-    thighs = [float(rng.uniform(*_scaled(*QUADRUPED_RANGES["thigh"], scale, np.pi / 4))) for _ in legs]
+    thigh_a, calf_a, thigh_b = ang(), ang(), ang()  # the reference code's draw order
     dx = float(rng.uniform(*_scaled(*QUADRUPED_RANGES["base_x"], scale)))
     drop = max(0.0, float(rng.uniform(*_scaled(*QUADRUPED_RANGES["drop"], scale))))
     q[ip] = q[ip] + dpitch
     q[ix] = q[ix] + dx
-    for (hip, knee, _), th in zip(legs, thighs):
-        q[hip] = th - q[ip]  # relative hip angle of the absolute thigh angle
-        q[knee] = -2.0 * th
-    # base height: the lowest at which one leg, calf mirrored, touches; the other knees bend more
-    gaps = model.contact_positions(q)[:, 2] - np.array([c.radius for c in model.contacts])
-    lowest = int(np.argmax([gaps[c] for _, _, c in legs]))
-    q[iz] = q[iz] - gaps[legs[lowest][2]]
-    q = feet_on_ground(model, q, [leg for i, leg in enumerate(legs) if i != lowest])
+    for k in QUADRUPED_PAIRS["A"]:
+        hip, knee, _ = legs[k]
+        q[hip] = thigh_a - q[ip]  # relative hip angle of the absolute thigh angle
+        q[knee] = -(thigh_a + calf_a)  # lower leg at -calf_a from the vertical
+    for k in QUADRUPED_PAIRS["B"]:
+        hip, knee, _ = legs[k]
+        q[hip] = thigh_b - q[ip]
+        q[knee] = -thigh_b  # lower leg vertical: the longest reach of this thigh angle
+    radius = np.array([c.radius for c in model.contacts])
+    gaps = model.contact_positions(q)[:, 2] - radius
+    lower_a = min(gaps[legs[k][2]] for k in QUADRUPED_PAIRS["A"])  # lowering the base more puts an A foot below
+    reach_b = max(gaps[legs[k][2]] for k in QUADRUPED_PAIRS["B"])  # lowering it less leaves a B foot in the air
+    height_from = "A" if reach_b <= lower_a else "B"
+    q[iz] -= max(lower_a, reach_b)
+    gaps = model.contact_positions(q)[:, 2] - radius
+    touching = min(legs, key=lambda k: abs(gaps[legs[k][2]]))
+    q = feet_on_ground(model, q, [legs[k] for k in legs if k != touching])
     q[iz] += drop
-    off = {"base_pitch": dpitch, "thigh_1": thighs[0], "thigh_2": thighs[1], "thigh_3": thighs[2],
-           "thigh_4": thighs[3], "base_x": dx, "drop": drop}
+    off = {"base_pitch": dpitch, "thigh_a": thigh_a, "calf_a": calf_a, "thigh_b": thigh_b, "base_x": dx,
+           "drop": drop, "height_from": height_from}
     return q, np.zeros_like(q), off

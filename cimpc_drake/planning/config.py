@@ -64,6 +64,12 @@ class CiMpcConfig:
             position limits (frictionless unilateral constraints in the LCP, after the
             contacts): plans then never rely on a joint moving past its stop. Adds
             one complementarity pair per finite limit to every knot's LCP.
+        track_error_max: (nq,) caps on the configuration tracking error the cost sees
+            (issue 20, recovery from far starts): at each update the reference is shifted,
+            over the whole horizon, by the part of the measured error q − q̄ beyond the cap,
+            so a start 0.2 m behind chases at most the cap (the reference re-anchored
+            towards the state) instead of the whole offset. inf (or None for the list):
+            uncapped. The tracking of states within the caps is unchanged.
     """
 
     horizon: int = 10
@@ -81,6 +87,7 @@ class CiMpcConfig:
     friction_scale: float = 1.0
     update_period: Optional[float] = None
     joint_limits: bool = False
+    track_error_max: Optional[list[float]] = None
 
     @classmethod
     def from_yaml(cls, source: str) -> "CiMpcConfig":

@@ -415,7 +415,8 @@ class TrackingOptimizer:
             warm = (cat((x[1:], x[-1:])), cat((y[1:], y[-1:])), cat((zz[1:], zz[-1:])))
         return Plan(t0, q, u, g, b, _lcp_warm=warm)
 
-    def solve(self, t0: int, q_prev, q, warm: Plan | None = None, *, contact_offsets=None) -> Plan:
+    def solve(self, t0: int, q_prev, q, warm: Plan | None = None, *, contact_offsets=None,
+              target_shift=None) -> Plan:
         """Optimise the horizon starting at absolute knot ``t0`` from the state (q_prev, q).
 
         Args:
@@ -425,6 +426,9 @@ class TrackingOptimizer:
                 None starts from the reference.
             contact_offsets: (nc,) per-contact height offsets a of eq. 38
                 (φ_MPC = φ + a), held over the horizon; None means zero.
+            target_shift: (nq,) added to the reference's configurations q̄ of the cost over
+                the horizon (and to a cold start's), e.g. to cap the tracking error a far
+                start sees (CiMpcConfig.track_error_max); None means zero.
         Returns:
             the best :class:`Plan` found within the iteration budget (never NaN).
         """
@@ -436,10 +440,17 @@ class TrackingOptimizer:
         q0 = np.asarray(q, dtype=float)
         if qm1.shape != (nq,) or q0.shape != (nq,) or not (np.all(np.isfinite(qm1)) and np.all(np.isfinite(q0))):
             raise ValueError(f"q_prev and q must be finite vectors of shape ({nq},)")
+        shift = None if target_shift is None else np.asarray(target_shift, dtype=float)
+        if shift is not None and (shift.shape != (nq,) or not np.all(np.isfinite(shift))):
+            raise ValueError(f"target_shift must be finite with shape ({nq},)")
         if warm is None or warm.t0 != t0:
             warm = self.initial_guess(t0, qm1, q0)
+            if shift is not None:
+                warm.q[2:] += shift
         z = np.concatenate([warm.u, warm.q[2:]], axis=1).ravel()
         r = self._targets(t0, q0)
+        if shift is not None:  # rq = cq (q̄ + shift); the velocity targets are differences
+            r[: self.H * nq] += (self._cq * shift).ravel()
         offs = None
         if contact_offsets is not None:
             a = np.asarray(contact_offsets, dtype=float)

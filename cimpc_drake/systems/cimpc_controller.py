@@ -108,6 +108,13 @@ class CiMpcController(LeafSystem):
         fs = config.friction_scale
         if isinstance(fs, bool) or not isinstance(fs, (int, float)) or not (0.0 < fs <= 1.0):
             raise ValueError(f"config.friction_scale must be in (0, 1], got {fs!r}")
+        self._error_cap = None  # config.track_error_max (issue 20): the caps, inf where none
+        if getattr(config, "track_error_max", None) is not None:
+            cap = np.asarray(config.track_error_max, dtype=float)
+            if cap.shape != (nq,) or np.any(np.isnan(cap)) or np.any(cap <= 0):
+                raise ValueError(f"config.track_error_max must be {nq} positive numbers (inf: uncapped), "
+                                 f"got {config.track_error_max!r}")
+            self._error_cap = cap
         if not isinstance(config.joint_limits, bool):
             raise ValueError(f"config.joint_limits must be a bool, got {config.joint_limits!r}")
         if config.joint_limits and hasattr(model, "with_joint_limits"):  # the plant's stops in the plan
@@ -185,8 +192,12 @@ class CiMpcController(LeafSystem):
             warm = None
             if follows:
                 warm = opt.shift(prev) if n == 1 else self._shift_phased(prev, (s - 1) % n, knot)
+            shift = self._target_shift(opt, knot, q)
+            if shift is not None and warm is not None:
+                warm.q[-1] += shift  # the tail knot the shift appended from the reference
             try:
-                plan = opt.solve(knot, q - self.h * v, q, warm, contact_offsets=offsets)
+                plan = opt.solve(knot, q - self.h * v, q, warm, contact_offsets=offsets,
+                                 **({} if shift is None else {"target_shift": shift}))
             except (ValueError, FloatingPointError, np.linalg.LinAlgError):
                 plan = None
         ok = plan is not None and np.all(np.isfinite(plan.u)) and plan.status != PlanStatus.NEWTON_FAILURE
@@ -222,6 +233,15 @@ class CiMpcController(LeafSystem):
         if ok:
             plan.start_time = context.get_time()
         state.get_mutable_abstract_state(self._plan).set_value(plan if ok else prev)
+
+    def _target_shift(self, opt, knot: int, q: np.ndarray) -> np.ndarray | None:
+        """config.track_error_max: the shift of the reference that caps the error q − q̄ of the
+        state's knot (None: no caps, or all errors within them)."""
+        if self._error_cap is None:
+            return None
+        err = q - opt.ref.q_at(knot + 1)
+        shift = err - np.clip(err, -self._error_cap, self._error_cap)
+        return shift if np.any(shift) else None
 
     def _shift_phased(self, prev: Plan, phase_prev: int, knot: int) -> Plan:
         """Warm start of an update one period after ``prev`` (planned at phase ``phase_prev``):
