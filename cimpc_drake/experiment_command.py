@@ -23,6 +23,7 @@ def add_subparser(sub) -> argparse.ArgumentParser:
     ex.add_argument("--duration", type=positive_float, default=None, help="simulated seconds per job")
     ex.add_argument("--seed", type=int, default=0)
     ex.add_argument("--plants", default="lcp,drake", help="comma list of lcp, drake")
+    ex.add_argument("--robots", default=None, help="monte-carlo: comma list of hopper, quadruped (default: both)")
     from cimpc_drake.baselines.registry import CONTROLLERS
 
     ex.add_argument("--controller", default="cimpc", choices=tuple(CONTROLLERS),
@@ -52,7 +53,8 @@ def main(args) -> int:
     try:
         opts = Options(samples=args.samples, scale=args.scale, duration=args.duration, seed=args.seed,
                        plants=tuple(p.strip() for p in args.plants.split(",") if p.strip()),
-                       controller=args.controller)
+                       controller=args.controller,
+                       robots=None if args.robots is None else tuple(r.strip() for r in args.robots.split(",") if r.strip()))
         results = run_experiment(args.name, args.out or f"experiment-results/{args.name}", options=opts,
                                  scheduler=args.scheduler, workers=args.workers, timeout=args.timeout,
                                  progress=not args.no_progress, retry_failed=args.retry_failed)

@@ -28,8 +28,11 @@ class Options:
     seed: int = 0
     plants: tuple[str, ...] = PLANTS
     controller: str = "cimpc"  # a baseline of cimpc_drake.diagrams.baselines in place of CI-MPC (issue 17)
+    robots: tuple[str, ...] | None = None  # monte-carlo: the robots to run (None: all of MC_SCENARIOS)
 
     def __post_init__(self):
+        if self.robots is not None and (not self.robots or any(r not in MC_SCENARIOS for r in self.robots)):
+            raise ValueError(f"robots must be a non-empty subset of {tuple(MC_SCENARIOS)}, got {self.robots!r}")
         if not isinstance(self.controller, str) or not self.controller:
             raise ValueError(f"controller must be a controller name, got {self.controller!r}")
         if self.samples is not None and (isinstance(self.samples, bool) or not isinstance(self.samples, int)
@@ -81,7 +84,14 @@ MC_Q_RMS_MAX = {"hopper": 0.05, "quadruped": 0.03}
 #: solve time per update grows 1.8x (thread CPU p95 2.4 -> 4.3 ms at a 15.6 ms period), so it
 #: is not the default. The reference code's Monte Carlo joint weights (3x) did as well on the
 #: MultibodyPlant (0 and 1 of 20) but pitched the robot past 0.5 rad on the LcpSimulator (2 of 4).
-MC_CONFIG = {"hopper": {}, "quadruped": {"joint_limits": True}}
+#: Then (this session) the starts up to 0.2 m (0.3 m at 1.5x) off the reference's x were traced to
+#: the x weight (4x the joint weights) chasing the offset: the plan extends the legs to catch up,
+#: the knees reach their stop within 0.14 s. Capping the x error the cost sees at 5 cm
+#: (CiMpcConfig.track_error_max: the reference re-anchored towards the start, the rest caught
+#: up at the gait's pace) took the 1.5x set from 18 to 20 of 20 on the MultibodyPlant.
+MC_X_ERROR_MAX = 0.05  # m
+MC_CONFIG = {"hopper": {},
+             "quadruped": {"joint_limits": True, "track_error_max": [MC_X_ERROR_MAX] + [math.inf] * 10}}
 
 
 def _mc_plan(opts: Options, records: dict) -> list[Job]:
@@ -99,6 +109,8 @@ def _mc_plan(opts: Options, records: dict) -> list[Job]:
     hplant = PlantContactModel.from_spec(get_robot("hopper")).plant
     hlimits = (hplant.GetPositionLowerLimits(), hplant.GetPositionUpperLimits())  # starts inside the stops
     for r, robot in enumerate(("hopper", "quadruped")):
+        if opts.robots is not None and robot not in opts.robots:
+            continue
         for i in range(n):
             # one draw per (seed, robot, sample): both plants start from the same state
             rng = np.random.default_rng([opts.seed, r, i])
