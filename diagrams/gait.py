@@ -78,7 +78,7 @@ def build_gait(*, robot, reference, name: str, plant: str = "lcp", meshcat=None,
                substeps: int | None = None, q_rms_max: float = 0.05, render_box=None,
                progress_tol: float = 0.2, camera=None, terrain=None, success=None,
                controller_name: str = "cimpc_controller", q0=None, v0=None, plant_spec=None, plant_terrain=None,
-               pushes=None) -> Scenario:
+               pushes=None, start_knot: int = 0) -> Scenario:
     """Build a diagram of ``robot`` tracking ``reference`` with CI-MPC.
 
     Args:
@@ -106,6 +106,9 @@ def build_gait(*, robot, reference, name: str, plant: str = "lcp", meshcat=None,
         plant_terrain: zero-argument callable returning the Terrain of the simulated plant
             and the view only (the planner keeps ``terrain``; None: the same as the planner's).
         pushes: (times, impulses (k, nq)) generalised impulses on the simulated robot (None: none).
+        start_knot: a periodic reference is tracked from this knot (phase-shifted,
+            :func:`cimpc_drake.planning.startup.phase_shifted`; the scenario's reference is the
+            shifted one), e.g. the knot nearest a perturbed start (issue 20).
     With ``impact_threshold`` set in the controller settings the measured normal contact
     forces feed the contact-height heuristic (eq. 38).
     Default success: no fall (``spec.defaults.fall``), forward progress along
@@ -127,6 +130,10 @@ def build_gait(*, robot, reference, name: str, plant: str = "lcp", meshcat=None,
         raise TypeError(f"reference must be a Reference or a shipped reference name, got {type(reference).__name__}")
     if ref.robot != spec.name:
         raise ValueError(f"reference: made for {ref.robot!r}, not {spec.name!r}")
+    if start_knot:
+        from cimpc_drake.planning.startup import phase_shifted
+
+        ref = phase_shifted(ref, start_knot)
     cfg = config if config is not None else copy.deepcopy(defaults.controller)
     h = ref.h
     terr = None if terrain is None else terrain()

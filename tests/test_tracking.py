@@ -115,3 +115,24 @@ def test_target_shift_moves_the_reference_of_the_cost(pushbot):
     assert np.abs(shifted.u).max() > 1e-4  # it acts to move the pole towards the shifted target
     with pytest.raises(ValueError, match="target_shift"):
         opt.solve(0, q, q, target_shift=np.zeros(3))
+
+
+def test_start_at_the_nearest_knot():
+    """planning.startup (issue 20): a phase-shifted periodic reference is the same gait from
+    knot k; the nearest knot of a state taken from the reference is that knot."""
+    from cimpc_drake.planning.startup import nearest_knot, phase_shifted
+    from cimpc_drake.tasks import load_reference
+
+    ref = load_reference("hopper_in_place")
+    s = phase_shifted(ref, 40)
+    j = np.arange(3 * ref.T)
+    np.testing.assert_allclose(s.q_at(j), ref.q_at(j + 40), atol=1e-12)
+    np.testing.assert_allclose(s.u_at(j), ref.u_at(j + 40), atol=1e-12)
+    assert phase_shifted(ref, 0) is ref
+    q, v = ref.q_at(51), (ref.q_at(51) - ref.q_at(50)) / ref.h
+    q = q + np.array([0.3, 0.0, 0.0, 0.0])  # the forward position does not count
+    assert nearest_knot(ref, q, v) == 50
+    with pytest.raises(ValueError, match="q and v"):
+        nearest_knot(ref, q[:2], v)
+    with pytest.raises(TypeError, match="k must"):
+        phase_shifted(ref, 1.5)

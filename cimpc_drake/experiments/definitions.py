@@ -90,8 +90,22 @@ MC_Q_RMS_MAX = {"hopper": 0.05, "quadruped": 0.03}
 #: (CiMpcConfig.track_error_max: the reference re-anchored towards the start, the rest caught
 #: up at the gait's pace) took the 1.5x set from 18 to 20 of 20 on the MultibodyPlant.
 MC_X_ERROR_MAX = 0.05  # m
-MC_CONFIG = {"hopper": {},
+#: The hopper's 1.5x falls (drops of 0.8-0.94 m, a leg drawn to its stop): at t = 0 the reference
+#: is at the bottom of its stance, so the plan pushes the leg out in the air, the hopper lands out of
+#: phase while the reference is in flight (its leg force ~0) and the leg-force weight (1.0 on
+#: impulses, against 0.3 on the height) makes bracing dearer than collapsing onto the stop. With the
+#: leg-force weight at 0.01 the 4 failing starts of the 20 recover on both plants (20 of 20 on the
+#: MultibodyPlant at 1.5x, and at 1x); the hopper's defaults are unchanged.
+MC_CONFIG = {"hopper": {"u_weights": [1e-3, 1e-2]},
              "quadruped": {"joint_limits": True, "track_error_max": [MC_X_ERROR_MAX] + [math.inf] * 10}}
+
+
+#: robots whose Monte Carlo runs track the reference from the knot nearest the start
+#: (planning.startup.nearest_knot; the scenario's reference is then the phase-shifted gait).
+#: Measured on the hopper's 4 failing 1.5x starts: the two high drops then start at the apex
+#: knots 51-52 and no longer fall, but still hop out of phase after 6 s (end rms 0.09-0.13);
+#: 0 of 4 recovered, so it is off (the leg-force weight above recovers all 4 without it).
+MC_START_NEAREST = {"hopper": False, "quadruped": False}
 
 
 def _mc_plan(opts: Options, records: dict) -> list[Job]:
@@ -122,6 +136,10 @@ def _mc_plan(opts: Options, records: dict) -> list[Job]:
                     "scale": opts.scale, "q_rms_max": MC_Q_RMS_MAX[robot]}
             if MC_CONFIG[robot]:
                 pert["config"] = MC_CONFIG[robot]
+            if MC_START_NEAREST[robot]:
+                from cimpc_drake.planning.startup import nearest_knot
+
+                pert["start_knot"] = nearest_knot(refs[robot], q0, v0)
             for plant in opts.plants:
                 jobs.append(Job(f"{robot}-{plant}-{i:04d}", "monte-carlo", MC_SCENARIOS[robot], plant,
                                 opts.seed, duration, pert, group=f"{robot}/{plant}"))

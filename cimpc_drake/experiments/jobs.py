@@ -205,6 +205,8 @@ def scenario_hooks(job: Job) -> dict:
         return {}
     if kind == "initial":
         hooks = {"q0": np.asarray(p["q0"], dtype=float), "v0": np.asarray(p["v0"], dtype=float)}
+        if p.get("start_knot"):  # the reference tracked from the knot nearest the start (issue 20)
+            hooks["start_knot"] = int(p["start_knot"])
         if p.get("config"):  # CiMpcConfig fields replacing the robot's defaults
             from .compat import controller_config
 
