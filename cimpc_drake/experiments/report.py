@@ -19,7 +19,7 @@ __all__ = ["write_report", "tables", "CRITERIA"]
 
 #: how each experiment judges a run (stated in the report)
 CRITERIA = {
-    "monte-carlo": "Recovered: no fall (the robot's fall limits: base height, |pitch - nominal|), the configuration "
+    "monte-carlo": "Recovered: no fall (the robot's fall limits: base height, |pitch - reference's| at the same time), the configuration "
                    "without the forward position within an rms of the reference over the last gait period (hopper "
                    "0.05 over 0.92 s, quadruped 0.03 over 0.94 s), and the forward progress over that period within "
                    "max(20 % of the reference's, 0.02 m) of the reference's (quadruped 0.185 +- 0.037 m, hopper in "
