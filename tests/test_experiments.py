@@ -343,10 +343,17 @@ def test_hopper_start_clipped_onto_joint_limits():
 
 def test_monte_carlo_quadruped_plans_with_joint_limits():
     """The Monte Carlo's own controller settings (MC_CONFIG) reach the scenario: the quadruped's
-    planner knows the plant's joint stops, the hopper keeps its defaults."""
+    planner knows the plant's joint stops and sees at most 5 cm of x error, the hopper's leg
+    force is weighted 0.01; --robots runs one robot."""
     from cimpc_drake.experiments.jobs import scenario_hooks
 
     jobs = EXPERIMENTS["monte-carlo"].plan(Options(samples=1, plants=("drake",)), {})
     hooks = {j.key.split("-")[0]: scenario_hooks(j) for j in jobs}
     assert hooks["quadruped"]["config"].joint_limits is True
-    assert "config" not in hooks["hopper"]
+    assert hooks["quadruped"]["config"].track_error_max[0] == 0.05
+    assert np.isinf(hooks["quadruped"]["config"].track_error_max[1:]).all()
+    assert hooks["hopper"]["config"].u_weights == [1e-3, 1e-2]
+    only = EXPERIMENTS["monte-carlo"].plan(Options(samples=2, robots=("quadruped",)), {})
+    assert len(only) == 4 and all(j.key.startswith("quadruped") for j in only)
+    with pytest.raises(ValueError, match="robots"):
+        Options(robots=("biped",))
