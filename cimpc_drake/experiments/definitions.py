@@ -125,9 +125,7 @@ def _mc_plan(opts: Options, records: dict) -> list[Job]:
     hplant = PlantContactModel.from_spec(get_robot("hopper")).plant
     hlimits = (hplant.GetPositionLowerLimits(), hplant.GetPositionUpperLimits())  # starts inside the stops
     for r, robot in enumerate(("hopper", "quadruped")):
-        if opts.robots is not None and robot not in opts.robots:
-            continue
-        for i in range(n):
+        for i in range(n):  # (--robots: for_robots keeps the robots asked for)
             # one draw per (seed, robot, sample): both plants start from the same state
             rng = np.random.default_rng([opts.seed, r, i])
             if robot == "hopper":
