@@ -513,15 +513,7 @@ class TrackingOptimizer:
                 it -= 1
                 break
             out = self.tv.differentiate(out, timing=timing)  # only accepted points are differentiated
-            t_kkt = time.perf_counter()
-            K = self._K
-            K.data = self._kkt_values(out.dq_prev, out.dq, out.du, rho, opt.dual_reg, self._limit_hessian(z))
-            rhs = -np.concatenate([g, k])
-            try:
-                sol = self._factor_solve(K, rhs)
-            except Exception:  # noqa: BLE001 - any factorisation failure is a Newton failure
-                sol = None
-            timing["kkt"] += time.perf_counter() - t_kkt
+            sol = self._newton_solve(out.dq_prev, out.dq, out.du, rho, z, g, k, timing)
             if sol is None or not np.isfinite(sol).all():
                 status = PlanStatus.NEWTON_FAILURE
                 break
@@ -635,15 +627,7 @@ class TrackingOptimizer:
                 t_der = time.perf_counter()
                 jac = self.tv.kernel_jacobians(win, W)
                 timing["derivatives"] += time.perf_counter() - t_der
-            t_kkt = time.perf_counter()
-            K = self._K
-            K.data = self._kkt_values(jac[0], jac[1], jac[2], rho, opt.dual_reg, self._limit_hessian(z))
-            rhs = -np.concatenate([g, k])
-            try:
-                sol = self._factor_solve(K, rhs)
-            except Exception:  # noqa: BLE001 - any factorisation failure is a Newton failure
-                sol = None
-            timing["kkt"] += time.perf_counter() - t_kkt
+            sol = self._newton_solve(jac[0], jac[1], jac[2], rho, z, g, k, timing)
             if sol is None or sol.dtype != np.float64 or sol.shape != (nz + H * nq,):
                 status = PlanStatus.NEWTON_FAILURE
                 break
@@ -678,6 +662,20 @@ class TrackingOptimizer:
         return Plan(t0, q, Z[:, :nu], W[:, nq : nq + nc], W[:, nq + 2 * nc : nq + lay.beta.stop], status=status,
                     iterations=it, violation=kinf, cost=J, merit=merit, lcp_failures=lcp_fail, timing=timing,
                     _lcp_warm=(W[:, :nq], W[:, nq : nq + m], W[:, nq + m :]), _lcp_w=W)
+
+    def _newton_solve(self, dq_prev, dq, du, rho, z, g, k, timing) -> np.ndarray | None:
+        """The Gauss-Newton step of both iterations: K = [[W + ρI, Cᵀ], [C, −δI]] at the Jacobians
+        (A1, A2, B) solved for −(g, k) by the sparse LDLᵀ; None when the factorisation fails (a
+        Newton failure). Its time goes to ``timing["kkt"]``."""
+        t_kkt = time.perf_counter()
+        K = self._K
+        K.data = self._kkt_values(dq_prev, dq, du, rho, self.options.dual_reg, self._limit_hessian(z))
+        try:
+            sol = self._factor_solve(K, -np.concatenate([g, k]))
+        except Exception:  # noqa: BLE001 - any factorisation failure is a Newton failure
+            sol = None
+        timing["kkt"] += time.perf_counter() - t_kkt
+        return sol
 
     def _factor_solve(self, K, rhs):
         """Solve K x = rhs with K given by its upper triangle (sparse LDLᵀ, §IV-D)."""
