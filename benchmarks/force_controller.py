@@ -39,6 +39,7 @@ from cimpc_drake.robots.go1_point_foot import go1_params, make_model  # noqa: E4
 from cimpc_drake.systems.force_plan import AddReferencePlanSource, force_plan_from_reference  # noqa: E402
 from cimpc_drake.systems.go1_force_controller import AddGo1ForceController, LegData, status_entry  # noqa: E402
 from cimpc_drake.tasks.registry import load_reference  # noqa: E402
+from cimpc_drake.diagrams.go1 import go1_leg_data  # noqa: E402
 
 G = 9.81
 
@@ -62,9 +63,7 @@ class TrunkPush(LeafSystem):
 
 
 def legs() -> LegData:
-    d = go1_params()
-    return LegData("trunk", tuple(f"{leg}_foot" for leg in go1.LEGS), go1.JOINTS, tuple(go1.STAND_JOINTS),
-                   d.params.foot_mass, d.com_offset)
+    return go1_leg_data()
 
 
 def attitude(x):

@@ -36,7 +36,7 @@ from cimpc_drake.systems.state_map import AddStateMap
 
 from .common import Scenario, Set3dView, add_logger
 
-__all__ = ["AddGo1StateMap", "build_go1", "build_go1_stand", "build_go1_trot", "Go1Pushes",
+__all__ = ["AddGo1StateMap", "go1_leg_data", "build_go1", "build_go1_stand", "build_go1_trot", "Go1Pushes",
            "push_schedule", "go1_checks", "plot_go1", "DRAKE_TIME_STEP", "ESTIMATOR_CHOICES"]
 
 DRAKE_TIME_STEP = 1e-3
@@ -56,6 +56,19 @@ def AddGo1StateMap(builder, *, name: str = "go1_state_map", com_offset=None):
     c = _com_offset(com_offset)
     return AddStateMap(builder, functools.partial(point_foot_state, com_offset=c), NX_FULL, NX_POINT_FOOT,
                        name=name, input_name="plant_state", output_name="point_foot_state")
+
+
+def go1_leg_data():
+    """The Go1's :class:`~cimpc_drake.systems.go1_force_controller.LegData`: the trunk, the four
+    foot frames and leg joints of ``robots.go1``, its nominal stand, and the point-foot model's
+    foot mass and body coordinate (``robots.go1_point_foot``)."""
+    from cimpc_drake.robots import go1
+    from cimpc_drake.robots.go1_point_foot import go1_params
+    from cimpc_drake.systems.go1_force_controller import LegData
+
+    d = go1_params()
+    return LegData("trunk", tuple(f"{leg}_foot" for leg in go1.LEGS), go1.JOINTS, tuple(go1.STAND_JOINTS),
+                   d.params.foot_mass, tuple(d.com_offset))
 
 
 def _full_positions(x_pf):
@@ -454,9 +467,8 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
             state_full = mbp.get_state_output_port(mi)
             b.Connect(true_pf, planner_in)
         from cimpc_drake.systems.force_plan import PlanToForcePlan
-        from cimpc_drake.systems.go1_force_controller import AddGo1ForceController, LegData
+        from cimpc_drake.systems.go1_force_controller import AddGo1ForceController
         from cimpc_drake.systems.latency import AddPlanLatency
-        from cimpc_drake.robots import go1
 
         to_force = b.AddSystem(PlanToForcePlan(model, h, lambda plan: plan.start_time))
         to_force.set_name("go1_force_plan")
@@ -468,10 +480,8 @@ def build_go1(*, motion: str, name: str, plant: str = "drake", meshcat=None, con
             plan_port = AddReferencePlanSource(b, ref, model, period=ctrl.period, horizon=cfg.horizon).plan_port
         if force_plan_filter is not None:
             plan_port = force_plan_filter(b, plan_port)
-        legs = LegData("trunk", tuple(f"{leg}_foot" for leg in go1.LEGS), go1.JOINTS, tuple(go1.STAND_JOINTS),
-                       go1_params().params.foot_mass, tuple(com))
-        low = AddGo1ForceController(b, mbp, legs, force_controller_config, model_instance=mi, state_port=state_full,
-                                    plan_port=plan_port)
+        low = AddGo1ForceController(b, mbp, go1_leg_data(), force_controller_config, model_instance=mi,
+                                    state_port=state_full, plan_port=plan_port)
         extra["force_controller"] = low
         handles.force_status_log = add_logger(b, low.status_port, LOG_PERIOD)
         if estimator == "on":  # the estimator's status drives the safe mode; the plan's stance its contacts

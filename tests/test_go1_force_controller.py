@@ -42,15 +42,14 @@ from cimpc_drake.systems.go1_force_controller import (
 )
 from cimpc_drake.systems.latency import AddPlanLatency, LatencyConfig, PlanLatency, parse_latency
 from cimpc_drake.tasks.registry import load_reference
+from cimpc_drake.diagrams.go1 import go1_leg_data
 
 G = 9.81
 
 
 @pytest.fixture(scope="module")
 def legs() -> LegData:
-    d = go1_params()
-    return LegData("trunk", tuple(f"{leg}_foot" for leg in go1.LEGS), go1.JOINTS, tuple(go1.STAND_JOINTS),
-                   d.params.foot_mass, d.com_offset)
+    return go1_leg_data()
 
 
 @pytest.fixture(scope="module")

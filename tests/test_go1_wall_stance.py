@@ -24,15 +24,14 @@ from cimpc_drake.systems.go1_force_controller import (  # noqa: E402
 )
 from cimpc_drake.tasks import go1 as task  # noqa: E402
 from cimpc_drake.tasks.registry import load_reference  # noqa: E402
+from cimpc_drake.diagrams.go1 import go1_leg_data  # noqa: E402
 
 WALL_N = np.array([-1.0, 0.0, 0.0])  # the wall faces -x
 
 
 @pytest.fixture(scope="module")
 def legs() -> LegData:
-    d = go1_params()
-    return LegData("trunk", tuple(f"{leg}_foot" for leg in go1.LEGS), go1.JOINTS, tuple(go1.STAND_JOINTS),
-                   d.params.foot_mass, d.com_offset)
+    return go1_leg_data()
 
 
 @pytest.fixture(scope="module")

@@ -18,18 +18,18 @@ from pydrake.systems.analysis import Simulator
 
 from cimpc_drake.robots import go1
 from cimpc_drake.robots.go1_kinematics import full_configuration
-from cimpc_drake.robots.go1_point_foot import go1_params, make_model
+from cimpc_drake.robots.go1_point_foot import make_model
 from cimpc_drake.systems.force_plan import ForcePlan, force_plan_from_reference
 from cimpc_drake.systems.go1_force_controller import (
     Go1ForceController,
     Go1ForceControllerConfig,
-    LegData,
     Reason,
     status_entry,
 )
 from cimpc_drake.systems.legged_estimator import EstimatorStatus, LeggedEstimatorConfig
 from cimpc_drake.systems.plan_contact import AddPlanStanceSchedule, PlanStanceSchedule
 from cimpc_drake.tasks.registry import load_reference
+from cimpc_drake.diagrams.go1 import go1_leg_data
 
 
 def _plan(t0=0.0, h=0.05):
@@ -70,9 +70,7 @@ def controller_case():
     b = DiagramBuilder()
     plant, _, mi = add_robot_plant(b, go1.SPEC, time_step=1e-3, discrete_contact_approximation="sap")
     b.Build()
-    d = go1_params()
-    legs = LegData("trunk", tuple(f"{leg}_foot" for leg in go1.LEGS), go1.JOINTS, tuple(go1.STAND_JOINTS),
-                   d.params.foot_mass, d.com_offset)
+    legs = go1_leg_data()
     stand = load_reference("go1_stand")
     q0, ok = full_configuration(stand.q[1])
     assert ok
