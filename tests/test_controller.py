@@ -286,6 +286,6 @@ def test_track_error_max_caps_the_error_the_cost_sees():
     as_cap = ctrl.optimizer.solve(0, q5 - (ref.q[1] - ref.q[0]), q5)
     np.testing.assert_allclose(capped.u, as_cap.u, atol=1e-6)
     np.testing.assert_allclose(capped.q[2:, 0] - 0.15, as_cap.q[2:, 0], atol=1e-6)
-    for bad in ([0.05], [0.05, 0.0, 1.0, 1.0], [np.nan] * 4):
+    for bad in ([0.05], [0.05, 0.0, 1.0, 1.0], [np.nan] * 4, "x", ["a", "b", "c", "d"]):
         with pytest.raises(ValueError, match="track_error_max"):
             CiMpcController(model, ref, dataclasses.replace(cfg, track_error_max=bad))

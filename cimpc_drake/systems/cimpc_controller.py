@@ -111,7 +111,10 @@ class CiMpcController(LeafSystem):
             raise ValueError(f"config.friction_scale must be in (0, 1], got {fs!r}")
         self._error_cap = None  # config.track_error_max (issue 20): the caps, inf where none
         if getattr(config, "track_error_max", None) is not None:
-            cap = np.asarray(config.track_error_max, dtype=float)
+            try:
+                cap = np.asarray(config.track_error_max, dtype=float)
+            except (TypeError, ValueError):
+                cap = np.empty(0)  # not numbers: the error below names the field
             if cap.shape != (nq,) or np.any(np.isnan(cap)) or np.any(cap <= 0):
                 raise ValueError(f"config.track_error_max must be {nq} positive numbers (inf: uncapped), "
                                  f"got {config.track_error_max!r}")
